@@ -1,0 +1,19 @@
+//! Stress closures: one material point advanced under a velocity gradient.
+//!
+//! A closure is the constitutive answer of one macro material point: given its velocity
+//! gradient `L` (`L_ij = ∂v_i/∂x_j`) over a step `dt`, it advances its internal state
+//! (if any) and returns the extra (non-pressure) stress. `MicroDpd` — a DPD box of FENE
+//! chains under arbitrary boundary conditions — is the LHMM closure; the others are the
+//! references it is checked against (DESIGN §6).
+
+use crate::error::Error;
+use crate::tensor::{Mat3, SymMat3};
+
+/// One material point: advance it by `dt` under velocity gradient `l`
+/// (`l[i][j] = ∂v_i/∂x_j`) and return its extra (non-pressure) stress.
+///
+/// On error (non-finite `l`, `dt ≤ 0`, …) the state is left unchanged.
+pub trait StressClosure {
+    /// Advances by `dt` under `l` and returns the extra stress over the step.
+    fn advance(&mut self, l: &Mat3, dt: f64) -> Result<SymMat3, Error>;
+}

@@ -1,0 +1,1 @@
+//! The LHMM coupling: SPH with one persistent stress closure per fluid particle.

@@ -1,0 +1,1 @@
+//! The C ABI (`include/lhmm.h`): conversion, validation and status codes only.

@@ -1,0 +1,48 @@
+//! # lhmm — Lagrangian Heterogeneous Multiscale Method kernels for polymer melts
+//!
+//! A micro scale of Dissipative Particle Dynamics (DPD) boxes of FENE bead-spring
+//! chains, used as a virtual rheometer and as the stress closure of a macro scale of
+//! 2D Smoothed Particle Hydrodynamics (SPH). See `DESIGN.md` of the project for the
+//! equations and the reference values every module is tested against.
+//!
+//! Module map:
+//! - [`error`] — the one [`Error`] type of the crate;
+//! - [`tensor`] — 3×3 tensors ([`Mat3`]) and symmetric tensors ([`SymMat3`]);
+//! - [`dpd`] — the DPD micro engine (boxes, forces, FENE bonds, boundaries, IK stress);
+//! - [`rheology`] — Carreau–Yasuda model and fit, virtual rheometer, relaxation G(t);
+//! - [`sph`] — the 2D SPH macro solver;
+//! - [`closure`] — the [`closure::StressClosure`] trait and its implementations;
+//! - [`coupling`] — the LHMM: SPH with one closure per fluid particle;
+//! - [`ffi`] — the C ABI (`include/lhmm.h`).
+//!
+//! The core is `#![no_std]` without the default feature `std`; it never allocates in a
+//! step path and returns [`Error`] on bad input instead of panicking.
+#![cfg_attr(not(feature = "std"), no_std)]
+#![forbid(unsafe_op_in_unsafe_fn)]
+
+pub mod closure;
+pub mod coupling;
+pub mod dpd;
+pub mod error;
+pub mod ffi;
+pub mod rheology;
+pub mod rng;
+pub mod sph;
+pub mod tensor;
+
+pub use error::Error;
+pub use tensor::{Mat3, SymMat3};
+
+/// The crate version, as in `Cargo.toml`.
+pub const VERSION: &str = env!("CARGO_PKG_VERSION");
+
+/// Without `std` the static and dynamic libraries need a panic handler. The core never
+/// panics on bad input (it returns [`Error`]); this handler only catches internal bugs,
+/// and halts. Freestanding builds use `panic = "abort"` (see the `freestanding` profile).
+#[cfg(all(not(feature = "std"), not(test)))]
+#[panic_handler]
+fn panic(_info: &core::panic::PanicInfo) -> ! {
+    loop {
+        core::hint::spin_loop();
+    }
+}

@@ -1,0 +1,1 @@
+//! Counter-based random numbers keyed on (seed, step, i, j).
