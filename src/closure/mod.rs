@@ -17,3 +17,19 @@ pub trait StressClosure {
     /// Advances by `dt` under `l` and returns the extra stress over the step.
     fn advance(&mut self, l: &Mat3, dt: f64) -> Result<SymMat3, Error>;
 }
+
+/// Complete state save/restore (checkpoints, the C ABI). Restoring a saved state and
+/// continuing must equal never having stopped, bitwise.
+///
+/// The byte layout is the implementation's own (little-endian `f64`/`u64` words with a
+/// kind tag and a version word first), checked on restore.
+pub trait Checkpoint {
+    /// Bytes needed by [`Checkpoint::save_state`].
+    fn state_bytes(&self) -> usize;
+    /// Writes the complete state into `buf`, returning the bytes written;
+    /// [`Error::BufferTooSmall`] if `buf` is shorter than [`Checkpoint::state_bytes`].
+    fn save_state(&self, buf: &mut [u8]) -> Result<usize, Error>;
+    /// Restores a state written by [`Checkpoint::save_state`] of a closure of the same kind
+    /// and capacity; on error ([`Error::InvalidState`], …) the state is left unchanged.
+    fn restore_state(&mut self, buf: &[u8]) -> Result<(), Error>;
+}
