@@ -6,6 +6,15 @@
 //! chains under arbitrary boundary conditions — is the LHMM closure; the others are the
 //! references it is checked against (DESIGN §6).
 
+pub mod carreau_yasuda;
+pub mod newtonian;
+pub mod oldroyd_b;
+mod state;
+
+pub use carreau_yasuda::CarreauYasuda;
+pub use newtonian::Newtonian;
+pub use oldroyd_b::OldroydB;
+
 use crate::error::Error;
 use crate::tensor::{Mat3, SymMat3};
 
