@@ -1,0 +1,271 @@
+//! Boundaries: how displacements and velocities wrap (periodic, Lees–Edwards, open faces).
+//!
+//! The box is [0, L_x) × [0, L_y) × [0, L_z). Periodic images sit at r + n∘L.
+//! Lees–Edwards (Lees & Edwards, J. Phys. C 5, 1921 (1972)), simple shear with flow x and
+//! gradient y: the image across the y faces at r + L_y ŷ is shifted by δ = γ̇ L_y t in x
+//! and moves with +γ̇ L_y in x, so the streaming velocity is v_x = γ̇ (y − L_y/2).
+//! A face may also be *open* (no interactions across it, no wrapping): for boundary
+//! treatments that move material themselves (the ABC of `dpd::abc`).
+
+use crate::error::{finite, positive, Error};
+
+/// The kind of boundary of a box.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum BoundaryKind {
+    /// Periodic in all (non-open) directions.
+    Periodic,
+    /// Lees–Edwards simple shear, v_x = γ̇ (y − L_y/2): flow x, gradient y, rate γ̇.
+    LeesEdwards {
+        /// Shear rate γ̇.
+        shear_rate: f64,
+    },
+}
+
+/// The boundary of a box: its edge lengths, kind, open faces and the Lees–Edwards offset.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Boundary {
+    lengths: [f64; 3],
+    kind: BoundaryKind,
+    open: [bool; 3],
+    /// Lees–Edwards image offset δ ∈ [0, L_x).
+    offset: f64,
+}
+
+impl Boundary {
+    /// A boundary of edge lengths `lengths` (each > 0).
+    pub fn new(lengths: [f64; 3], kind: BoundaryKind) -> Result<Self, Error> {
+        for l in lengths {
+            positive(l, "box length")?;
+        }
+        let b = Boundary {
+            lengths,
+            kind,
+            open: [false; 3],
+            offset: 0.0,
+        };
+        b.check_kind(kind)?;
+        Ok(b)
+    }
+
+    fn check_kind(&self, kind: BoundaryKind) -> Result<(), Error> {
+        if let BoundaryKind::LeesEdwards { shear_rate } = kind {
+            finite(shear_rate, "shear_rate")?;
+            if self.open[0] || self.open[1] {
+                return Err(Error::InvalidParameter {
+                    name: "open",
+                    reason: "Lees–Edwards needs periodic x and y faces",
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// Edge lengths (L_x, L_y, L_z).
+    #[inline]
+    pub fn lengths(&self) -> [f64; 3] {
+        self.lengths
+    }
+
+    /// Volume L_x L_y L_z.
+    #[inline]
+    pub fn volume(&self) -> f64 {
+        self.lengths[0] * self.lengths[1] * self.lengths[2]
+    }
+
+    /// The boundary kind.
+    #[inline]
+    pub fn kind(&self) -> BoundaryKind {
+        self.kind
+    }
+
+    /// Changes the kind (e.g. switches on Lees–Edwards shear after equilibration). The
+    /// offset δ is kept.
+    pub fn set_kind(&mut self, kind: BoundaryKind) -> Result<(), Error> {
+        self.check_kind(kind)?;
+        self.kind = kind;
+        Ok(())
+    }
+
+    /// Which faces are open (`open[d]`: no wrapping and no interactions across the d faces).
+    #[inline]
+    pub fn open(&self) -> [bool; 3] {
+        self.open
+    }
+
+    /// Opens or closes faces. Lees–Edwards requires periodic x and y.
+    pub fn set_open(&mut self, open: [bool; 3]) -> Result<(), Error> {
+        let old = self.open;
+        self.open = open;
+        if let Err(e) = self.check_kind(self.kind) {
+            self.open = old;
+            return Err(e);
+        }
+        Ok(())
+    }
+
+    /// The shear rate γ̇ (0 unless Lees–Edwards).
+    #[inline]
+    pub fn shear_rate(&self) -> f64 {
+        match self.kind {
+            BoundaryKind::Periodic => 0.0,
+            BoundaryKind::LeesEdwards { shear_rate } => shear_rate,
+        }
+    }
+
+    /// The Lees–Edwards image offset δ ∈ [0, L_x).
+    #[inline]
+    pub fn offset(&self) -> f64 {
+        self.offset
+    }
+
+    /// Sets the Lees–Edwards offset (wrapped into [0, L_x)); for restoring a saved state.
+    pub fn set_offset(&mut self, offset: f64) -> Result<(), Error> {
+        finite(offset, "offset")?;
+        self.offset = wrap_into(offset, self.lengths[0]);
+        Ok(())
+    }
+
+    /// Advances the Lees–Edwards offset by γ̇ L_y Δt.
+    #[inline]
+    pub fn advance(&mut self, dt: f64) {
+        let g = self.shear_rate();
+        if g != 0.0 {
+            self.offset = wrap_into(self.offset + g * self.lengths[1] * dt, self.lengths[0]);
+        }
+    }
+
+    /// The velocity jump of the upper y image, γ̇ L_y (in x).
+    #[inline]
+    pub fn image_velocity(&self) -> f64 {
+        self.shear_rate() * self.lengths[1]
+    }
+
+    /// Minimum-image displacement r_i − r_j from `d` = r_i − r_j (raw), and the number of
+    /// y images crossed `ny` (so that the image velocity of j is v_j + ny γ̇ L_y x̂).
+    #[inline]
+    pub fn minimum_image(&self, d: [f64; 3]) -> ([f64; 3], f64) {
+        let [lx, ly, lz] = self.lengths;
+        let mut d = d;
+        let mut ny = 0.0;
+        if !self.open[1] {
+            ny = libm::floor(d[1] / ly + 0.5);
+            d[1] -= ny * ly;
+            // j's image at r_j + ny L_y ŷ is shifted by ny δ in x.
+            d[0] -= ny * self.offset;
+        }
+        if !self.open[0] {
+            d[0] -= libm::floor(d[0] / lx + 0.5) * lx;
+        }
+        if !self.open[2] {
+            d[2] -= libm::floor(d[2] / lz + 0.5) * lz;
+        }
+        (d, ny)
+    }
+
+    /// Minimum-image relative velocity v_i − v_j given the `ny` of [`Self::minimum_image`].
+    #[inline]
+    pub fn relative_velocity(&self, dv: [f64; 3], ny: f64) -> [f64; 3] {
+        [dv[0] - ny * self.image_velocity(), dv[1], dv[2]]
+    }
+
+    /// Streaming velocity of the boundary at r: γ̇ (y − L_y/2) x̂ for Lees–Edwards, else 0.
+    #[inline]
+    pub fn streaming_velocity(&self, r: [f64; 3]) -> [f64; 3] {
+        [self.shear_rate() * (r[1] - 0.5 * self.lengths[1]), 0.0, 0.0]
+    }
+
+    /// Wraps a bead back into the box, applying the Lees–Edwards shift to its position
+    /// and to the velocity-like arrays `vx` (each shifted by −ny γ̇ L_y). Returns the
+    /// number of y images crossed.
+    #[inline]
+    pub fn wrap(&self, r: &mut [f64; 3], vx: &mut [f64]) -> f64 {
+        let [lx, ly, lz] = self.lengths;
+        let mut ny = 0.0;
+        if !self.open[1] && (r[1] < 0.0 || r[1] >= ly) {
+            ny = libm::floor(r[1] / ly);
+            r[1] -= ny * ly;
+            r[0] -= ny * self.offset;
+            let dv = ny * self.image_velocity();
+            for v in vx.iter_mut() {
+                *v -= dv;
+            }
+            if r[1] >= ly {
+                r[1] = 0.0;
+            }
+        }
+        if !self.open[0] && (r[0] < 0.0 || r[0] >= lx) {
+            r[0] = wrap_into(r[0], lx);
+        }
+        if !self.open[2] && (r[2] < 0.0 || r[2] >= lz) {
+            r[2] = wrap_into(r[2], lz);
+        }
+        ny
+    }
+}
+
+/// x wrapped into [0, l).
+#[inline]
+pub fn wrap_into(x: f64, l: f64) -> f64 {
+    let mut y = x - libm::floor(x / l) * l;
+    if y >= l {
+        y = 0.0;
+    }
+    if y < 0.0 {
+        y = 0.0;
+    }
+    y
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lees_edwards_wrap_matches_minimum_image() {
+        let mut b = Boundary::new(
+            [5.0, 4.0, 3.0],
+            BoundaryKind::LeesEdwards { shear_rate: 0.3 },
+        )
+        .unwrap();
+        b.advance(7.0); // δ = 0.3·4·7 = 8.4 → 3.4
+        assert!((b.offset() - 3.4).abs() < 1e-12);
+        // A bead leaving through the top re-enters at the bottom, shifted by −δ in x,
+        // with its velocity reduced by γ̇ L_y.
+        let mut r = [1.0, 4.2, 1.0];
+        let mut v = [0.5];
+        let ny = b.wrap(&mut r, &mut v);
+        assert_eq!(ny, 1.0);
+        assert!((r[1] - 0.2).abs() < 1e-12);
+        assert!((r[0] - wrap_into(1.0 - 3.4, 5.0)).abs() < 1e-12);
+        assert!((v[0] - (0.5 - 1.2)).abs() < 1e-12);
+        // Its displacement to a bead near it is unchanged by the wrap.
+        let other = [1.1, 3.9, 1.0];
+        let (d0, _) = b.minimum_image([1.0 - other[0], 4.2 - other[1], 0.0]);
+        let (d1, ny1) = b.minimum_image([r[0] - other[0], r[1] - other[1], 0.0]);
+        assert!((d0[0] - d1[0]).abs() < 1e-12 && (d0[1] - d1[1]).abs() < 1e-12);
+        assert_eq!(ny1, -1.0);
+        // And so is the relative velocity to a bead at rest.
+        let dv = b.relative_velocity([v[0], 0.0, 0.0], ny1);
+        assert!((dv[0] - 0.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn bad_boundaries_are_errors() {
+        assert!(Boundary::new([0.0, 1.0, 1.0], BoundaryKind::Periodic).is_err());
+        assert!(Boundary::new([1.0, f64::NAN, 1.0], BoundaryKind::Periodic).is_err());
+        assert!(Boundary::new(
+            [1.0, 1.0, 1.0],
+            BoundaryKind::LeesEdwards {
+                shear_rate: f64::INFINITY
+            }
+        )
+        .is_err());
+        let mut b = Boundary::new(
+            [1.0, 1.0, 1.0],
+            BoundaryKind::LeesEdwards { shear_rate: 1.0 },
+        )
+        .unwrap();
+        assert!(b.set_open([false, true, false]).is_err());
+        assert_eq!(b.open(), [false; 3]);
+    }
+}

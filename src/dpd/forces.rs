@@ -1,0 +1,175 @@
+//! Force evaluators: the physics of one DPD pair and of one FENE bond, nothing else
+//! (the loops that visit pairs and bonds live in `dpd::cells` and `dpd::system`).
+
+use super::params::{DpdParams, FeneParams};
+use crate::error::Error;
+use crate::rng::PairNoise;
+
+/// A pair interaction: given the minimum-image separation d = r_i − r_j (|d|² = r2 <
+/// cutoff²), the relative velocity v_i − v_j and the stable ids, the force on i from j is
+/// `scale · d` (and −`scale · d` on j).
+pub trait PairKernel {
+    /// Squared cut-off radius.
+    fn cutoff2(&self) -> f64;
+    /// The scalar `F_ij / r_ij` along d.
+    fn scale(&self, r2: f64, d: [f64; 3], dv: [f64; 3], id_i: u32, id_j: u32) -> f64;
+}
+
+/// The DPD pair force of Groot & Warren (J. Chem. Phys. 107, 4423 (1997)), DESIGN §3:
+///
+/// F_ij = [a w − γ w^s (ê·v_ij) + σ w^(s/2) θ_ij/√Δt] ê,  w = 1 − r/r_c,  σ² = 2γk_BT,
+///
+/// with θ_ij the symmetric pair noise of [`PairNoise`] keyed on (seed, step, i, j).
+#[derive(Debug, Clone, Copy)]
+pub struct DpdPair {
+    a: f64,
+    gamma: f64,
+    /// σ/√Δt.
+    sigma_dt: f64,
+    rc2: f64,
+    inv_rc: f64,
+    /// s/2; `None` for the standard s = 2 (w^s = w², w^(s/2) = w, no pow).
+    half_s: Option<f64>,
+    noise: PairNoise,
+}
+
+impl DpdPair {
+    /// The evaluator of time step `step` for `seed`.
+    #[inline]
+    pub fn new(p: &DpdParams, seed: u64, step: u64) -> Self {
+        DpdPair {
+            a: p.a,
+            gamma: p.gamma,
+            sigma_dt: p.sigma() / libm::sqrt(p.dt),
+            rc2: p.rc * p.rc,
+            inv_rc: 1.0 / p.rc,
+            half_s: if p.s == 2.0 { None } else { Some(0.5 * p.s) },
+            noise: PairNoise::new(seed, step),
+        }
+    }
+}
+
+impl PairKernel for DpdPair {
+    #[inline(always)]
+    fn cutoff2(&self) -> f64 {
+        self.rc2
+    }
+
+    #[inline(always)]
+    fn scale(&self, r2: f64, d: [f64; 3], dv: [f64; 3], id_i: u32, id_j: u32) -> f64 {
+        let r = libm::sqrt(r2);
+        let inv_r = 1.0 / r;
+        let w = 1.0 - r * self.inv_rc;
+        let (w_r, w_d) = match self.half_s {
+            None => (w, w * w),
+            Some(h) => {
+                let wr = libm::pow(w, h);
+                (wr, wr * wr)
+            }
+        };
+        let e_dv = (d[0] * dv[0] + d[1] * dv[1] + d[2] * dv[2]) * inv_r;
+        let theta = self.noise.theta(id_i, id_j);
+        (self.a * w - self.gamma * w_d * e_dv + self.sigma_dt * w_r * theta) * inv_r
+    }
+}
+
+/// The FENE bond F_i = −K d / (1 − r²/R₀²) (Warner 1972), d = r_i − r_j.
+#[derive(Debug, Clone, Copy)]
+pub struct FeneBond {
+    k: f64,
+    r0: f64,
+    inv_r02: f64,
+}
+
+impl FeneBond {
+    /// From validated parameters.
+    #[inline]
+    pub fn new(p: &FeneParams) -> Self {
+        FeneBond {
+            k: p.k,
+            r0: p.r0,
+            inv_r02: 1.0 / (p.r0 * p.r0),
+        }
+    }
+
+    /// The scalar F/r along d (negative: attractive), or [`Error::BondOverstretched`] for
+    /// r ≥ R₀ (ids `i`, `j` name the bond in the error).
+    #[inline(always)]
+    pub fn scale(&self, r2: f64, i: u32, j: u32) -> Result<f64, Error> {
+        let x = r2 * self.inv_r02;
+        if x < 1.0 {
+            Ok(-self.k / (1.0 - x))
+        } else {
+            Err(Error::BondOverstretched {
+                i: i as usize,
+                j: j as usize,
+                r: libm::sqrt(r2),
+                r0: self.r0,
+            })
+        }
+    }
+
+    /// FENE potential energy −½ K R₀² ln(1 − r²/R₀²) (infinite at and beyond R₀).
+    pub fn energy(&self, r2: f64) -> f64 {
+        let x = r2 * self.inv_r02;
+        if x < 1.0 {
+            -0.5 * self.k * self.r0 * self.r0 * libm::log(1.0 - x)
+        } else {
+            f64::INFINITY
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Newton's third law for the pair evaluator: swapping i and j (d → −d, v_ij → −v_ij)
+    /// gives the opposite force, bit for bit (the noise is symmetric).
+    #[test]
+    fn dpd_pair_force_is_antisymmetric() {
+        let k = DpdPair::new(&DpdParams::STANDARD, 42, 17);
+        let mut rng = crate::rng::CounterRng::new(3, 0);
+        for n in 0..1000u32 {
+            let d = [
+                rng.uniform() - 0.5,
+                rng.uniform() - 0.5,
+                rng.uniform() - 0.5,
+            ];
+            let dv = [rng.gaussian(), rng.gaussian(), rng.gaussian()];
+            let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+            let f = k.scale(r2, d, dv, n, 5000 + n);
+            let g = k.scale(
+                r2,
+                [-d[0], -d[1], -d[2]],
+                [-dv[0], -dv[1], -dv[2]],
+                5000 + n,
+                n,
+            );
+            for dc in d {
+                assert_eq!((f * dc).to_bits(), (-(g * -dc)).to_bits());
+            }
+        }
+    }
+
+    /// At rest (v_ij = 0) the DPD force reduces to a(1 − r/r_c) plus noise; the
+    /// conservative part is recovered with γ → 0.
+    #[test]
+    fn conservative_part_and_fene_limits() {
+        let p = DpdParams {
+            gamma: 1e-300,
+            ..DpdParams::STANDARD
+        };
+        let k = DpdPair::new(&p, 1, 1);
+        let f = k.scale(0.25, [0.5, 0.0, 0.0], [0.0; 3], 0, 1) * 0.5;
+        assert!((f - 12.5).abs() < 1e-12);
+        let b = FeneBond::new(&FeneParams::DEFAULT);
+        // F/r at r = 0.75: −30/(1 − 0.25) = −40.
+        assert!((b.scale(0.5625, 0, 1).unwrap() + 40.0).abs() < 1e-12);
+        assert!(matches!(
+            b.scale(2.25, 3, 4),
+            Err(Error::BondOverstretched { i: 3, j: 4, .. })
+        ));
+        assert!(b.energy(2.25).is_infinite());
+    }
+}

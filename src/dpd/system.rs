@@ -1,0 +1,632 @@
+//! The DPD box: beads in a fixed-capacity SoA [`Storage`], their bonds, the boundary,
+//! and the time step (DESIGN §3).
+
+use super::boundary::Boundary;
+use super::cells::{CellGrid, NoVirial, VirialSink};
+use super::forces::{DpdPair, FeneBond};
+use super::integrator;
+use super::params::{DpdParams, FeneParams};
+use super::soa::{arrays_mut, arrays_ref, Arrays, ArraysRef, Storage, NONE};
+use super::stress::TotalVirial;
+use crate::error::{finite, Error};
+use crate::tensor::SymMat3;
+
+/// An extra force on each bead, evaluated once per step after the pair and bond forces
+/// at the new positions and predicted velocities ṽ (body forces, the ABC buffer's
+/// friction and noise, walls). Closures `FnMut(id, r, ṽ) -> F` implement it.
+pub trait ExternalForce {
+    /// The force on bead `id` at position `r` with predicted velocity `v`.
+    fn force(&mut self, id: u32, r: [f64; 3], v: [f64; 3]) -> [f64; 3];
+}
+
+impl<F: FnMut(u32, [f64; 3], [f64; 3]) -> [f64; 3]> ExternalForce for F {
+    #[inline]
+    fn force(&mut self, id: u32, r: [f64; 3], v: [f64; 3]) -> [f64; 3] {
+        self(id, r, v)
+    }
+}
+
+/// No external force.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct NoExternal;
+
+impl ExternalForce for NoExternal {
+    #[inline(always)]
+    fn force(&mut self, _: u32, _: [f64; 3], _: [f64; 3]) -> [f64; 3] {
+        [0.0; 3]
+    }
+}
+
+/// A DPD box of beads and FENE-bonded linear chains.
+///
+/// Beads have stable *ids* 0..len() in the order they were added; their storage *slots*
+/// are re-sorted into cell order every step ([`Self::slot_of`], [`Self::ids`] map between
+/// them). Chains are runs of consecutive ids joined by FENE bonds, added by
+/// [`Self::add_chain`]. Mass m = 1.
+///
+/// ```
+/// use lhmm::dpd::{Boundary, BoundaryKind, DpdBox, DpdParams, FeneParams, HeapStorage};
+/// let b = Boundary::new([4.0; 3], BoundaryKind::Periodic)?;
+/// let mut bx = DpdBox::new(HeapStorage::new(200), DpdParams::STANDARD, FeneParams::DEFAULT, b, 1)?;
+/// bx.add_bead([1.0, 2.0, 3.0], [0.0; 3])?;
+/// bx.add_chain(&[[1.0, 1.0, 1.0], [1.5, 1.0, 1.0]], None)?;
+/// bx.step()?;
+/// # Ok::<(), lhmm::Error>(())
+/// ```
+pub struct DpdBox<S: Storage> {
+    storage: S,
+    cap: usize,
+    n: usize,
+    params: DpdParams,
+    fene: FeneParams,
+    boundary: Boundary,
+    grid: CellGrid,
+    seed: u64,
+    step: u64,
+    time: f64,
+    forces_valid: bool,
+    virial: TotalVirial,
+    n_bonds: usize,
+    n_chains: usize,
+}
+
+impl<S: Storage> DpdBox<S> {
+    /// An empty box working in `storage` (capacity = what the storage holds, ≥ 28 so that
+    /// 3×3×3 cells fit). Errors on invalid parameters, an edge below 3 r_c, or too little
+    /// storage for the cells.
+    pub fn new(
+        storage: S,
+        params: DpdParams,
+        fene: FeneParams,
+        boundary: Boundary,
+        seed: u64,
+    ) -> Result<Self, Error> {
+        params.validate()?;
+        fene.validate()?;
+        let cap = storage.capacity().min(u32::MAX as usize - 1);
+        if cap < 28 {
+            return Err(Error::Capacity {
+                what: "bead storage (at least 28 beads)",
+                capacity: cap,
+                requested: 28,
+            });
+        }
+        let grid = CellGrid::new(boundary.lengths(), params.rc, cap - 1)?;
+        Ok(DpdBox {
+            storage,
+            cap,
+            n: 0,
+            params,
+            fene,
+            boundary,
+            grid,
+            seed,
+            step: 0,
+            time: 0.0,
+            forces_valid: false,
+            virial: TotalVirial::default(),
+            n_bonds: 0,
+            n_chains: 0,
+        })
+    }
+
+    #[inline]
+    fn arrays(&mut self) -> Arrays<'_> {
+        let cap = self.cap;
+        split(&mut self.storage, cap)
+    }
+
+    #[inline]
+    pub(crate) fn arrays_ref(&self) -> ArraysRef<'_> {
+        arrays_ref(self.storage.reals(), self.storage.ints(), self.cap, self.n)
+    }
+
+    /// Number of beads.
+    #[inline]
+    pub fn len(&self) -> usize {
+        self.n
+    }
+
+    /// `true` if the box has no beads.
+    #[inline]
+    pub fn is_empty(&self) -> bool {
+        self.n == 0
+    }
+
+    /// Bead capacity.
+    #[inline]
+    pub fn capacity(&self) -> usize {
+        self.cap
+    }
+
+    /// Pair and integrator parameters.
+    #[inline]
+    pub fn params(&self) -> &DpdParams {
+        &self.params
+    }
+
+    /// FENE parameters.
+    #[inline]
+    pub fn fene(&self) -> &FeneParams {
+        &self.fene
+    }
+
+    /// The boundary (lengths, kind, Lees–Edwards offset).
+    #[inline]
+    pub fn boundary(&self) -> &Boundary {
+        &self.boundary
+    }
+
+    /// Changes the boundary kind (e.g. starts Lees–Edwards shear, or changes its rate).
+    pub fn set_boundary_kind(&mut self, kind: super::boundary::BoundaryKind) -> Result<(), Error> {
+        self.boundary.set_kind(kind)?;
+        self.forces_valid = false;
+        Ok(())
+    }
+
+    /// Opens or closes faces (see [`Boundary::set_open`]).
+    pub fn set_open_faces(&mut self, open: [bool; 3]) -> Result<(), Error> {
+        self.boundary.set_open(open)?;
+        self.forces_valid = false;
+        Ok(())
+    }
+
+    /// The cell grid.
+    #[inline]
+    pub fn cells(&self) -> &CellGrid {
+        &self.grid
+    }
+
+    /// Volume V.
+    #[inline]
+    pub fn volume(&self) -> f64 {
+        self.boundary.volume()
+    }
+
+    /// The seed of the pair noise.
+    #[inline]
+    pub fn seed(&self) -> u64 {
+        self.seed
+    }
+
+    /// Steps taken.
+    #[inline]
+    pub fn step_count(&self) -> u64 {
+        self.step
+    }
+
+    /// Simulated time.
+    #[inline]
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+
+    /// Restores the clock (step count and time), e.g. from a checkpoint. The pair noise
+    /// of the next step is keyed on `step + 1`.
+    pub fn set_clock(&mut self, step: u64, time: f64) -> Result<(), Error> {
+        finite(time, "time")?;
+        self.step = step;
+        self.time = time;
+        Ok(())
+    }
+
+    /// Number of FENE bonds.
+    #[inline]
+    pub fn n_bonds(&self) -> usize {
+        self.n_bonds
+    }
+
+    /// Number of chains added by [`Self::add_chain`].
+    #[inline]
+    pub fn n_chains(&self) -> usize {
+        self.n_chains
+    }
+
+    /// Adds a free bead; returns its id. Errors (state unchanged) on a non-finite input
+    /// or a full box. Positions are wrapped into the box.
+    pub fn add_bead(&mut self, r: [f64; 3], v: [f64; 3]) -> Result<u32, Error> {
+        self.check_room(1)?;
+        check_vec(r, "bead position")?;
+        check_vec(v, "bead velocity")?;
+        let id = self.n as u32;
+        self.push(r, v, NONE, id);
+        Ok(id)
+    }
+
+    /// Adds a linear chain of FENE-bonded beads at `positions` (consecutive beads bonded;
+    /// positions may be unwrapped), with `velocities` (zero if `None`); returns the id of
+    /// its first bead (its beads have ids first..first+len). Errors, leaving the box
+    /// unchanged, on non-finite input, a full box, a length mismatch, or a bond at or
+    /// beyond R₀ ([`Error::BondOverstretched`]).
+    pub fn add_chain(
+        &mut self,
+        positions: &[[f64; 3]],
+        velocities: Option<&[[f64; 3]]>,
+    ) -> Result<u32, Error> {
+        let m = positions.len();
+        if m == 0 {
+            return Err(Error::InvalidParameter {
+                name: "positions",
+                reason: "a chain needs at least one bead",
+            });
+        }
+        self.check_room(m)?;
+        if let Some(v) = velocities {
+            if v.len() != m {
+                return Err(Error::InvalidParameter {
+                    name: "velocities",
+                    reason: "must have one entry per bead",
+                });
+            }
+            for &vk in v {
+                check_vec(vk, "bead velocity")?;
+            }
+        }
+        let first = self.n as u32;
+        for (k, &r) in positions.iter().enumerate() {
+            check_vec(r, "bead position")?;
+            if k > 0 {
+                let p = positions[k - 1];
+                let (d, _) = self
+                    .boundary
+                    .minimum_image([r[0] - p[0], r[1] - p[1], r[2] - p[2]]);
+                let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                FeneBond::new(&self.fene).scale(r2, first + k as u32 - 1, first + k as u32)?;
+            }
+        }
+        for (k, &r) in positions.iter().enumerate() {
+            let v = velocities.map_or([0.0; 3], |v| v[k]);
+            let id = first + k as u32;
+            let next = if k + 1 < m { id + 1 } else { NONE };
+            self.push(r, v, next, first);
+        }
+        self.n_bonds += m - 1;
+        self.n_chains += 1;
+        Ok(first)
+    }
+
+    /// Appends one bead of a chain being laid down by a builder that has checked the
+    /// capacity and the bond lengths (internal).
+    pub(crate) fn push_chain_bead(&mut self, r: [f64; 3], first: bool, last: bool) {
+        let id = self.n as u32;
+        let head = if first {
+            id
+        } else {
+            self.arrays_ref().head[id as usize - 1]
+        };
+        self.push(r, [0.0; 3], if last { NONE } else { id + 1 }, head);
+        if !first {
+            self.n_bonds += 1;
+        }
+        if first && !last {
+            self.n_chains += 1;
+        }
+    }
+
+    fn check_room(&self, m: usize) -> Result<(), Error> {
+        if self.n + m > self.cap {
+            Err(Error::Capacity {
+                what: "DPD box beads",
+                capacity: self.cap,
+                requested: self.n + m,
+            })
+        } else {
+            Ok(())
+        }
+    }
+
+    fn push(&mut self, r: [f64; 3], v: [f64; 3], next: u32, head: u32) {
+        let k = self.n;
+        let b = self.boundary;
+        let mut r = r;
+        let mut vx = [v[0]];
+        b.wrap(&mut r, &mut vx);
+        let a = &mut self.arrays();
+        a.x[k] = r[0];
+        a.y[k] = r[1];
+        a.z[k] = r[2];
+        a.vx[k] = vx[0];
+        a.vy[k] = v[1];
+        a.vz[k] = v[2];
+        a.fx[k] = 0.0;
+        a.fy[k] = 0.0;
+        a.fz[k] = 0.0;
+        a.id[k] = k as u32;
+        a.slot[k] = k as u32;
+        a.next[k] = next;
+        a.head[k] = head;
+        self.n += 1;
+        self.forces_valid = false;
+    }
+
+    /// Positions (x, y, z) by slot.
+    pub fn positions(&self) -> [&[f64]; 3] {
+        let a = self.arrays_ref();
+        [a.x, a.y, a.z]
+    }
+
+    /// Velocities (v_x, v_y, v_z) by slot (at the end of the last step).
+    pub fn velocities(&self) -> [&[f64]; 3] {
+        let a = self.arrays_ref();
+        [a.vx, a.vy, a.vz]
+    }
+
+    /// Forces (f_x, f_y, f_z) by slot, of the last force evaluation.
+    pub fn forces(&self) -> [&[f64]; 3] {
+        let a = self.arrays_ref();
+        [a.fx, a.fy, a.fz]
+    }
+
+    /// The id of each slot.
+    pub fn ids(&self) -> &[u32] {
+        self.arrays_ref().id
+    }
+
+    /// The slot of bead `id` (`None` if out of range).
+    #[inline]
+    pub fn slot_of(&self, id: u32) -> Option<usize> {
+        ((id as usize) < self.n).then(|| self.arrays_ref().slot[id as usize] as usize)
+    }
+
+    /// The bonded successor of bead `id` in its chain, if any.
+    #[inline]
+    pub fn bond_partner(&self, id: u32) -> Option<u32> {
+        if (id as usize) < self.n {
+            let j = self.arrays_ref().next[id as usize];
+            (j != NONE).then_some(j)
+        } else {
+            None
+        }
+    }
+
+    /// The first bead (chain head id) of the chain of bead `id` (itself for a free bead).
+    #[inline]
+    pub fn chain_head(&self, id: u32) -> Option<u32> {
+        ((id as usize) < self.n).then(|| self.arrays_ref().head[id as usize])
+    }
+
+    /// Position and velocity of bead `id`.
+    pub fn bead(&self, id: u32) -> Option<([f64; 3], [f64; 3])> {
+        let k = self.slot_of(id)?;
+        let a = self.arrays_ref();
+        Some(([a.x[k], a.y[k], a.z[k]], [a.vx[k], a.vy[k], a.vz[k]]))
+    }
+
+    /// Mutable positions and velocities by slot, for boundary treatments and set-up
+    /// (e.g. the ABC buffer's velocity resets): `f(x, y, z, vx, vy, vz, ids)`. The stored
+    /// forces stay as they are — call [`Self::invalidate_forces`] after large changes so
+    /// that the next step starts from recomputed forces. Positions may leave the box;
+    /// the next step wraps them (across open faces they stay where they are).
+    pub fn with_beads_mut<R>(
+        &mut self,
+        f: impl FnOnce([&mut [f64]; 3], [&mut [f64]; 3], &[u32]) -> R,
+    ) -> R {
+        let n = self.n;
+        let a = self.arrays();
+        f(
+            [&mut a.x[..n], &mut a.y[..n], &mut a.z[..n]],
+            [&mut a.vx[..n], &mut a.vy[..n], &mut a.vz[..n]],
+            &a.id[..n],
+        )
+    }
+
+    /// Makes the next step recompute the forces at the current state before moving.
+    pub fn invalidate_forces(&mut self) {
+        self.forces_valid = false;
+    }
+
+    /// Translates the whole chain of bead `id` by `dr` and adds `dv` to its velocities
+    /// (re-insertion of chains by boundary treatments; bonds are unchanged since all
+    /// beads move together). The beads are wrapped at the next step. Errors on a
+    /// non-finite input or an unknown id.
+    pub fn translate_chain(&mut self, id: u32, dr: [f64; 3], dv: [f64; 3]) -> Result<(), Error> {
+        check_vec(dr, "translation")?;
+        check_vec(dv, "velocity change")?;
+        let head = self.chain_head(id).ok_or(Error::InvalidParameter {
+            name: "id",
+            reason: "no such bead",
+        })?;
+        let a = self.arrays();
+        let mut b = head;
+        loop {
+            let k = a.slot[b as usize] as usize;
+            a.x[k] += dr[0];
+            a.y[k] += dr[1];
+            a.z[k] += dr[2];
+            a.vx[k] += dv[0];
+            a.vy[k] += dv[1];
+            a.vz[k] += dv[2];
+            b = a.next[b as usize];
+            if b == NONE {
+                break;
+            }
+        }
+        Ok(())
+    }
+
+    /// The total virial Σ r_ij ⊗ F_ij of the last force evaluation (pairs, bonds).
+    #[inline]
+    pub fn virial(&self) -> &TotalVirial {
+        &self.virial
+    }
+
+    /// Velocities drawn from the Maxwell distribution at k_BT (mass 1), plus the
+    /// boundary's streaming velocity, with the total peculiar momentum removed.
+    /// Deterministic in `seed`.
+    pub fn thermalize(&mut self, kbt: f64, seed: u64) -> Result<(), Error> {
+        crate::error::positive(kbt, "kbt")?;
+        let n = self.n;
+        if n == 0 {
+            return Ok(());
+        }
+        let mut rng = crate::rng::CounterRng::new(seed, 7);
+        let s = libm::sqrt(kbt);
+        let b = self.boundary;
+        let a = self.arrays();
+        let mut p = [0.0; 3];
+        for id in 0..n {
+            let k = a.slot[id] as usize;
+            let v = [s * rng.gaussian(), s * rng.gaussian(), s * rng.gaussian()];
+            a.vx[k] = v[0];
+            a.vy[k] = v[1];
+            a.vz[k] = v[2];
+            p[0] += v[0];
+            p[1] += v[1];
+            p[2] += v[2];
+        }
+        for k in 0..n {
+            let u = b.streaming_velocity([a.x[k], a.y[k], a.z[k]]);
+            a.vx[k] += u[0] - p[0] / n as f64;
+            a.vy[k] += u[1] - p[1] / n as f64;
+            a.vz[k] += u[2] - p[2] / n as f64;
+        }
+        self.forces_valid = false;
+        Ok(())
+    }
+
+    /// One Groot–Warren step of Δt with no external force.
+    #[inline]
+    pub fn step(&mut self) -> Result<(), Error> {
+        self.step_with(&mut NoExternal, &mut NoVirial)
+    }
+
+    /// `steps` steps of [`Self::step`].
+    pub fn run(&mut self, steps: u64) -> Result<(), Error> {
+        for _ in 0..steps {
+            self.step()?;
+        }
+        Ok(())
+    }
+
+    /// One Groot–Warren step with an external force on every bead and an extra virial
+    /// sink (e.g. a region's virial, `dpd::stress::RegionVirial`). The box's own total
+    /// virial is always updated.
+    ///
+    /// Allocation-free. On error (a bond reaching R₀, a non-finite state) the box is left
+    /// mid-step: restore it from a saved state before going on.
+    pub fn step_with<E: ExternalForce, V: VirialSink>(
+        &mut self,
+        ext: &mut E,
+        virial: &mut V,
+    ) -> Result<(), Error> {
+        if !self.forces_valid {
+            // Forces of the current state, with ṽ = v (start of a run or after edits).
+            let n = self.n;
+            let b = self.boundary;
+            let a = &mut self.arrays();
+            for k in 0..n {
+                let mut r = [a.x[k], a.y[k], a.z[k]];
+                let mut vx = [a.vx[k]];
+                b.wrap(&mut r, &mut vx);
+                a.x[k] = r[0];
+                a.y[k] = r[1];
+                a.z[k] = r[2];
+                a.vx[k] = vx[0];
+                a.wx[k] = a.vx[k];
+                a.wy[k] = a.vy[k];
+                a.wz[k] = a.vz[k];
+            }
+            let step = self.step;
+            self.compute_forces(step, ext, &mut NoVirial)?;
+            self.forces_valid = true;
+        }
+        let dt = self.params.dt;
+        self.boundary.advance(dt);
+        let (n, b, lambda) = (self.n, self.boundary, self.params.lambda);
+        integrator::drift(&mut self.arrays(), n, &b, dt, lambda)?;
+        self.step += 1;
+        self.time += dt;
+        let step = self.step;
+        self.compute_forces(step, ext, virial)?;
+        integrator::kick(&mut self.arrays(), n, dt)
+    }
+
+    /// Sorts into cells and evaluates all forces at the stored positions and ṽ,
+    /// keyed on `step`.
+    fn compute_forces<E: ExternalForce, V: VirialSink>(
+        &mut self,
+        step: u64,
+        ext: &mut E,
+        virial: &mut V,
+    ) -> Result<(), Error> {
+        let n = self.n;
+        let grid = self.grid;
+        let b = self.boundary;
+        let kernel = DpdPair::new(&self.params, self.seed, step);
+        let bond = FeneBond::new(&self.fene);
+        let mut total = TotalVirial::default();
+        let cap = self.cap;
+        let a = &mut split(&mut self.storage, cap);
+        grid.sort(a, n);
+        a.fx[..n].fill(0.0);
+        a.fy[..n].fill(0.0);
+        a.fz[..n].fill(0.0);
+        {
+            let mut sink = (&mut total, &mut *virial);
+            grid.pair_forces(a, &b, &kernel, &mut sink);
+        }
+        for id in 0..n {
+            let j_id = a.next[id];
+            if j_id == NONE {
+                continue;
+            }
+            let i = a.slot[id] as usize;
+            let j = a.slot[j_id as usize] as usize;
+            let ri = [a.x[i], a.y[i], a.z[i]];
+            let (d, _) = b.minimum_image([ri[0] - a.x[j], ri[1] - a.y[j], ri[2] - a.z[j]]);
+            let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+            let s = bond.scale(r2, id as u32, j_id)?;
+            let f = [s * d[0], s * d[1], s * d[2]];
+            a.fx[i] += f[0];
+            a.fy[i] += f[1];
+            a.fz[i] += f[2];
+            a.fx[j] -= f[0];
+            a.fy[j] -= f[1];
+            a.fz[j] -= f[2];
+            total.bond(ri, d, f);
+            virial.bond(ri, d, f);
+        }
+        for k in 0..n {
+            let f = ext.force(
+                a.id[k],
+                [a.x[k], a.y[k], a.z[k]],
+                [a.wx[k], a.wy[k], a.wz[k]],
+            );
+            a.fx[k] += f[0];
+            a.fy[k] += f[1];
+            a.fz[k] += f[2];
+        }
+        self.virial = total;
+        Ok(())
+    }
+
+    /// The Irving–Kirkwood stress tensor of the whole box at the end of the last step
+    /// (see [`super::stress::irving_kirkwood_stress`]).
+    pub fn stress(&self) -> SymMat3 {
+        super::stress::irving_kirkwood_stress(self)
+    }
+}
+
+fn split<S: Storage>(s: &mut S, cap: usize) -> Arrays<'_> {
+    let (reals, ints) = s.parts_mut();
+    arrays_mut(reals, ints, cap)
+}
+
+fn check_vec(v: [f64; 3], what: &'static str) -> Result<(), Error> {
+    for c in v {
+        finite(c, what)?;
+    }
+    Ok(())
+}
+
+impl<S: Storage> core::fmt::Debug for DpdBox<S> {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("DpdBox")
+            .field("beads", &self.n)
+            .field("capacity", &self.cap)
+            .field("bonds", &self.n_bonds)
+            .field("step", &self.step)
+            .field("boundary", &self.boundary)
+            .finish()
+    }
+}
