@@ -9,7 +9,7 @@
 pub mod carreau_yasuda;
 pub mod newtonian;
 pub mod oldroyd_b;
-mod state;
+pub(crate) mod state;
 
 pub use carreau_yasuda::CarreauYasuda;
 pub use newtonian::Newtonian;

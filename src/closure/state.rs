@@ -12,6 +12,9 @@ pub(crate) const STATE_VERSION: u64 = 1;
 pub(crate) const TAG_NEWTONIAN: u64 = u64::from_le_bytes(*b"lhmmNEWT");
 pub(crate) const TAG_CARREAU_YASUDA: u64 = u64::from_le_bytes(*b"lhmmCARY");
 pub(crate) const TAG_OLDROYD_B: u64 = u64::from_le_bytes(*b"lhmmOLDB");
+pub(crate) const TAG_MICRO_DPD: u64 = u64::from_le_bytes(*b"lhmmMDPD");
+pub(crate) const TAG_DPD_BOX: u64 = u64::from_le_bytes(*b"lhmmDPDB");
+pub(crate) const TAG_ABC_BOX: u64 = u64::from_le_bytes(*b"lhmmABCB");
 
 /// Sequential writer into a caller-provided buffer.
 pub(crate) struct StateWriter<'a> {

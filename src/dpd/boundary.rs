@@ -29,6 +29,10 @@ pub struct Boundary {
     open: [bool; 3],
     /// Lees–Edwards image offset δ ∈ [0, L_x).
     offset: f64,
+    /// Image velocity gradient G (row-major; zero unless set): the periodic image of a
+    /// bead displaced by s moves with v + G·s (generalised Lees–Edwards velocity shift,
+    /// used by the ABC of `dpd::abc` with G = L).
+    image_gradient: [[f64; 3]; 3],
 }
 
 impl Boundary {
@@ -42,6 +46,7 @@ impl Boundary {
             kind,
             open: [false; 3],
             offset: 0.0,
+            image_gradient: [[0.0; 3]; 3],
         };
         b.check_kind(kind)?;
         Ok(b)
@@ -110,6 +115,61 @@ impl Boundary {
             BoundaryKind::Periodic => 0.0,
             BoundaryKind::LeesEdwards { shear_rate } => shear_rate,
         }
+    }
+
+    /// The image velocity gradient G (zero unless set by [`Self::set_image_gradient`]).
+    #[inline]
+    pub fn image_gradient(&self) -> [[f64; 3]; 3] {
+        self.image_gradient
+    }
+
+    /// Sets the image velocity gradient G: the image of a bead displaced by a box vector
+    /// s moves with v + G·s in the dissipative force, and a bead wrapped by Δr gets
+    /// v + G·Δr, so peculiar velocities relative to v₀ = G·(r − c) are continuous across
+    /// the faces (the generalised Lees–Edwards *velocity* shift of the ABC, `dpd::abc`;
+    /// image positions are not shifted). Not combinable with Lees–Edwards.
+    pub fn set_image_gradient(&mut self, g: [[f64; 3]; 3]) -> Result<(), Error> {
+        for row in g {
+            for x in row {
+                finite(x, "image gradient")?;
+            }
+        }
+        if matches!(self.kind, BoundaryKind::LeesEdwards { .. }) && g != [[0.0; 3]; 3] {
+            return Err(Error::InvalidParameter {
+                name: "image gradient",
+                reason: "not combinable with Lees–Edwards",
+            });
+        }
+        self.image_gradient = g;
+        Ok(())
+    }
+
+    /// The velocity of the image of a bead displaced by `shift` relative to the bead,
+    /// crossing `my` y faces: (my γ̇ L_y, 0, 0) + G·shift.
+    #[inline(always)]
+    pub fn image_velocity_shift(&self, shift: [f64; 3], my: f64) -> [f64; 3] {
+        let g = &self.image_gradient;
+        [
+            my * self.image_velocity()
+                + g[0][0] * shift[0]
+                + g[0][1] * shift[1]
+                + g[0][2] * shift[2],
+            g[1][0] * shift[0] + g[1][1] * shift[1] + g[1][2] * shift[2],
+            g[2][0] * shift[0] + g[2][1] * shift[1] + g[2][2] * shift[2],
+        ]
+    }
+
+    /// The velocity change G·(r_new − r_old) of a wrap from `old` to `new` (zero unless an
+    /// image gradient is set); add it to all velocity-like arrays of the bead.
+    #[inline(always)]
+    pub fn wrap_velocity_change(&self, old: [f64; 3], new: [f64; 3]) -> [f64; 3] {
+        let d = [new[0] - old[0], new[1] - old[1], new[2] - old[2]];
+        let g = &self.image_gradient;
+        [
+            g[0][0] * d[0] + g[0][1] * d[1] + g[0][2] * d[2],
+            g[1][0] * d[0] + g[1][1] * d[1] + g[1][2] * d[2],
+            g[2][0] * d[0] + g[2][1] * d[1] + g[2][2] * d[2],
+        ]
     }
 
     /// The Lees–Edwards image offset δ ∈ [0, L_x).

@@ -197,7 +197,7 @@ impl CellGrid {
         cx: usize,
         cy: usize,
         cz: usize,
-        out: &mut [(usize, [f64; 3], f64); 16],
+        out: &mut [(usize, [f64; 3], [f64; 3]); 16],
     ) -> usize {
         let [nx, ny, nz] = self.n;
         let [lx, ly, lz] = b.lengths();
@@ -231,7 +231,6 @@ impl CellGrid {
             } else {
                 (cx as isize - 1, 3, 0.0)
             };
-            let vshift = my * b.image_velocity();
             for dz in -1..=1isize {
                 let Some((jz, mz)) = wrap(cz as isize + dz, nz, open[2]) else {
                     continue;
@@ -240,10 +239,11 @@ impl CellGrid {
                     let Some((jx, mx)) = wrap(x_lo + t, nx, open[0]) else {
                         continue;
                     };
+                    let shift = [my * x_shift + mx * lx, my * ly, mz * lz];
                     out[k] = (
                         jx + nx * (jy + ny * jz),
-                        [my * x_shift + mx * lx, my * ly, mz * lz],
-                        vshift,
+                        shift,
+                        b.image_velocity_shift(shift, my),
                     );
                     k += 1;
                 }
@@ -255,13 +255,23 @@ impl CellGrid {
                 let Some((jx, mx)) = wrap(cx as isize + dx, nx, open[0]) else {
                     continue;
                 };
-                out[k] = (jx + nx * (cy + ny * jz), [mx * lx, 0.0, mz * lz], 0.0);
+                let shift = [mx * lx, 0.0, mz * lz];
+                out[k] = (
+                    jx + nx * (cy + ny * jz),
+                    shift,
+                    b.image_velocity_shift(shift, 0.0),
+                );
                 k += 1;
             }
         }
         // (+1, 0, 0).
         if let Some((jx, mx)) = wrap(cx as isize + 1, nx, open[0]) {
-            out[k] = (jx + nx * (cy + ny * cz), [mx * lx, 0.0, 0.0], 0.0);
+            let shift = [mx * lx, 0.0, 0.0];
+            out[k] = (
+                jx + nx * (cy + ny * cz),
+                shift,
+                b.image_velocity_shift(shift, 0.0),
+            );
             k += 1;
         }
         k
@@ -279,7 +289,7 @@ impl CellGrid {
     ) {
         let rc2 = kernel.cutoff2();
         let [nx, ny, nz] = self.n;
-        let mut nb = [(0usize, [0.0f64; 3], 0.0f64); 16];
+        let mut nb = [(0usize, [0.0f64; 3], [0.0f64; 3]); 16];
         let cs = &*a.cell_start;
         let p = &mut PairView {
             x: &*a.x,
@@ -316,7 +326,7 @@ impl CellGrid {
                             vi,
                             idi,
                             [0.0; 3],
-                            0.0,
+                            [0.0; 3],
                             rc2,
                             kernel,
                             virial,
@@ -353,7 +363,7 @@ struct PairView<'a> {
 }
 
 /// Bead i (at `ri`, velocity `vi`) against slots j0..j1 whose images are at r_j + shift
-/// with velocities ṽ_j + vshift x̂.
+/// with velocities ṽ_j + vshift.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn pair_range<K: PairKernel, V: VirialSink>(
@@ -364,7 +374,7 @@ fn pair_range<K: PairKernel, V: VirialSink>(
     vi: [f64; 3],
     idi: u32,
     shift: [f64; 3],
-    vshift: f64,
+    vshift: [f64; 3],
     rc2: f64,
     kernel: &K,
     virial: &mut V,
@@ -379,12 +389,12 @@ fn pair_range<K: PairKernel, V: VirialSink>(
     let ids = &a.id[j0..j1];
     let (fxs, fys, fzs) = (&mut a.fx[j0..j1], &mut a.fy[j0..j1], &mut a.fz[j0..j1]);
     let (ox, oy, oz) = (ri[0] - shift[0], ri[1] - shift[1], ri[2] - shift[2]);
-    let ux = vi[0] - vshift;
+    let u = [vi[0] - vshift[0], vi[1] - vshift[1], vi[2] - vshift[2]];
     for k in 0..len {
         let d = [ox - xs[k], oy - ys[k], oz - zs[k]];
         let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
         if r2 < rc2 && r2 > 0.0 {
-            let dv = [ux - vxs[k], vi[1] - vys[k], vi[2] - vzs[k]];
+            let dv = [u[0] - vxs[k], u[1] - vys[k], u[2] - vzs[k]];
             let s = kernel.scale(r2, d, dv, idi, ids[k]);
             let f = [s * d[0], s * d[1], s * d[2]];
             fi[0] += f[0];

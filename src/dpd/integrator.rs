@@ -36,14 +36,20 @@ pub(crate) fn drift(
             a.z[k] + dt * a.vz[k] + h2 * fz,
         ];
         let vx = a.vx[k] + h * fx;
-        let vy = a.vy[k] + h * fy;
-        let vz = a.vz[k] + h * fz;
+        let mut vy = a.vy[k] + h * fy;
+        let mut vz = a.vz[k] + h * fz;
         let mut vxs = [vx, vx + p * fx];
         let inside =
             (0.0..lx).contains(&r[0]) && (0.0..ly).contains(&r[1]) && (0.0..lz).contains(&r[2]);
         if !inside {
             finite &= r[0].is_finite() && r[1].is_finite() && r[2].is_finite();
+            let old = r;
             b.wrap(&mut r, &mut vxs);
+            let dv = b.wrap_velocity_change(old, r);
+            vxs[0] += dv[0];
+            vxs[1] += dv[0];
+            vy += dv[1];
+            vz += dv[2];
         }
         a.x[k] = r[0];
         a.y[k] = r[1];

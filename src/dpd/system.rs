@@ -320,14 +320,16 @@ impl<S: Storage> DpdBox<S> {
         let b = self.boundary;
         let mut r = r;
         let mut vx = [v[0]];
+        let old = r;
         b.wrap(&mut r, &mut vx);
+        let dv = b.wrap_velocity_change(old, r);
         let a = &mut self.arrays();
         a.x[k] = r[0];
         a.y[k] = r[1];
         a.z[k] = r[2];
-        a.vx[k] = vx[0];
-        a.vy[k] = v[1];
-        a.vz[k] = v[2];
+        a.vx[k] = vx[0] + dv[0];
+        a.vy[k] = v[1] + dv[1];
+        a.vz[k] = v[2] + dv[2];
         a.fx[k] = 0.0;
         a.fy[k] = 0.0;
         a.fz[k] = 0.0;
@@ -517,11 +519,15 @@ impl<S: Storage> DpdBox<S> {
             for k in 0..n {
                 let mut r = [a.x[k], a.y[k], a.z[k]];
                 let mut vx = [a.vx[k]];
+                let old = r;
                 b.wrap(&mut r, &mut vx);
+                let dv = b.wrap_velocity_change(old, r);
                 a.x[k] = r[0];
                 a.y[k] = r[1];
                 a.z[k] = r[2];
-                a.vx[k] = vx[0];
+                a.vx[k] = vx[0] + dv[0];
+                a.vy[k] += dv[1];
+                a.vz[k] += dv[2];
                 a.wx[k] = a.vx[k];
                 a.wy[k] = a.vy[k];
                 a.wz[k] = a.vz[k];
@@ -628,5 +634,247 @@ impl<S: Storage> core::fmt::Debug for DpdBox<S> {
             .field("step", &self.step)
             .field("boundary", &self.boundary)
             .finish()
+    }
+}
+
+/// Complete state save/restore of a box (added for the closures' checkpoints, `dpd::abc`
+/// and `closure::MicroDpd`): every array by slot (so the slot order — and with it the
+/// summation order of the next steps — is kept), the clock, the boundary and the
+/// parameters. Restoring and continuing equals never stopping, bitwise.
+impl<S: Storage> DpdBox<S> {
+    /// Words (8 bytes) of the fixed part of a state.
+    const STATE_FIXED_WORDS: usize = 2 + 8 + 8 + 2 + (3 + 2 + 3 + 1 + 9) + 12;
+    /// Words per bead: x y z, v, f; id (per slot); slot, next, head (per id).
+    const STATE_WORDS_PER_BEAD: usize = 9 + 4;
+
+    /// Bytes of a saved state of this box ([`Self::save_state`]).
+    pub fn state_bytes(&self) -> usize {
+        8 * (Self::STATE_FIXED_WORDS + Self::STATE_WORDS_PER_BEAD * self.n)
+    }
+
+    /// Writes the complete state into `buf`; returns the bytes written.
+    pub fn save_state(&self, buf: &mut [u8]) -> Result<usize, Error> {
+        use crate::closure::state::{StateWriter, TAG_DPD_BOX};
+        let mut w = StateWriter::new(buf, self.state_bytes(), TAG_DPD_BOX)?;
+        w.u64(self.n as u64);
+        w.u64(self.seed);
+        w.u64(self.step);
+        w.f64(self.time);
+        w.u64(self.forces_valid as u64);
+        w.u64(self.n_bonds as u64);
+        w.u64(self.n_chains as u64);
+        w.u64(0);
+        let p = &self.params;
+        for x in [p.density, p.a, p.gamma, p.kbt, p.rc, p.dt, p.lambda, p.s] {
+            w.f64(x);
+        }
+        w.f64(self.fene.k);
+        w.f64(self.fene.r0);
+        let b = &self.boundary;
+        for x in b.lengths() {
+            w.f64(x);
+        }
+        match b.kind() {
+            super::boundary::BoundaryKind::Periodic => {
+                w.u64(0);
+                w.f64(0.0);
+            }
+            super::boundary::BoundaryKind::LeesEdwards { shear_rate } => {
+                w.u64(1);
+                w.f64(shear_rate);
+            }
+        }
+        for o in b.open() {
+            w.u64(o as u64);
+        }
+        w.f64(b.offset());
+        for row in b.image_gradient() {
+            for x in row {
+                w.f64(x);
+            }
+        }
+        w.sym(&self.virial.pair);
+        w.sym(&self.virial.bond);
+        let a = self.arrays_ref();
+        for arr in [a.x, a.y, a.z, a.vx, a.vy, a.vz, a.fx, a.fy, a.fz] {
+            for &x in arr {
+                w.f64(x);
+            }
+        }
+        for arr in [a.id, a.slot, a.next, a.head] {
+            for &x in arr {
+                w.u64(x as u64);
+            }
+        }
+        Ok(w.finish())
+    }
+
+    /// Restores a state written by [`Self::save_state`] of a box with the same capacity
+    /// or less beads than this one's capacity. Checks the parameters, the boundary and
+    /// the bead tables (ids a permutation, bonds within the box); on error
+    /// ([`Error::InvalidState`], …) the box is left unchanged.
+    pub fn restore_state(&mut self, buf: &[u8]) -> Result<(), Error> {
+        use crate::closure::state::{StateReader, TAG_DPD_BOX};
+        let bad = |reason| Error::InvalidState { reason };
+        let mut r = StateReader::new(buf, TAG_DPD_BOX)?;
+        let n = r.u64()? as usize;
+        if n > self.cap {
+            return Err(bad("more beads than this box's capacity"));
+        }
+        let seed = r.u64()?;
+        let step = r.u64()?;
+        let time = r.f64()?;
+        let forces_valid = r.u64()? != 0;
+        let n_bonds = r.u64()? as usize;
+        let n_chains = r.u64()? as usize;
+        r.u64()?;
+        let mut pv = [0.0; 8];
+        for x in pv.iter_mut() {
+            *x = r.f64()?;
+        }
+        let params = DpdParams {
+            density: pv[0],
+            a: pv[1],
+            gamma: pv[2],
+            kbt: pv[3],
+            rc: pv[4],
+            dt: pv[5],
+            lambda: pv[6],
+            s: pv[7],
+        };
+        let fene = FeneParams {
+            k: r.f64()?,
+            r0: r.f64()?,
+        };
+        params
+            .validate()
+            .map_err(|_| bad("invalid DPD parameters"))?;
+        fene.validate()
+            .map_err(|_| bad("invalid FENE parameters"))?;
+        let lengths = [r.f64()?, r.f64()?, r.f64()?];
+        let kind = match (r.u64()?, r.f64()?) {
+            (0, _) => super::boundary::BoundaryKind::Periodic,
+            (1, g) => super::boundary::BoundaryKind::LeesEdwards { shear_rate: g },
+            _ => return Err(bad("unknown boundary kind")),
+        };
+        let open = [r.u64()? != 0, r.u64()? != 0, r.u64()? != 0];
+        let offset = r.f64()?;
+        let mut g = [[0.0; 3]; 3];
+        for row in g.iter_mut() {
+            for x in row.iter_mut() {
+                *x = r.f64()?;
+            }
+        }
+        let mut boundary = Boundary::new(lengths, super::boundary::BoundaryKind::Periodic)
+            .map_err(|_| bad("invalid box lengths"))?;
+        boundary
+            .set_open(open)
+            .map_err(|_| bad("invalid open faces"))?;
+        boundary
+            .set_kind(kind)
+            .map_err(|_| bad("invalid boundary kind"))?;
+        boundary
+            .set_offset(offset)
+            .map_err(|_| bad("invalid offset"))?;
+        boundary
+            .set_image_gradient(g)
+            .map_err(|_| bad("invalid image gradient"))?;
+        let grid =
+            CellGrid::new(lengths, params.rc, self.cap - 1).map_err(|_| bad("cells do not fit"))?;
+        let virial = TotalVirial {
+            pair: r.sym()?,
+            bond: r.sym()?,
+        };
+        finite(time, "time").map_err(|_| bad("non-finite time"))?;
+        // Check the bead tables before touching the box.
+        let reals_at = 8 * (Self::STATE_FIXED_WORDS);
+        let ints_at = reals_at + 8 * 9 * n;
+        if buf.len() < ints_at + 8 * 4 * n {
+            return Err(bad("state buffer truncated"));
+        }
+        let word = |k: usize| -> u64 {
+            let mut b = [0u8; 8];
+            b.copy_from_slice(&buf[k..k + 8]);
+            u64::from_le_bytes(b)
+        };
+        for k in 0..9 * n {
+            if !f64::from_bits(word(reals_at + 8 * k)).is_finite() {
+                return Err(bad("non-finite bead state"));
+            }
+        }
+        let int = |table: usize, k: usize| word(ints_at + 8 * (table * n + k));
+        for k in 0..n {
+            let (id, slot, next, head) = (int(0, k), int(1, k), int(2, k), int(3, k));
+            if id as usize >= n || int(1, id as usize) != k as u64 {
+                return Err(bad("bead ids are not a permutation of the slots"));
+            }
+            if slot as usize >= n
+                || (next != NONE as u64 && next as usize >= n)
+                || head as usize >= n
+            {
+                return Err(bad("bond table out of range"));
+            }
+        }
+        let cap = self.cap;
+        let a = &mut split(&mut self.storage, cap);
+        let reals: [&mut [f64]; 9] = [
+            &mut *a.x, &mut *a.y, &mut *a.z, &mut *a.vx, &mut *a.vy, &mut *a.vz, &mut *a.fx,
+            &mut *a.fy, &mut *a.fz,
+        ];
+        for (t, arr) in reals.into_iter().enumerate() {
+            for k in 0..n {
+                arr[k] = f64::from_bits(word(reals_at + 8 * (t * n + k)));
+            }
+        }
+        let ints: [&mut [u32]; 4] = [&mut *a.id, &mut *a.slot, &mut *a.next, &mut *a.head];
+        for (t, arr) in ints.into_iter().enumerate() {
+            for k in 0..n {
+                arr[k] = int(t, k) as u32;
+            }
+        }
+        self.n = n;
+        self.params = params;
+        self.fene = fene;
+        self.boundary = boundary;
+        self.grid = grid;
+        self.seed = seed;
+        self.step = step;
+        self.time = time;
+        self.forces_valid = forces_valid;
+        self.virial = virial;
+        self.n_bonds = n_bonds;
+        self.n_chains = n_chains;
+        Ok(())
+    }
+
+    /// The box lengths, cut-off and image gradient recorded in a saved state (to check
+    /// a state against its owner before restoring it).
+    pub(crate) fn peek_state(buf: &[u8]) -> Result<([f64; 3], f64, [[f64; 3]; 3]), Error> {
+        use crate::closure::state::{StateReader, TAG_DPD_BOX};
+        let mut r = StateReader::new(buf, TAG_DPD_BOX)?;
+        for _ in 0..8 + 4 {
+            r.u64()?;
+        }
+        let rc = r.f64()?;
+        for _ in 0..3 + 2 {
+            r.u64()?;
+        }
+        let lengths = [r.f64()?, r.f64()?, r.f64()?];
+        for _ in 0..2 + 3 + 1 {
+            r.u64()?;
+        }
+        let mut g = [[0.0; 3]; 3];
+        for row in g.iter_mut() {
+            for x in row.iter_mut() {
+                *x = r.f64()?;
+            }
+        }
+        Ok((lengths, rc, g))
+    }
+
+    /// Sets the boundary's image velocity gradient (see [`Boundary::set_image_gradient`]);
+    /// the stored forces are kept (the change acts from the next force evaluation).
+    pub fn set_image_gradient(&mut self, g: [[f64; 3]; 3]) -> Result<(), Error> {
+        self.boundary.set_image_gradient(g)
     }
 }
