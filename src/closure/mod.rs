@@ -7,11 +7,13 @@
 //! references it is checked against (DESIGN §6).
 
 pub mod carreau_yasuda;
+pub mod micro_dpd;
 pub mod newtonian;
 pub mod oldroyd_b;
 pub(crate) mod state;
 
 pub use carreau_yasuda::CarreauYasuda;
+pub use micro_dpd::{MicroDpd, UnitsMapping};
 pub use newtonian::Newtonian;
 pub use oldroyd_b::OldroydB;
 

@@ -2,6 +2,7 @@
 //!
 //! - [`params`] — [`DpdParams`], [`FeneParams`] and their validation;
 //! - [`soa`] — the structure-of-arrays [`Storage`] (inline, caller-provided, heap);
+//! - [`abc`] — arbitrary boundary conditions (imposed velocity gradient, buffer shell, core);
 //! - [`boundary`] — periodic and Lees–Edwards boundaries, open faces;
 //! - [`cells`] — the cell list, the half-shell pair loop, virial sinks;
 //! - [`forces`] — the DPD pair evaluator and the FENE bond evaluator;
@@ -14,6 +15,7 @@
 //! R₀, a non-finite state). Random numbers are keyed on (seed, step, min id, max id),
 //! so a trajectory is a pure function of its inputs and its seed.
 
+pub mod abc;
 pub mod boundary;
 pub mod cells;
 pub mod chains;

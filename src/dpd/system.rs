@@ -822,14 +822,14 @@ impl<S: Storage> DpdBox<S> {
             &mut *a.fy, &mut *a.fz,
         ];
         for (t, arr) in reals.into_iter().enumerate() {
-            for k in 0..n {
-                arr[k] = f64::from_bits(word(reals_at + 8 * (t * n + k)));
+            for (k, x) in arr.iter_mut().take(n).enumerate() {
+                *x = f64::from_bits(word(reals_at + 8 * (t * n + k)));
             }
         }
         let ints: [&mut [u32]; 4] = [&mut *a.id, &mut *a.slot, &mut *a.next, &mut *a.head];
         for (t, arr) in ints.into_iter().enumerate() {
-            for k in 0..n {
-                arr[k] = int(t, k) as u32;
+            for (k, x) in arr.iter_mut().take(n).enumerate() {
+                *x = int(t, k) as u32;
             }
         }
         self.n = n;
@@ -847,9 +847,9 @@ impl<S: Storage> DpdBox<S> {
         Ok(())
     }
 
-    /// The box lengths, cut-off and image gradient recorded in a saved state (to check
-    /// a state against its owner before restoring it).
-    pub(crate) fn peek_state(buf: &[u8]) -> Result<([f64; 3], f64, [[f64; 3]; 3]), Error> {
+    /// The box lengths and cut-off recorded in a saved state (to check a state against
+    /// its owner before restoring it).
+    pub(crate) fn peek_state(buf: &[u8]) -> Result<([f64; 3], f64), Error> {
         use crate::closure::state::{StateReader, TAG_DPD_BOX};
         let mut r = StateReader::new(buf, TAG_DPD_BOX)?;
         for _ in 0..8 + 4 {
@@ -859,17 +859,13 @@ impl<S: Storage> DpdBox<S> {
         for _ in 0..3 + 2 {
             r.u64()?;
         }
-        let lengths = [r.f64()?, r.f64()?, r.f64()?];
-        for _ in 0..2 + 3 + 1 {
-            r.u64()?;
-        }
-        let mut g = [[0.0; 3]; 3];
-        for row in g.iter_mut() {
-            for x in row.iter_mut() {
-                *x = r.f64()?;
-            }
-        }
-        Ok((lengths, rc, g))
+        Ok(([r.f64()?, r.f64()?, r.f64()?], rc))
+    }
+
+    /// The boundary, mutable, for boundary treatments that change it between steps
+    /// (`dpd::abc`); the stored forces are kept.
+    pub(crate) fn boundary_mut(&mut self) -> &mut Boundary {
+        &mut self.boundary
     }
 
     /// Sets the boundary's image velocity gradient (see [`Boundary::set_image_gradient`]);

@@ -1,0 +1,1039 @@
+//! ABC — arbitrary boundary conditions: a DPD box driven by an arbitrary, possibly
+//! time-varying, homogeneous velocity gradient L (L_ij = ∂v_i/∂x_j: shear, planar or
+//! uniaxial extension, rotation and their mixtures), the virtual rheometer of the LHMM
+//! (after Moreno & Ellero's generalised virtual rheometer, Phys. Fluids 2021; DESIGN §3).
+//!
+//! # The scheme
+//!
+//! The box [0, L_x) × [0, L_y) × [0, L_z) with centre c has a *core* and a *buffer*
+//! shell of thickness δ ≥ r_c next to the faces of the *buffered* directions (x and y
+//! for a flow in the x–y plane; all three for uniaxial extension). The imposed field is
+//! v₀(r) = L·(r − c).
+//!
+//! 1. **Interactions are periodic in every direction**, so there is no free surface and
+//!    the fluid is confined by its own images. The periodic image of a bead displaced
+//!    by a box vector s moves with v + L·s in the dissipative and random forces (the
+//!    generalised Lees–Edwards *velocity* shift, [`super::Boundary::set_image_gradient`]); a
+//!    bead wrapped across a face by Δr gets v + L·Δr, so the peculiar velocity
+//!    u = v − v₀(r) is continuous across every face. Image *positions* are not shifted
+//!    (a deforming image lattice is impossible for extension), so across the faces the
+//!    image structure slides relative to the beads; this artefact lives in the buffer
+//!    only: since δ ≥ r_c, no core bead ever interacts across a face.
+//! 2. **The buffer drives the flow**: each buffer bead (distance < δ to a buffered face)
+//!    feels a local Langevin force
+//!    toward v₀, F = −γ_b(ṽ − v₀(r)) + √(2γ_b k_BT/Δt) ξ ([`BufferDrive`]), which
+//!    imposes the gradient on the core and removes the heat of the buffer; core beads
+//!    move freely under the DPD forces (whose pair thermostat is Galilean invariant, so
+//!    the core stays at k_BT in its peculiar velocities).
+//! 3. **Mass is conserved, chains move whole**. In a buffered direction d with
+//!    L_dd = 0 (shear, rotation) the normal imposed velocity is the same on both d faces,
+//!    so the periodic wrap of step 1 *is* the re-insertion: what leaves through one face
+//!    enters through the other where v₀ carries material in. In a direction with
+//!    L_dd ≠ 0 (extension) it is not: the periodic wrap turns each outflow face into a
+//!    line where the flows of both sides converge (and each inflow face into one where
+//!    they diverge). There, every step, as many chains as the imposed outflow carries
+//!    out, n_chains/V · Φ_out · Δt with Φ_out = ∮ (v₀·n̂_out)⁺ dA over the faces of those
+//!    directions (a fractional remainder carried to the next step), are taken — those
+//!    whose centres of mass are nearest to the outflow face toward which v₀ carries
+//!    them — and moved, whole and rigidly (bonds untouched), to random points of the
+//!    inflow faces drawn with density ∝ the inflow flux v₀·n̂_in ([`sample_inflow`]),
+//!    their velocities shifted by L·Δr so that they keep their peculiar velocities and
+//!    conformations (the material of a homogeneous flow has the same history
+//!    everywhere, so recycling conformations is consistent). Removing at the imposed
+//!    rate, rather than every chain that touches a sink layer, keeps thermal crossings
+//!    from adding a spurious outflow. Since tr L = 0, outflow equals inflow through
+//!    those faces; the bead count never changes.
+//! 4. **Measurement over the core only**, the box less the buffer and a free margin m
+//!    (default r_c) where the temperature and shear rate still adjust to the driven
+//!    shell (the buffer removes viscous heat, so the free beads next to it are cooler
+//!    and shear faster): the Irving–Kirkwood stress of the core
+//!    (pairs and bonds weighted by their beads in the core, peculiar velocities relative
+//!    to v₀), and the *measured* core gradient, a least-squares fit v ≈ a + G(r − c) of
+//!    the core beads ([`GradientFit`]); viscosities use the measured G.
+//!
+//! # Limits
+//!
+//! - L must be trace-free (incompressible) and may not move material across the faces
+//!   of unbuffered directions: column d of L must vanish for an unbuffered d.
+//! - The core sees the imposed gradient only through the buffer: G differs from L by
+//!   a few per cent (more for very viscous melts or weak buffer friction); report and
+//!   use G.
+//! - Rigid rotation needs a centripetal pressure gradient ρω²r that a periodic box
+//!   cannot hold; the buffer friction absorbs it, which is small for ωL ≪ c_s.
+//! - Re-inserted chains keep the forces of their old neighbourhood for one half step.
+//! - With inertia the core of an extensional or rotational flow is not at uniform
+//!   pressure (Bernoulli: Δp ≈ ρε̇²R²/2 across a core of half-width R; for the standard
+//!   DPD fluid Δρ/ρ ≈ ε̇²R²/32): keep ε̇R ≲ 1 for a uniform core.
+//! - At most [`MAX_REINSERTIONS_PER_STEP`] chains move per step (the rest wait).
+
+// Tensor indices read like the equations; `!(x > 0.0)` also rejects NaN, on purpose.
+#![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
+
+use super::boundary::{wrap_into, BoundaryKind};
+use super::cells::VirialSink;
+use super::soa::Storage;
+use super::stress::Region;
+use super::system::DpdBox;
+use crate::closure::state::{StateReader, StateWriter, TAG_ABC_BOX};
+use crate::error::{finite, positive, Error};
+use crate::rng::{step_key, CounterRng};
+use crate::tensor::{mat3_from_rows, mat3_to_rows, Mat3, SymMat3};
+
+/// Parameters of the ABC treatment.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AbcParams {
+    /// Buffer thickness δ (≥ r_c).
+    pub buffer: f64,
+    /// Free, unmeasured layer m between the buffer and the core (≥ 0).
+    pub margin: f64,
+    /// Buffer friction γ_b of [`BufferDrive`].
+    pub friction: f64,
+    /// Buffered directions (x and y for flows in the x–y plane).
+    pub buffered: [bool; 3],
+    /// Re-inserted chains are placed at a uniform depth in [0, `insertion_depth`)
+    /// inside an inflow face.
+    pub insertion_depth: f64,
+}
+
+impl AbcParams {
+    /// δ = 1.5 r_c, m = 1 r_c, γ_b = 5, buffered x and y, insertion depth 0.1 r_c (for
+    /// r_c = 1).
+    pub const DEFAULT: AbcParams = AbcParams {
+        buffer: 1.5,
+        margin: 1.0,
+        friction: 5.0,
+        buffered: [true, true, false],
+        insertion_depth: 0.1,
+    };
+
+    /// Checks δ, γ_b, insertion depth > 0 and finite (δ ≥ r_c is checked by [`AbcGeometry::new`]).
+    pub fn validate(&self) -> Result<(), Error> {
+        positive(self.buffer, "buffer")?;
+        crate::error::non_negative(self.margin, "margin")?;
+        positive(self.friction, "friction")?;
+        positive(self.insertion_depth, "insertion_depth")?;
+        Ok(())
+    }
+}
+
+impl Default for AbcParams {
+    fn default() -> Self {
+        AbcParams::DEFAULT
+    }
+}
+
+/// Averages of the core observables over the steps of a run, filled by
+/// [`AbcBox::step`]: the core IK stress, the measured core gradient, the core
+/// temperature and bead count.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct AbcAverages {
+    stress_sum: SymMat3,
+    fit: GradientFit,
+    kinetic_sum: f64,
+    beads_sum: f64,
+    samples: u64,
+}
+
+impl AbcAverages {
+    /// Number of samples (steps).
+    pub fn samples(&self) -> u64 {
+        self.samples
+    }
+
+    /// The mean Irving–Kirkwood stress of the core (zero without samples).
+    pub fn stress(&self) -> SymMat3 {
+        if self.samples == 0 {
+            return SymMat3::ZERO;
+        }
+        self.stress_sum * (1.0 / self.samples as f64)
+    }
+
+    /// The measured core velocity gradient G of v ≈ a + G(r − c), least squares over all
+    /// core beads of all samples; `None` without enough samples.
+    pub fn measured_gradient(&self) -> Option<Mat3> {
+        self.fit.gradient().map(mat3_from_rows)
+    }
+
+    /// The mean kinetic temperature of the core in its peculiar velocities,
+    /// k_BT = ⟨Σ u²⟩ / (3⟨N_core⟩).
+    pub fn temperature(&self) -> f64 {
+        if self.beads_sum == 0.0 {
+            return 0.0;
+        }
+        self.kinetic_sum / (3.0 * self.beads_sum)
+    }
+
+    /// The mean number of beads in the core.
+    pub fn core_beads(&self) -> f64 {
+        if self.samples == 0 {
+            return 0.0;
+        }
+        self.beads_sum / self.samples as f64
+    }
+}
+
+/// A DPD box under arbitrary boundary conditions (see the module docs): it owns a
+/// [`DpdBox`] with periodic faces and drives it with an imposed gradient L.
+pub struct AbcBox<S: Storage> {
+    dpd: DpdBox<S>,
+    params: AbcParams,
+    geometry: AbcGeometry,
+    flow: ImposedFlow,
+    /// Number of chains (free beads count as chains of one).
+    chains: usize,
+    /// Φ_out of the current gradient.
+    outflow: f64,
+    /// Chains owed to the outflow (fractional part carried between steps).
+    pending: f64,
+    reinserted: u64,
+}
+
+/// The most chains re-inserted in one step.
+pub const MAX_REINSERTIONS_PER_STEP: usize = 32;
+
+impl<S: Storage> AbcBox<S> {
+    /// Wraps a (built, equilibrated) periodic box: no Lees–Edwards, no open faces. The
+    /// imposed gradient starts at zero.
+    pub fn new(dpd: DpdBox<S>, params: AbcParams) -> Result<Self, Error> {
+        params.validate()?;
+        let b = dpd.boundary();
+        if b.kind() != BoundaryKind::Periodic || b.open() != [false; 3] || b.offset() != 0.0 {
+            return Err(Error::InvalidParameter {
+                name: "boundary",
+                reason: "the ABC needs a plainly periodic box (no Lees–Edwards, no open faces)",
+            });
+        }
+        let geometry = AbcGeometry::new(
+            b.lengths(),
+            params.buffered,
+            params.buffer,
+            params.margin,
+            dpd.params().rc,
+        )?;
+        let flow = ImposedFlow {
+            l: [[0.0; 3]; 3],
+            centre: geometry.centre(),
+        };
+        let mut dpd = dpd;
+        dpd.set_image_gradient([[0.0; 3]; 3])?;
+        let chains = (0..dpd.len() as u32)
+            .filter(|&id| dpd.chain_head(id) == Some(id))
+            .count();
+        Ok(AbcBox {
+            dpd,
+            params,
+            geometry,
+            flow,
+            chains,
+            outflow: 0.0,
+            pending: 0.0,
+            reinserted: 0,
+        })
+    }
+
+    /// The DPD box.
+    pub fn dpd(&self) -> &DpdBox<S> {
+        &self.dpd
+    }
+
+    /// The ABC parameters.
+    pub fn params(&self) -> &AbcParams {
+        &self.params
+    }
+
+    /// Core and buffer geometry.
+    pub fn geometry(&self) -> &AbcGeometry {
+        &self.geometry
+    }
+
+    /// The core region.
+    pub fn core(&self) -> Region {
+        self.geometry.core()
+    }
+
+    /// The imposed gradient L.
+    pub fn gradient(&self) -> Mat3 {
+        mat3_from_rows(self.flow.l)
+    }
+
+    /// Chains re-inserted so far.
+    pub fn reinsertions(&self) -> u64 {
+        self.reinserted
+    }
+
+    /// Sets the imposed gradient L (held until the next call). Errors, leaving the box
+    /// unchanged, on a non-finite L, on |tr L| > 1e-12 ‖L‖ (use the trace-free part), or
+    /// on a non-zero column d of an unbuffered direction d.
+    pub fn set_gradient(&mut self, l: &Mat3) -> Result<(), Error> {
+        let rows = mat3_to_rows(l);
+        let mut norm2 = 0.0;
+        for row in rows {
+            for x in row {
+                finite(x, "velocity gradient")?;
+                norm2 += x * x;
+            }
+        }
+        let tr = rows[0][0] + rows[1][1] + rows[2][2];
+        if libm::fabs(tr) > 1e-12 * libm::sqrt(norm2) {
+            return Err(Error::InvalidParameter {
+                name: "velocity gradient",
+                reason: "must be trace-free (incompressible)",
+            });
+        }
+        for d in 0..3 {
+            if !self.geometry.buffered()[d] && (0..3).any(|i| rows[i][d] != 0.0) {
+                return Err(Error::InvalidParameter {
+                    name: "velocity gradient",
+                    reason: "moves material across the faces of an unbuffered direction",
+                });
+            }
+        }
+        let simple_shear = (0..3).all(|i| (0..3).all(|j| (i, j) == (0, 1) || rows[i][j] == 0.0));
+        let b = self.dpd.boundary_mut();
+        if simple_shear && rows[0][1] != 0.0 {
+            // Simple shear (flow x, gradient y): true Lees–Edwards images, which move with
+            // the flow, so chains straddling the y faces are not torn.
+            b.set_image_gradient([[0.0; 3]; 3])?;
+            b.set_kind(BoundaryKind::LeesEdwards {
+                shear_rate: rows[0][1],
+            })?;
+        } else {
+            if b.kind() != BoundaryKind::Periodic {
+                b.set_kind(BoundaryKind::Periodic)?;
+                b.set_offset(0.0)?;
+            }
+            b.set_image_gradient(rows)?;
+        }
+        self.flow.l = rows;
+        self.outflow = outflow_flux(
+            &self.flow,
+            &self.geometry,
+            reinsertion_directions(&self.flow, &self.geometry),
+        );
+        Ok(())
+    }
+
+    /// One DPD step under the imposed gradient, adding the core observables to `avg`,
+    /// then the re-insertion of outflowing chains. Allocation-free. On error (a bond
+    /// reaching R₀, an unstable state) the box is left mid-step: restore a checkpoint.
+    pub fn step(&mut self, avg: &mut AbcAverages) -> Result<(), Error> {
+        let p = *self.dpd.params();
+        let drive = BufferDrive::new(
+            self.flow,
+            self.geometry,
+            self.params.friction,
+            p.kbt,
+            p.dt,
+            self.dpd.seed(),
+            self.dpd.step_count() + 1,
+        );
+        let mut ext = |id: u32, r: [f64; 3], v: [f64; 3]| drive.force(id, r, v);
+        let mut virial = CoreVirial::new(self.geometry);
+        self.dpd.step_with(&mut ext, &mut virial)?;
+        self.sample(&virial, avg);
+        self.reinsert()
+    }
+
+    /// `steps` steps of [`Self::step`].
+    pub fn run(&mut self, steps: u64, avg: &mut AbcAverages) -> Result<(), Error> {
+        for _ in 0..steps {
+            self.step(avg)?;
+        }
+        Ok(())
+    }
+
+    fn sample(&self, virial: &CoreVirial, avg: &mut AbcAverages) {
+        let core = self.geometry.core();
+        let c = self.flow.centre;
+        let [x, y, z] = self.dpd.positions();
+        let [vx, vy, vz] = self.dpd.velocities();
+        let mut k = SymMat3::ZERO;
+        let mut count = 0usize;
+        for s in 0..self.dpd.len() {
+            let r = [x[s], y[s], z[s]];
+            if !self.geometry.in_core(r) {
+                continue;
+            }
+            let v = [vx[s], vy[s], vz[s]];
+            let d = [r[0] - c[0], r[1] - c[1], r[2] - c[2]];
+            let v0 = self.flow.velocity_change(d);
+            let u = [v[0] - v0[0], v[1] - v0[1], v[2] - v0[2]];
+            k += SymMat3::outer(crate::tensor::Vec3::from_array(u));
+            avg.fit.add(d, v);
+            count += 1;
+        }
+        let inv_v = -1.0 / core.volume();
+        avg.stress_sum += (k + virial.pair + virial.bond) * inv_v;
+        avg.kinetic_sum += k.trace();
+        avg.beads_sum += count as f64;
+        avg.samples += 1;
+    }
+
+    /// Moves the chains the imposed outflow carries out in this step from the outflow
+    /// faces to flux-weighted random inflow points (module docs, step 3).
+    fn reinsert(&mut self) -> Result<(), Error> {
+        let dirs = reinsertion_directions(&self.flow, &self.geometry);
+        if !dirs.iter().any(|&d| d) || !(self.outflow > 0.0) {
+            return Ok(());
+        }
+        let volume = self.dpd.volume();
+        self.pending += self.chains as f64 / volume * self.outflow * self.dpd.params().dt;
+        let k = (libm::floor(self.pending) as usize).min(MAX_REINSERTIONS_PER_STEP);
+        if k == 0 {
+            return Ok(());
+        }
+        self.pending -= k as f64;
+        let lengths = self.geometry.lengths();
+        // The k chains nearest to their outflow faces (insertion into a sorted list).
+        let mut best = [(f64::INFINITY, u32::MAX, [0.0f64; 3]); MAX_REINSERTIONS_PER_STEP];
+        for id in 0..self.dpd.len() as u32 {
+            if self.dpd.chain_head(id) != Some(id) {
+                continue;
+            }
+            let Some((r_head, _)) = self.dpd.bead(id) else {
+                continue;
+            };
+            let mut sum = [0.0; 3];
+            let m = self.dpd.walk_chain(id, |_, rel| {
+                for d in 0..3 {
+                    sum[d] += rel[d];
+                }
+            });
+            let com: [f64; 3] =
+                core::array::from_fn(|d| wrap_into(r_head[d] + sum[d] / m as f64, lengths[d]));
+            let dist = outflow_distance(&self.flow, &self.geometry, dirs, com);
+            if dist < best[k - 1].0 {
+                let mut p = k - 1;
+                while p > 0 && best[p - 1].0 > dist {
+                    best[p] = best[p - 1];
+                    p -= 1;
+                }
+                best[p] = (dist, id, com);
+            }
+        }
+        let key = step_key(self.dpd.seed(), self.dpd.step_count(), INSERT_STREAM);
+        let buffered = self.geometry.buffered();
+        let depth = self.params.insertion_depth;
+        for &(dist, id, com) in &best[..k] {
+            if !dist.is_finite() {
+                continue;
+            }
+            let mut rng = CounterRng::new(key, id);
+            if let Some(p) = sample_inflow(&self.flow, &self.geometry, dirs, depth, &mut rng) {
+                let dr: [f64; 3] =
+                    core::array::from_fn(|d| if buffered[d] { p[d] - com[d] } else { 0.0 });
+                let dv = self.flow.velocity_change(dr);
+                self.dpd.translate_chain(id, dr, dv)?;
+                self.reinserted += 1;
+            }
+        }
+        Ok(())
+    }
+
+    /// Words (8 bytes) of the ABC part of a state.
+    const STATE_WORDS: usize = 2 + 4 + 3 + 9 + 2;
+
+    /// Bytes of a complete state (ABC and DPD box).
+    pub fn state_bytes(&self) -> usize {
+        8 * Self::STATE_WORDS + self.dpd.state_bytes()
+    }
+
+    /// Writes the complete state (ABC parameters, imposed gradient, counters, and the
+    /// whole DPD box) into `buf`; returns the bytes written.
+    pub fn save_state(&self, buf: &mut [u8]) -> Result<usize, Error> {
+        let needed = self.state_bytes();
+        let head = 8 * Self::STATE_WORDS;
+        if buf.len() < needed {
+            return Err(Error::BufferTooSmall {
+                needed,
+                given: buf.len(),
+            });
+        }
+        let (a, b) = buf.split_at_mut(head);
+        let mut w = StateWriter::new(a, head, TAG_ABC_BOX)?;
+        let p = &self.params;
+        w.f64(p.buffer);
+        w.f64(p.friction);
+        w.f64(p.insertion_depth);
+        w.f64(p.margin);
+        for o in p.buffered {
+            w.u64(o as u64);
+        }
+        for row in self.flow.l {
+            for x in row {
+                w.f64(x);
+            }
+        }
+        w.u64(self.reinserted);
+        w.f64(self.pending);
+        let n = w.finish();
+        Ok(n + self.dpd.save_state(b)?)
+    }
+
+    /// Restores a state written by [`Self::save_state`]; on error the box is unchanged.
+    pub fn restore_state(&mut self, buf: &[u8]) -> Result<(), Error> {
+        let head = 8 * Self::STATE_WORDS;
+        let mut r = StateReader::new(buf, TAG_ABC_BOX)?;
+        let buffer = r.f64()?;
+        let friction = r.f64()?;
+        let insertion_depth = r.f64()?;
+        let margin = r.f64()?;
+        let buffered = [r.u64()? != 0, r.u64()? != 0, r.u64()? != 0];
+        let mut l = [[0.0; 3]; 3];
+        for row in l.iter_mut() {
+            for x in row.iter_mut() {
+                *x = r.f64()?;
+            }
+        }
+        let reinserted = r.u64()?;
+        let pending = r.f64()?;
+        let params = AbcParams {
+            buffer,
+            margin,
+            friction,
+            buffered,
+            insertion_depth,
+        };
+        let bad = |_| Error::InvalidState {
+            reason: "invalid ABC parameters",
+        };
+        params.validate().map_err(bad)?;
+        let inner = &buf[head.min(buf.len())..];
+        let (lengths, rc) = DpdBox::<S>::peek_state(inner)?;
+        let geometry = AbcGeometry::new(lengths, buffered, buffer, margin, rc).map_err(bad)?;
+        if !(pending >= 0.0 && pending < MAX_REINSERTIONS_PER_STEP as f64 + 1.0) {
+            return Err(Error::InvalidState {
+                reason: "invalid ABC outflow count",
+            });
+        }
+
+        // The DPD box restores last: it checks everything before changing anything.
+        self.dpd.restore_state(inner)?;
+        self.params = params;
+        self.geometry = geometry;
+        self.flow = ImposedFlow {
+            l,
+            centre: geometry.centre(),
+        };
+        self.chains = (0..self.dpd.len() as u32)
+            .filter(|&id| self.dpd.chain_head(id) == Some(id))
+            .count();
+        self.outflow = outflow_flux(
+            &self.flow,
+            &self.geometry,
+            reinsertion_directions(&self.flow, &self.geometry),
+        );
+        self.pending = pending;
+        self.reinserted = reinserted;
+        Ok(())
+    }
+}
+
+impl<S: Storage> core::fmt::Debug for AbcBox<S> {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("AbcBox")
+            .field("dpd", &self.dpd)
+            .field("params", &self.params)
+            .field("gradient", &self.flow.l)
+            .field("reinserted", &self.reinserted)
+            .finish()
+    }
+}
+
+/// The imposed homogeneous flow v₀(r) = L·(r − c), `l[i][j]` = L_ij = ∂v_i/∂x_j.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ImposedFlow {
+    /// The velocity gradient L, row-major.
+    pub l: [[f64; 3]; 3],
+    /// The centre c of the box, where v₀ = 0.
+    pub centre: [f64; 3],
+}
+
+impl ImposedFlow {
+    /// v₀(r) = L·(r − c).
+    #[inline(always)]
+    pub fn velocity(&self, r: [f64; 3]) -> [f64; 3] {
+        let x = [
+            r[0] - self.centre[0],
+            r[1] - self.centre[1],
+            r[2] - self.centre[2],
+        ];
+        mat_vec(&self.l, x)
+    }
+
+    /// The velocity change L·dr of a displacement dr.
+    #[inline(always)]
+    pub fn velocity_change(&self, dr: [f64; 3]) -> [f64; 3] {
+        mat_vec(&self.l, dr)
+    }
+}
+
+#[inline(always)]
+fn mat_vec(l: &[[f64; 3]; 3], x: [f64; 3]) -> [f64; 3] {
+    [
+        l[0][0] * x[0] + l[0][1] * x[1] + l[0][2] * x[2],
+        l[1][0] * x[0] + l[1][1] * x[1] + l[1][2] * x[2],
+        l[2][0] * x[0] + l[2][1] * x[1] + l[2][2] * x[2],
+    ]
+}
+
+/// Where the core and the buffer shell of an ABC box lie: box [0, L_x) × [0, L_y) ×
+/// [0, L_z); in each *buffered* direction d a driven shell of thickness δ next to both
+/// d faces, then a free layer of thickness m (the margin, unmeasured: there the
+/// temperature and shear rate still adjust to the driven shell); the core, where the
+/// stress and the gradient are measured, is the rest, [δ + m, L_d − δ − m) in buffered
+/// directions and the whole length in the others.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AbcGeometry {
+    lengths: [f64; 3],
+    buffered: [bool; 3],
+    delta: f64,
+    margin: f64,
+}
+
+impl AbcGeometry {
+    /// Box edges `lengths`, buffered directions `buffered`, buffer thickness `delta`
+    /// (≥ `rc`, the DPD cut-off, so that no free bead interacts across a face) and margin
+    /// `margin` ≥ 0; each buffered edge must leave a core of at least `rc`:
+    /// L_d ≥ 2(δ + m) + r_c.
+    pub fn new(
+        lengths: [f64; 3],
+        buffered: [bool; 3],
+        delta: f64,
+        margin: f64,
+        rc: f64,
+    ) -> Result<Self, Error> {
+        positive(rc, "rc")?;
+        for l in lengths {
+            positive(l, "box length")?;
+        }
+        positive(delta, "buffer thickness")?;
+        crate::error::non_negative(margin, "margin")?;
+        if delta < rc {
+            return Err(Error::InvalidParameter {
+                name: "buffer thickness",
+                reason: "must be at least r_c",
+            });
+        }
+        for d in 0..3 {
+            if buffered[d] && lengths[d] < 2.0 * (delta + margin) + rc {
+                return Err(Error::InvalidParameter {
+                    name: "box length",
+                    reason: "a buffered edge must be at least 2 (delta + margin) + r_c",
+                });
+            }
+        }
+        Ok(AbcGeometry {
+            lengths,
+            buffered,
+            delta,
+            margin,
+        })
+    }
+
+    /// Box edges.
+    #[inline]
+    pub fn lengths(&self) -> [f64; 3] {
+        self.lengths
+    }
+
+    /// Buffered directions.
+    #[inline]
+    pub fn buffered(&self) -> [bool; 3] {
+        self.buffered
+    }
+
+    /// Buffer thickness δ.
+    #[inline]
+    pub fn delta(&self) -> f64 {
+        self.delta
+    }
+
+    /// Margin m between the buffer and the core.
+    #[inline]
+    pub fn margin(&self) -> f64 {
+        self.margin
+    }
+
+    /// The box centre c = L/2.
+    #[inline]
+    pub fn centre(&self) -> [f64; 3] {
+        [
+            0.5 * self.lengths[0],
+            0.5 * self.lengths[1],
+            0.5 * self.lengths[2],
+        ]
+    }
+
+    /// The core region.
+    pub fn core(&self) -> Region {
+        let mut lo = [0.0; 3];
+        let mut hi = self.lengths;
+        for d in 0..3 {
+            if self.buffered[d] {
+                lo[d] = self.delta + self.margin;
+                hi[d] = self.lengths[d] - self.delta - self.margin;
+            }
+        }
+        Region { lo, hi }
+    }
+
+    /// `true` if a position lies in the core: δ + m ≤ r_d < L_d − δ − m in every buffered
+    /// direction d (the unbuffered directions are periodic and span the whole core, so
+    /// an unwrapped image position counts as in the core there).
+    #[inline(always)]
+    pub fn in_core(&self, r: [f64; 3]) -> bool {
+        let e = self.delta + self.margin;
+        (0..3).all(|d| !self.buffered[d] || (r[d] >= e && r[d] < self.lengths[d] - e))
+    }
+
+    /// `true` if a (wrapped) position lies in the buffer shell.
+    #[inline(always)]
+    pub fn in_buffer(&self, r: [f64; 3]) -> bool {
+        (0..3).any(|d| {
+            self.buffered[d] && (r[d] < self.delta || r[d] >= self.lengths[d] - self.delta)
+        })
+    }
+}
+
+/// The buffer drive: a local Langevin (DPD-like) friction toward the imposed velocity
+/// with its matching noise, on buffer beads only,
+///
+/// F_i = −γ_b (ṽ_i − v₀(r_i)) + √(2γ_b k_BT/Δt) ξ_i,   ⟨ξ⟩ = 0, ⟨ξ²⟩ = 1,
+///
+/// ξ uniform on [−√3, √3) from a counter-based hash of (seed, step, bead id, component),
+/// so the force is a pure function of the state and the step (fluctuation–dissipation
+/// as for the DPD pair thermostat, Español & Warren 1995).
+#[derive(Debug, Clone, Copy)]
+pub struct BufferDrive {
+    /// The imposed flow.
+    pub flow: ImposedFlow,
+    /// The geometry (which beads are in the buffer).
+    pub geometry: AbcGeometry,
+    /// Friction γ_b.
+    pub friction: f64,
+    /// Noise amplitude √(2γ_b k_BT/Δt).
+    pub noise: f64,
+    /// The per-step key of the noise.
+    pub key: u64,
+}
+
+impl BufferDrive {
+    /// The drive of time step `step` (the step whose forces are being evaluated).
+    pub fn new(
+        flow: ImposedFlow,
+        geometry: AbcGeometry,
+        friction: f64,
+        kbt: f64,
+        dt: f64,
+        seed: u64,
+        step: u64,
+    ) -> Self {
+        BufferDrive {
+            flow,
+            geometry,
+            friction,
+            noise: libm::sqrt(2.0 * friction * kbt / dt),
+            key: crate::rng::step_key(seed, step, NOISE_STREAM),
+        }
+    }
+
+    /// The force on bead `id` at `r` with (predicted) velocity `v`; zero in the core.
+    #[inline(always)]
+    pub fn force(&self, id: u32, r: [f64; 3], v: [f64; 3]) -> [f64; 3] {
+        if !self.geometry.in_buffer(r) {
+            return [0.0; 3];
+        }
+        let v0 = self.flow.velocity(r);
+        const S3: f64 = 1.732_050_807_568_877_2;
+        let mut f = [0.0; 3];
+        for (c, fc) in f.iter_mut().enumerate() {
+            let h =
+                crate::rng::mix64(((id as u64) << 2 | c as u64).wrapping_mul(GOLDEN) ^ self.key);
+            let xi = S3 * (2.0 * crate::rng::unit_f64(h) - 1.0);
+            *fc = -self.friction * (v[c] - v0[c]) + self.noise * xi;
+        }
+        f
+    }
+}
+
+/// Stream of [`crate::rng::step_key`] used by the buffer noise (the pair noise uses 0).
+const NOISE_STREAM: u32 = 0xABC0;
+/// Stream of the re-insertion draws.
+const INSERT_STREAM: u32 = 0xABC1;
+/// Golden-ratio increment (spreads counters before mixing).
+const GOLDEN: u64 = 0x9E37_79B9_7F4A_7C15;
+
+/// The virial of the core: each pair or bond counts half for each of its beads in the
+/// core (the two-point form of the IK volume average, unbiased for a homogeneous fluid).
+/// Unlike a plain box region it treats the periodic unbuffered directions as spanning
+/// the core, so pairs across those faces count fully.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CoreVirial {
+    /// The geometry.
+    pub geometry: AbcGeometry,
+    /// Σ over DPD pairs (weighted).
+    pub pair: SymMat3,
+    /// Σ over FENE bonds (weighted).
+    pub bond: SymMat3,
+}
+
+impl CoreVirial {
+    /// An empty accumulator.
+    pub fn new(geometry: AbcGeometry) -> Self {
+        CoreVirial {
+            geometry,
+            pair: SymMat3::ZERO,
+            bond: SymMat3::ZERO,
+        }
+    }
+
+    #[inline(always)]
+    fn add(acc: &mut SymMat3, w: f64, d: [f64; 3], f: [f64; 3]) {
+        acc.xx += w * d[0] * f[0];
+        acc.xy += w * 0.5 * (d[0] * f[1] + d[1] * f[0]);
+        acc.xz += w * 0.5 * (d[0] * f[2] + d[2] * f[0]);
+        acc.yy += w * d[1] * f[1];
+        acc.yz += w * 0.5 * (d[1] * f[2] + d[2] * f[1]);
+        acc.zz += w * d[2] * f[2];
+    }
+
+    #[inline(always)]
+    fn weight(&self, ri: [f64; 3], d: [f64; 3]) -> f64 {
+        let rj = [ri[0] - d[0], ri[1] - d[1], ri[2] - d[2]];
+        0.5 * (self.geometry.in_core(ri) as u8 as f64 + self.geometry.in_core(rj) as u8 as f64)
+    }
+}
+
+impl VirialSink for CoreVirial {
+    #[inline(always)]
+    fn pair(&mut self, ri: [f64; 3], d: [f64; 3], f: [f64; 3]) {
+        let w = self.weight(ri, d);
+        if w > 0.0 {
+            Self::add(&mut self.pair, w, d, f);
+        }
+    }
+    #[inline(always)]
+    fn bond(&mut self, ri: [f64; 3], d: [f64; 3], f: [f64; 3]) {
+        let w = self.weight(ri, d);
+        if w > 0.0 {
+            Self::add(&mut self.bond, w, d, f);
+        }
+    }
+}
+
+/// Least-squares fit of bead velocities against position, v ≈ a + G (r − c), accumulated
+/// over beads and samples: G = (Σ v x̃ᵀ)(Σ x̃ x̃ᵀ)⁻¹ with x̃ = (1, r − c) (ordinary least
+/// squares, normal equations).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct GradientFit {
+    xx: [[f64; 4]; 4],
+    vx: [[f64; 4]; 3],
+}
+
+impl GradientFit {
+    /// Adds one bead at offset `x` = r − c with velocity `v`.
+    #[inline(always)]
+    pub fn add(&mut self, x: [f64; 3], v: [f64; 3]) {
+        let xt = [1.0, x[0], x[1], x[2]];
+        for a in 0..4 {
+            for b in a..4 {
+                self.xx[a][b] += xt[a] * xt[b];
+            }
+            for (c, vc) in v.iter().enumerate() {
+                self.vx[c][a] += vc * xt[a];
+            }
+        }
+    }
+
+    /// Number of beads added.
+    pub fn count(&self) -> f64 {
+        self.xx[0][0]
+    }
+
+    /// The fitted gradient G (row-major), or `None` if the positions do not span three
+    /// dimensions.
+    pub fn gradient(&self) -> Option<[[f64; 3]; 3]> {
+        // Solve (Σ x̃x̃ᵀ) gᵢ = Σ vᵢ x̃ for each velocity component i (symmetric system).
+        let mut m = [[0.0; 4]; 4];
+        for a in 0..4 {
+            for b in 0..4 {
+                m[a][b] = if a <= b { self.xx[a][b] } else { self.xx[b][a] };
+            }
+        }
+        let mut g = [[0.0; 3]; 3];
+        for (i, row) in g.iter_mut().enumerate() {
+            let sol = solve4(m, self.vx[i])?;
+            row.copy_from_slice(&sol[1..4]);
+        }
+        Some(g)
+    }
+}
+
+/// Gaussian elimination with partial pivoting of a 4×4 system.
+fn solve4(mut m: [[f64; 4]; 4], mut b: [f64; 4]) -> Option<[f64; 4]> {
+    let scale = libm::fabs(m[0][0]).max(1.0);
+    for k in 0..4 {
+        let p = (k..4).max_by(|&i, &j| libm::fabs(m[i][k]).total_cmp(&libm::fabs(m[j][k])))?;
+        if !(libm::fabs(m[p][k]) > 1e-12 * scale) {
+            return None;
+        }
+        m.swap(k, p);
+        b.swap(k, p);
+        for i in k + 1..4 {
+            let f = m[i][k] / m[k][k];
+            for j in k..4 {
+                m[i][j] -= f * m[k][j];
+            }
+            b[i] -= f * b[k];
+        }
+    }
+    let mut x = [0.0; 4];
+    for k in (0..4).rev() {
+        let mut s = b[k];
+        for j in k + 1..4 {
+            s -= m[k][j] * x[j];
+        }
+        x[k] = s / m[k][k];
+    }
+    Some(x)
+}
+
+/// The directions whose material is re-inserted: buffered d with L_dd ≠ 0 (there the
+/// periodic map would carry outflowing material into an outflow region again). In the
+/// others (L_dd = 0: shear, rotation) the imposed normal velocity is the same on both
+/// d faces, so plain periodic wrapping with the velocity shift L·(L_d ê_d) is already
+/// the mass-conserving re-insertion.
+#[inline]
+pub fn reinsertion_directions(flow: &ImposedFlow, geometry: &AbcGeometry) -> [bool; 3] {
+    let b = geometry.buffered();
+    core::array::from_fn(|d| b[d] && flow.l[d][d] != 0.0)
+}
+
+/// The distance from `com` to the face of a re-insertion direction toward which v₀
+/// carries it (the upper d face if v₀_d > 0, the lower one if v₀_d < 0), the smallest
+/// over those directions; ∞ if v₀ carries it toward none.
+#[inline]
+pub fn outflow_distance(
+    flow: &ImposedFlow,
+    geometry: &AbcGeometry,
+    dirs: [bool; 3],
+    com: [f64; 3],
+) -> f64 {
+    let v0 = flow.velocity(com);
+    let l = geometry.lengths();
+    let mut best = f64::INFINITY;
+    for d in 0..3 {
+        if !dirs[d] {
+            continue;
+        }
+        if v0[d] > 0.0 {
+            best = best.min(l[d] - com[d]);
+        } else if v0[d] < 0.0 {
+            best = best.min(com[d]);
+        }
+    }
+    best
+}
+
+/// The imposed outflow Φ_out = Σ ∫ (v₀·n̂_out)⁺ dA over the faces of the directions
+/// `dirs` (a 64 × 64 midpoint rule per face: exact where v₀·n̂ does not change sign on a
+/// face, as in pure extension).
+pub fn outflow_flux(flow: &ImposedFlow, geometry: &AbcGeometry, dirs: [bool; 3]) -> f64 {
+    const Q: usize = 64;
+    let l = geometry.lengths();
+    let mut total = 0.0;
+    for d in 0..3 {
+        if !dirs[d] {
+            continue;
+        }
+        let (e1, e2) = ((d + 1) % 3, (d + 2) % 3);
+        let da = l[e1] * l[e2] / (Q * Q) as f64;
+        for upper in [false, true] {
+            for a in 0..Q {
+                for b in 0..Q {
+                    let mut p = [0.0; 3];
+                    p[d] = if upper { l[d] } else { 0.0 };
+                    p[e1] = (a as f64 + 0.5) * l[e1] / Q as f64;
+                    p[e2] = (b as f64 + 0.5) * l[e2] / Q as f64;
+                    let v = flow.velocity(p)[d];
+                    let out = if upper { v } else { -v };
+                    if out > 0.0 {
+                        total += out * da;
+                    }
+                }
+            }
+        }
+    }
+    total
+}
+
+/// Draws a re-insertion point on the inflow parts of the faces of the re-insertion
+/// directions `dirs`, with probability density ∝ the inflow flux v₀·n̂_in (rejection
+/// sampling: a face by its area, a point uniformly on it, accepted with probability
+/// (v₀·n̂_in)⁺ / max), at a uniform depth in [0, `depth`) inside the face. `None` if
+/// there is no inflow (then nothing flows out either).
+pub fn sample_inflow(
+    flow: &ImposedFlow,
+    geometry: &AbcGeometry,
+    dirs: [bool; 3],
+    depth: f64,
+    rng: &mut CounterRng,
+) -> Option<[f64; 3]> {
+    let l = geometry.lengths();
+    // The largest inflow flux density: v₀·n̂ is linear on a face, so at a corner.
+    let mut phi_max: f64 = 0.0;
+    let mut area_total = 0.0;
+    for d in 0..3 {
+        if !dirs[d] {
+            continue;
+        }
+        area_total += 2.0 * l[(d + 1) % 3] * l[(d + 2) % 3];
+        for corner in 0..8u32 {
+            let p: [f64; 3] =
+                core::array::from_fn(|e| if corner >> e & 1 == 1 { l[e] } else { 0.0 });
+            let v = flow.velocity(p)[d];
+            // Inward normal +ê_d on the lower face (p_d = 0), −ê_d on the upper one.
+            phi_max = phi_max.max(if p[d] == 0.0 { v } else { -v });
+        }
+    }
+    if !(phi_max > 0.0) || !(area_total > 0.0) {
+        return None;
+    }
+    for _ in 0..MAX_INSERTION_TRIES {
+        // A face, by area.
+        let mut pick = rng.uniform() * area_total;
+        let mut face = None;
+        for d in 0..3 {
+            if !dirs[d] {
+                continue;
+            }
+            let a = l[(d + 1) % 3] * l[(d + 2) % 3];
+            for upper in [false, true] {
+                if face.is_none() && pick < a {
+                    face = Some((d, upper));
+                }
+                pick -= a;
+            }
+        }
+        let (d, upper) = face.unwrap_or((0, true));
+        let mut p: [f64; 3] = core::array::from_fn(|e| rng.uniform() * l[e]);
+        p[d] = if upper { l[d] } else { 0.0 };
+        let v = flow.velocity(p)[d];
+        let phi = if upper { -v } else { v };
+        let accept = rng.uniform() * phi_max;
+        if phi > accept {
+            let s = rng.uniform() * depth;
+            p[d] = if upper { l[d] - s } else { s };
+            if p[d] >= l[d] {
+                p[d] = 0.0;
+            }
+            return Some(p);
+        }
+    }
+    None
+}
+
+/// Rejection-sampling tries before giving up (the acceptance rate is the mean inflow
+/// flux over its maximum, a sizeable fraction for a linear field).
+const MAX_INSERTION_TRIES: usize = 10_000;
