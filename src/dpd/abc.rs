@@ -60,6 +60,14 @@
 //!   use G.
 //! - Rigid rotation needs a centripetal pressure gradient ρω²r that a periodic box
 //!   cannot hold; the buffer friction absorbs it, which is small for ωL ≪ c_s.
+//! - Image positions do not move (except for simple shear, flow x and gradient y, which
+//!   uses true Lees–Edwards images, [`AbcBox::set_gradient`]). So a bond straddling a
+//!   face of a direction d with L·ê_d ≠ 0 is stretched at the rate |L·L_d ê_d| while the
+//!   buffer holds its two beads at their own v₀: chains in the general scheme need
+//!   |L| L_d well below the velocity a FENE bond can resist against the buffer friction
+//!   (measured: an N = 8 melt in a 10 r_c box lost a bond, `BondOverstretched`, at
+//!   |L·s| = 10; mixed flows of rate 0.2–0.5 in an 8 r_c box run). Single-bead fluids
+//!   have no such limit.
 //! - Re-inserted chains keep the forces of their old neighbourhood for one half step.
 //! - With inertia the core of an extensional or rotational flow is not at uniform
 //!   pressure (Bernoulli: Δp ≈ ρε̇²R²/2 across a core of half-width R; for the standard
@@ -261,7 +269,9 @@ impl<S: Storage> AbcBox<S> {
         self.reinserted
     }
 
-    /// Sets the imposed gradient L (held until the next call). Errors, leaving the box
+    /// Sets the imposed gradient L (held until the next call). Simple shear
+    /// (L = γ̇ ê_x ê_yᵀ) uses true Lees–Edwards images; any other L the generalised
+    /// velocity shift and re-insertion (module docs). Errors, leaving the box
     /// unchanged, on a non-finite L, on |tr L| > 1e-12 ‖L‖ (use the trace-free part), or
     /// on a non-zero column d of an unbuffered direction d.
     pub fn set_gradient(&mut self, l: &Mat3) -> Result<(), Error> {
@@ -1037,3 +1047,126 @@ pub fn sample_inflow(
 /// Rejection-sampling tries before giving up (the acceptance rate is the mean inflow
 /// flux over its maximum, a sizeable fraction for a linear field).
 const MAX_INSERTION_TRIES: usize = 10_000;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn geometry() -> AbcGeometry {
+        AbcGeometry::new([10.0, 8.0, 3.0], [true, true, false], 1.5, 1.0, 1.0).unwrap()
+    }
+
+    fn flow(l: [[f64; 3]; 3]) -> ImposedFlow {
+        ImposedFlow {
+            l,
+            centre: geometry().centre(),
+        }
+    }
+
+    #[test]
+    fn least_squares_gradient_is_exact_for_a_linear_field() {
+        // v = a + G x on a 3-D grid: the normal equations reproduce G to round-off.
+        let g = [[0.1, 1.2, -0.3], [0.4, -0.1, 0.2], [0.0, 0.5, 0.0]];
+        let a = [0.3, -0.2, 0.1];
+        let mut fit = GradientFit::default();
+        for i in 0..5 {
+            for j in 0..4 {
+                for k in 0..3 {
+                    let x = [i as f64 - 2.1, j as f64 * 0.7 - 1.0, k as f64 * 0.9];
+                    let v: [f64; 3] = core::array::from_fn(|c| {
+                        a[c] + (0..3).map(|d| g[c][d] * x[d]).sum::<f64>()
+                    });
+                    fit.add(x, v);
+                }
+            }
+        }
+        let got = fit.gradient().unwrap();
+        for i in 0..3 {
+            for j in 0..3 {
+                assert!((got[i][j] - g[i][j]).abs() < 1e-12, "({i},{j})");
+            }
+        }
+        assert_eq!(fit.count(), 60.0);
+        // Degenerate data (all points on a plane) is not a gradient.
+        let mut flat = GradientFit::default();
+        for i in 0..5 {
+            flat.add([i as f64, 2.0 * i as f64, 0.0], [0.0; 3]);
+        }
+        assert!(flat.gradient().is_none());
+    }
+
+    #[test]
+    fn outflow_of_planar_extension_is_exact() {
+        // v_x = ε̇ (x − c_x): Φ_out = 2 · ε̇ L_x/2 · L_y L_z through the two x faces.
+        let ed = 0.3;
+        let f = flow([[ed, 0.0, 0.0], [0.0, -ed, 0.0], [0.0; 3]]);
+        let dirs = reinsertion_directions(&f, &geometry());
+        assert_eq!(dirs, [true, true, false]);
+        let phi = outflow_flux(&f, &geometry(), dirs);
+        assert!((phi - 2.0 * ed * 5.0 * 8.0 * 3.0).abs() < 1e-9, "{phi}");
+        // Simple shear and rotation re-insert nothing (periodic wrap is enough).
+        let shear = flow([[0.0, 1.0, 0.0], [0.0; 3], [0.0; 3]]);
+        assert_eq!(reinsertion_directions(&shear, &geometry()), [false; 3]);
+        let rot = flow([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0; 3]]);
+        assert_eq!(reinsertion_directions(&rot, &geometry()), [false; 3]);
+    }
+
+    #[test]
+    fn inflow_points_are_flux_weighted() {
+        // Planar extension: inflow only through the y faces, uniformly along them.
+        let ed = 0.3;
+        let f = flow([[ed, 0.0, 0.0], [0.0, -ed, 0.0], [0.0; 3]]);
+        let dirs = reinsertion_directions(&f, &geometry());
+        let mut rng = CounterRng::new(1, 2);
+        let n = 4000;
+        let mut mean_x = 0.0;
+        let mut upper = 0;
+        for _ in 0..n {
+            let p = sample_inflow(&f, &geometry(), dirs, 0.1, &mut rng).unwrap();
+            assert!(p[1] < 0.1 || p[1] > 7.9, "not on a y face: {p:?}");
+            assert!((0.0..10.0).contains(&p[0]) && (0.0..3.0).contains(&p[2]));
+            mean_x += p[0] / n as f64;
+            upper += (p[1] > 4.0) as usize;
+        }
+        // Uniform in x: mean 5 ± 3 standard errors (σ = 10/√12).
+        assert!((mean_x - 5.0).abs() < 3.0 * 10.0 / 12f64.sqrt() / (n as f64).sqrt());
+        // Both y faces equally: binomial, 3 standard errors.
+        assert!(((upper as f64) - n as f64 / 2.0).abs() < 3.0 * (n as f64 / 4.0).sqrt());
+        // No flow, no inflow.
+        let none = flow([[0.0; 3]; 3]);
+        assert!(sample_inflow(&none, &geometry(), [true, true, false], 0.1, &mut rng).is_none());
+    }
+
+    #[test]
+    fn buffer_drive_acts_in_the_buffer_only_and_pulls_toward_v0() {
+        let f = flow([[0.0, 0.5, 0.0], [0.0; 3], [0.0; 3]]);
+        let d = BufferDrive::new(f, geometry(), 5.0, 1.0, 0.01, 7, 3);
+        assert_eq!(d.force(0, [5.0, 4.0, 1.0], [1.0, 2.0, 3.0]), [0.0; 3]);
+        // Mean over many beads at one buffer point: −γ_b (v − v₀) (the noise averages out).
+        let r = [5.0, 0.5, 1.0];
+        let v0 = f.velocity(r);
+        let v = [v0[0] + 1.0, v0[1], v0[2]];
+        let n = 20_000;
+        let mut mean = 0.0;
+        for id in 0..n {
+            mean += d.force(id, r, v)[0] / n as f64;
+        }
+        let noise_se = d.noise / (n as f64).sqrt();
+        assert!((mean + 5.0).abs() < 4.0 * noise_se, "{mean}");
+    }
+
+    #[test]
+    fn geometry_is_validated() {
+        assert!(AbcGeometry::new([10.0, 10.0, 3.0], [true, true, false], 0.5, 0.0, 1.0).is_err());
+        assert!(AbcGeometry::new([5.0, 10.0, 3.0], [true, true, false], 1.5, 1.0, 1.0).is_err());
+        assert!(AbcGeometry::new([10.0, 10.0, 3.0], [true, true, false], 1.5, -1.0, 1.0).is_err());
+        let g = geometry();
+        let c = g.core();
+        assert_eq!((c.lo, c.hi), ([2.5, 2.5, 0.0], [7.5, 5.5, 3.0]));
+        assert!(
+            g.in_core([3.0, 3.0, 4.5]),
+            "z is periodic: an image position is in the core"
+        );
+        assert!(g.in_buffer([1.0, 4.0, 1.0]) && !g.in_buffer([2.0, 4.0, 1.0]));
+    }
+}
