@@ -1,9 +1,19 @@
 //! Rheology: the Carreau–Yasuda model and fit, the virtual rheometer, G(t).
+//!
+//! - [`carreau_yasuda`] — eq. 1, its parameter derivatives and a weighted, bounded
+//!   Levenberg–Marquardt fit (no_std, no allocation);
+//! - [`correlator`] — a fixed-memory multiple-tau time correlator;
+//! - [`relaxation`] — G(t) from the equilibrium stress autocorrelation, a discrete
+//!   Maxwell spectrum fitted to it (NNLS), G′(ω), G″(ω), crossover and η₀ = ∫G dt.
 
 // Index loops read like the linear algebra they implement.
 #![allow(clippy::needless_range_loop)]
 
 pub mod carreau_yasuda;
+pub mod correlator;
 mod dense;
+pub mod relaxation;
 
 pub use carreau_yasuda::{CarreauYasuda, CyFit};
+pub use correlator::MultipleTau;
+pub use relaxation::{MaxwellSpectrum, StressAutocorrelation};
