@@ -1,0 +1,109 @@
+//! Time stepping: symplectic (semi-implicit) Euler,
+//!
+//! vⁿ⁺¹ = vⁿ + Δt aⁿ,   xⁿ⁺¹ = xⁿ + Δt vⁿ⁺¹ (+ the optional shifting δx, with v
+//! corrected to first order, v ← v + ∇v·δx),
+//!
+//! with aⁿ from the state prepared at tⁿ, and the stable step
+//!
+//! Δt = min(cfl · h/(c + |v|_max), viscous_number · h² ρ₀/η_max, force_number · √(h/|a|_max))
+//!
+//! (Morris, Fox & Zhu 1997, eqs. 24–25; Monaghan 1992), where |a|_max is that of the
+//! previous step. A step is split so that a coupling can act in the middle:
+//! [`Sph::prepare`] → read [`Sph::velocity_gradients`] → fill the extra stress →
+//! [`Sph::advance`].
+
+use super::particles::{Sph, FLUID};
+use crate::error::{positive, Error};
+
+impl<'a> Sph<'a> {
+    /// Builds the stencils and computes density, pressure, the walls' Adami state, the
+    /// corrected velocity gradients and the viscosities at the current positions and
+    /// velocities. Errors: stencil capacity exceeded, unstable walls.
+    pub fn prepare(&mut self) -> Result<(), Error> {
+        self.prepared = false;
+        self.build_stencils()?;
+        self.compute_density();
+        self.update_walls()?;
+        self.compute_gradients();
+        self.prepared = true;
+        Ok(())
+    }
+
+    /// The stable time step of the prepared state (see the module docs).
+    pub fn stable_dt(&self) -> f64 {
+        let p = &self.params;
+        let h = p.kernel.h();
+        let (mut v_max, mut eta_max) = (0.0f64, 0.0f64);
+        for i in 0..self.n {
+            if self.kind[i] == FLUID {
+                v_max = v_max.max(self.vel[i].length());
+                eta_max = eta_max.max(self.eta[i]);
+            }
+        }
+        let mut dt = p.cfl * h / (p.sound_speed + v_max);
+        if eta_max > 0.0 {
+            dt = dt.min(p.viscous_number * h * h * p.rho0 / eta_max);
+        }
+        if self.max_acc > 0.0 {
+            dt = dt.min(p.force_number * libm::sqrt(h / self.max_acc));
+        }
+        dt
+    }
+
+    /// Advances by `dt` (> 0) with the extra stress as set: forces from the prepared
+    /// state (prepared now if it is not), then the symplectic Euler update. On error
+    /// positions and velocities are unchanged.
+    pub fn advance(&mut self, dt: f64) -> Result<(), Error> {
+        positive(dt, "dt")?;
+        if !self.prepared {
+            self.prepare()?;
+        }
+        self.extrapolate_wall_stress();
+        self.compute_forces()?;
+        let shifting = self.params.shifting > 0.0;
+        let domain = self.params.domain;
+        // Check, then commit: a particle leaving a non-periodic box is an error.
+        for i in 0..self.n {
+            if self.kind[i] != FLUID {
+                continue;
+            }
+            let v = self.vel[i] + dt * self.acc[i];
+            let mut x = self.pos[i] + dt * v;
+            if shifting {
+                x += self.shift(i);
+            }
+            if !domain.contains(domain.wrap(x)) || !x.is_finite() {
+                return Err(Error::Unstable {
+                    what: "a fluid particle left the domain",
+                });
+            }
+        }
+        // The shift reads only the stencil (not positions), so commit in place.
+        for i in 0..self.n {
+            if self.kind[i] != FLUID {
+                continue;
+            }
+            let mut v = self.vel[i] + dt * self.acc[i];
+            let mut x = self.pos[i] + dt * v;
+            if shifting {
+                let dx = self.shift(i);
+                x += dx;
+                v += self.grad_v[i] * dx;
+            }
+            self.pos[i] = domain.wrap(x);
+            self.vel[i] = v;
+        }
+        self.prepared = false;
+        self.time += dt;
+        Ok(())
+    }
+
+    /// One full step with the stable time step and τ_p as it is: [`Sph::prepare`], then
+    /// [`Sph::advance`]. Returns Δt.
+    pub fn step(&mut self) -> Result<f64, Error> {
+        self.prepare()?;
+        let dt = self.stable_dt();
+        self.advance(dt)?;
+        Ok(dt)
+    }
+}

@@ -1,0 +1,174 @@
+//! Solid walls and bodies: Adami, Hu & Adams, J. Comput. Phys. 231 (2012) 7057.
+//!
+//! Walls and bodies are layers of fixed dummy particles (at least one kernel support
+//! thick). Each step every wall particle w takes, from its fluid neighbours f,
+//!
+//! - the Shepard-averaged fluid velocity ṽ_w = Σ v_f W_wf / Σ W_wf, and the ghost
+//!   velocity 2 v_wall − ṽ_w for the viscous and gradient sums (no slip);
+//! - the pressure p_w = [Σ p_f W_wf + Σ (g_f − a_w)·r_wf ρ_f W_wf] / Σ W_wf
+//!   (r_wf = x_w − x_f, static walls a_w = 0) and from it the density by the inverse
+//!   equation of state;
+//! - the extra stress τ_w = Σ τ_f W_wf / Σ W_wf (a zero-gradient extrapolation, so τ_p
+//!   enters the wall pairs of the stress divergence).
+//!
+//! [`Solid`] describes the regions the dummy particles fill, for the check that no fluid
+//! particle starts inside a wall; [`disk_lattice`] and [`plate_lattice`] generate dummy
+//! positions on the fluid's lattice.
+
+use super::domain::Domain;
+use super::particles::{Sph, FLUID, WALL};
+use crate::error::{finite, positive, Error};
+use glam::DVec2;
+
+/// A solid region (where fluid particles may not be).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Solid {
+    /// Everything with y < this value (a lower plate).
+    Below(f64),
+    /// Everything with y > this value (an upper plate).
+    Above(f64),
+    /// A disk (a cylinder of the 2D flow), minimum image in periodic directions.
+    Disk {
+        /// Centre.
+        centre: DVec2,
+        /// Radius (> 0).
+        radius: f64,
+    },
+}
+
+impl Solid {
+    /// Checks the parameters (finite; radius > 0).
+    pub fn validate(&self) -> Result<(), Error> {
+        match *self {
+            Solid::Below(y) | Solid::Above(y) => finite(y, "wall position").map(|_| ()),
+            Solid::Disk { centre, radius } => {
+                if !centre.is_finite() {
+                    return Err(Error::NonFinite {
+                        what: "disk centre",
+                    });
+                }
+                positive(radius, "radius").map(|_| ())
+            }
+        }
+    }
+
+    /// `true` if `x` lies strictly inside the solid.
+    #[inline]
+    pub fn contains(&self, domain: &Domain, x: DVec2) -> bool {
+        match *self {
+            Solid::Below(y) => x.y < y,
+            Solid::Above(y) => x.y > y,
+            Solid::Disk { centre, radius } => {
+                domain.min_image(x - centre).length_squared() < radius * radius
+            }
+        }
+    }
+}
+
+/// Lattice points (spacing `dx`, offset ½dx from `origin`, i.e. `origin + (i + ½, j + ½) dx`)
+/// inside a disk of `radius` about `centre` and at most `thickness` below its surface:
+/// the dummy particles of a cylinder on the fluid's lattice.
+pub fn disk_lattice(
+    origin: DVec2,
+    dx: f64,
+    centre: DVec2,
+    radius: f64,
+    thickness: f64,
+) -> impl Iterator<Item = DVec2> {
+    let n = libm::ceil(radius / dx) as i64 + 2;
+    let c = ((centre - origin) / dx - 0.5).round();
+    let (ci, cj) = (c.x as i64, c.y as i64);
+    (cj - n..=cj + n).flat_map(move |j| {
+        (ci - n..=ci + n).filter_map(move |i| {
+            let p = origin + DVec2::new(i as f64 + 0.5, j as f64 + 0.5) * dx;
+            let r = (p - centre).length();
+            (r < radius && r >= radius - thickness).then_some(p)
+        })
+    })
+}
+
+/// `layers` rows of dummy particles below y = `y_wall` (`below = true`, rows at
+/// y_wall − (k + ½)dx) or above it (rows at y_wall + (k + ½)dx), with `nx` particles per row
+/// at x = x0 + (i + ½)dx: a plate on the fluid's lattice.
+pub fn plate_lattice(
+    x0: f64,
+    dx: f64,
+    nx: usize,
+    y_wall: f64,
+    layers: usize,
+    below: bool,
+) -> impl Iterator<Item = DVec2> {
+    let s = if below { -1.0 } else { 1.0 };
+    (0..layers).flat_map(move |k| {
+        (0..nx).map(move |i| {
+            DVec2::new(
+                x0 + (i as f64 + 0.5) * dx,
+                y_wall + s * (k as f64 + 0.5) * dx,
+            )
+        })
+    })
+}
+
+impl<'a> Sph<'a> {
+    /// Adami's ghost velocity, pressure and density of every wall particle from its
+    /// fluid neighbours (needs the fluid pressures and densities of this step).
+    pub(crate) fn update_walls(&mut self) -> Result<(), Error> {
+        let k = self.stencil_capacity;
+        let p = &self.params;
+        let (pb, c2, rho0) = (p.background_pressure, p.sound_speed * p.sound_speed, p.rho0);
+        for w in 0..self.n {
+            if self.kind[w] != WALL {
+                continue;
+            }
+            let (mut sw, mut sv, mut sp) = (0.0, DVec2::ZERO, 0.0);
+            for s in w * k..w * k + self.count[w] as usize {
+                let f = self.nbr[s] as usize;
+                let wt = self.w_ij[s];
+                let g = p.body_force.at(self.pos[f]);
+                sw += wt;
+                sv += wt * self.vel[f];
+                sp += wt * (self.pressure[f] + self.rho[f] * g.dot(self.r_ij[s]));
+            }
+            let (v_tilde, p_w) = if sw > 0.0 {
+                (sv / sw, sp / sw)
+            } else {
+                (self.wall_vel[w], pb)
+            };
+            let rho_w = rho0 + (p_w - pb) / c2;
+            if !(rho_w > 0.0 && rho_w.is_finite()) {
+                return Err(Error::Unstable {
+                    what: "wall particle density non-positive or non-finite",
+                });
+            }
+            self.vel_eff[w] = 2.0 * self.wall_vel[w] - v_tilde;
+            self.pressure[w] = p_w;
+            self.rho[w] = rho_w;
+            self.numdens[w] = rho_w / self.mass[w];
+        }
+        Ok(())
+    }
+
+    /// The zero-gradient extrapolation τ_w = Σ τ_f W / Σ W of the extra stress to the walls.
+    pub(crate) fn extrapolate_wall_stress(&mut self) {
+        let k = self.stencil_capacity;
+        for w in 0..self.n {
+            if self.kind[w] != WALL {
+                continue;
+            }
+            let (mut sw, mut xx, mut xy, mut yy) = (0.0, 0.0, 0.0, 0.0);
+            for s in w * k..w * k + self.count[w] as usize {
+                let f = self.nbr[s] as usize;
+                debug_assert_eq!(self.kind[f], FLUID);
+                let wt = self.w_ij[s];
+                sw += wt;
+                xx += wt * self.tau_xx[f];
+                xy += wt * self.tau_xy[f];
+                yy += wt * self.tau_yy[f];
+            }
+            let inv = if sw > 0.0 { 1.0 / sw } else { 0.0 };
+            self.tau_xx[w] = xx * inv;
+            self.tau_xy[w] = xy * inv;
+            self.tau_yy[w] = yy * inv;
+        }
+    }
+}
