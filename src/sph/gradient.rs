@@ -70,6 +70,12 @@ impl GradientSums {
         }
     }
 
+    /// The moment M = Σⱼ Vⱼ (xⱼ − xᵢ) ⊗ ∇ᵢWᵢⱼ (≈ I; exactly I for an exact kernel sum).
+    #[inline]
+    pub fn moment(&self) -> DMat2 {
+        self.m
+    }
+
     /// The uncorrected sum A = Σⱼ Vⱼ (vⱼ − vᵢ) ⊗ ∇ᵢWᵢⱼ.
     #[inline]
     pub fn uncorrected(&self) -> DMat2 {

@@ -55,4 +55,4 @@ pub use kernel::{Kernel, KernelKind};
 #[cfg(feature = "std")]
 pub use particles::SphStorage;
 pub use particles::{BodyForce, ParticleKind, Sph, SphBuffers, SphParams, StorageLen};
-pub use walls::Solid;
+pub use walls::{GhostVelocity, Solid};

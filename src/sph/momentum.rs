@@ -17,7 +17,9 @@
 //! and with ηᵢ + ηⱼ it approximates ∇·(η∇v) for a varying (Carreau–Yasuda) viscosity.
 //! Every pair term is exactly antisymmetric in (i, j), so linear momentum is conserved
 //! to round-off; the viscous pair term dissipates (−vᵢⱼ·vᵢⱼ ≤ 0), as GENERIC requires.
-//! Wall neighbours enter with their Adami pressure, density, ghost velocity and τ_w.
+//! Wall neighbours enter with their Adami pressure, density, ghost velocity and τ_w, and
+//! with the viscosity of their own shear rate (see `compute_gradients`). κᵢ is the Laplacian normalisation of
+//! [`crate::sph::SphParams::laplacian_correction`] (1 when off).
 
 use super::gradient::{shear_rate, GradientSums};
 use super::particles::{Sph, FLUID, WALL};
@@ -49,17 +51,17 @@ impl<'a> Sph<'a> {
         }
     }
 
-    /// Corrected velocity gradients (eq. 4, Bonet–Lok) and viscosities of the fluid.
+    /// Corrected velocity gradients (eq. 4, Bonet–Lok) and viscosities. Fluid particles
+    /// sum over all neighbours (walls with their ghost velocities); wall particles over
+    /// their fluid neighbours (a one-sided corrected gradient through their own ghost
+    /// velocity), which gives them the shear rate, hence the viscosity, at the wall.
     pub(crate) fn compute_gradients(&mut self) {
         let k = self.stencil_capacity;
         let eta_s = self.params.eta_s;
         let cy = self.params.carreau_yasuda;
         for i in 0..self.n {
-            if self.kind[i] != FLUID {
-                continue;
-            }
             let mut sums = GradientSums::new();
-            let vi = self.vel[i];
+            let vi = self.vel_eff[i];
             for s in i * k..i * k + self.count[i] as usize {
                 let j = self.nbr[s] as usize;
                 let r = self.r_ij[s];
@@ -71,10 +73,20 @@ impl<'a> Sph<'a> {
                 );
             }
             let l = sums.corrected();
-            self.grad_v[i] = l;
+            if self.kind[i] == FLUID {
+                self.grad_v[i] = l;
+                let m = sums.moment();
+                let kappa = 0.5 * (m.x_axis.x + m.y_axis.y);
+                self.kappa[i] = if self.params.laplacian_correction && kappa > 0.0 {
+                    kappa
+                } else {
+                    1.0
+                };
+            }
             self.eta[i] = eta_s
                 + match &cy {
-                    Some(cy) => cy.viscosity_unchecked(shear_rate(&l)),
+                    Some(cy) if self.count[i] > 0 => cy.viscosity_unchecked(shear_rate(&l)),
+                    Some(cy) => cy.eta0,
                     None => 0.0,
                 };
         }
@@ -113,7 +125,7 @@ impl<'a> Sph<'a> {
                 self.tau_yy[i] * inv_di2,
                 self.tau_xy[i] * inv_di2,
             );
-            let (etai, vi) = (self.eta[i], self.vel_eff[i]);
+            let (etai, vi) = (self.eta[i] / self.kappa[i], self.vel_eff[i]);
             let mut force = DVec2::ZERO;
             for s in i * k..i * k + self.count[i] as usize {
                 let j = self.nbr[s] as usize;
@@ -126,7 +138,13 @@ impl<'a> Sph<'a> {
                 let syy = tyi + self.tau_yy[j] * inv_dj2;
                 let sxy = xyi + self.tau_xy[j] * inv_dj2;
                 let s_dot_r = DVec2::new(sxx * r.x + sxy * r.y, sxy * r.x + syy * r.y);
-                let visc = (etai + self.eta[j]) * f / (di * dj);
+                // Walls take the fluid particle's normalisation.
+                let etaj = if self.kind[j] == WALL {
+                    self.eta[j] / self.kappa[i]
+                } else {
+                    self.eta[j] / self.kappa[j]
+                };
+                let visc = (etai + etaj) * f / (di * dj);
                 let pair = f * (p * r - s_dot_r) - visc * (vi - self.vel_eff[j]);
                 force += pair;
                 if self.kind[j] == WALL {

@@ -11,7 +11,7 @@
 use super::domain::Domain;
 use super::kernel::Kernel;
 use super::stencil::CellGrid;
-use super::walls::Solid;
+use super::walls::{GhostVelocity, Solid};
 use crate::error::{finite, non_negative, positive, Error};
 use crate::rheology::CarreauYasuda;
 use crate::tensor::SymMat3;
@@ -83,6 +83,15 @@ pub struct SphParams {
     pub viscous_number: f64,
     /// Force number: Δt ≤ force_number · √(h / |a|_max) (default 0.25).
     pub force_number: f64,
+    /// Wall ghost velocities: Adami's 2v_w − ṽ (default) or the linear extrapolation.
+    pub ghost_velocity: GhostVelocity,
+    /// Renormalise the viscous Laplacian: the pair viscosity ηᵢ + ηⱼ becomes ηᵢ/κᵢ + ηⱼ/κⱼ
+    /// with κᵢ = ½ tr Σⱼ Vⱼ Fᵢⱼ r_ij ⊗ r_ij, the discrete value of ½ tr ∫F r⊗r = 1, so the
+    /// Laplacian of a quadratic field is exact on any isotropic particle arrangement
+    /// (the isotropic form of the corrected Laplacians of Schwaiger, Int. J. Numer. Meth.
+    /// Engng 75 (2008) 647; Fatehi & Manzari, Comput. Math. Appl. 61 (2011) 482). Pair
+    /// terms stay antisymmetric and dissipative. Default on.
+    pub laplacian_correction: bool,
     /// Particle shifting coefficient D (0 = off): after each drift the fluid particles
     /// move by δxᵢ = −D h² ∇Cᵢ, ∇Cᵢ = Σⱼ Vⱼ ∇ᵢWᵢⱼ (Lind et al., J. Comput. Phys. 231
     /// (2012) 1499, in the form with the velocity-independent coefficient of Skillen et
@@ -112,6 +121,8 @@ impl SphParams {
             cfl: 0.25,
             viscous_number: 0.125,
             force_number: 0.25,
+            ghost_velocity: GhostVelocity::Adami,
+            laplacian_correction: true,
             shifting: 0.0,
         };
         p.validate()?;
@@ -133,12 +144,6 @@ impl SphParams {
         non_negative(self.eta_s, "eta_s")?;
         if let Some(cy) = &self.carreau_yasuda {
             cy.validate()?;
-        }
-        if self.eta_s == 0.0 && self.carreau_yasuda.is_none() {
-            return Err(Error::InvalidParameter {
-                name: "eta_s",
-                reason: "must be > 0 without a Carreau-Yasuda part",
-            });
         }
         match self.body_force {
             BodyForce::Uniform(g) if !g.is_finite() => {
@@ -241,7 +246,7 @@ impl SphStorage {
 
 /// Per-particle vector arrays, scalar arrays and index arrays in the slabs.
 const VECTORS_PER_PARTICLE: usize = 6;
-const SCALARS_PER_PARTICLE: usize = 8;
+const SCALARS_PER_PARTICLE: usize = 9;
 const INDICES_PER_PARTICLE: usize = 4;
 
 /// Splits the first `n` elements off a slab.
@@ -289,6 +294,8 @@ pub struct Sph<'a> {
     pub(crate) numdens: &'a mut [f64],
     pub(crate) pressure: &'a mut [f64],
     pub(crate) eta: &'a mut [f64],
+    /// Laplacian normalisation κᵢ = ½ tr Σⱼ Vⱼ Fᵢⱼ r_ij ⊗ r_ij (1 for an exact kernel sum).
+    pub(crate) kappa: &'a mut [f64],
     pub(crate) tau_xx: &'a mut [f64],
     pub(crate) tau_xy: &'a mut [f64],
     pub(crate) tau_yy: &'a mut [f64],
@@ -400,6 +407,7 @@ impl<'a> Sph<'a> {
             numdens: take(&mut scalars, c),
             pressure: take(&mut scalars, c),
             eta: take(&mut scalars, c),
+            kappa: take(&mut scalars, c),
             tau_xx: take(&mut scalars, c),
             tau_xy: take(&mut scalars, c),
             tau_yy: take(&mut scalars, c),
@@ -460,6 +468,7 @@ impl<'a> Sph<'a> {
         self.numdens[i] = self.params.rho0 / mass;
         self.pressure[i] = self.params.background_pressure;
         self.eta[i] = self.params.eta_s;
+        self.kappa[i] = 1.0;
         self.tau_xx[i] = 0.0;
         self.tau_xy[i] = 0.0;
         self.tau_yy[i] = 0.0;

@@ -1,13 +1,28 @@
 //! Lattice set-ups of the validation and benchmark cases (no allocation): plane channel
 //! between plates, fully periodic box, periodic square array of cylinders. Fluid
-//! particles sit on the square lattice (i + ½, j + ½)·dx with mass ρ₀ dx²; wall and body
+//! particles sit on the square lattice (i + ½, j + ½)·dx with mass ρ₀/d_lattice ≈ ρ₀ dx² (see [`lattice_number_density`]); wall and body
 //! dummy particles sit on the same lattice, one kernel support (rounded up) thick.
 
 use super::domain::Domain;
+use super::kernel::Kernel;
 use super::particles::Sph;
 use super::walls::{disk_lattice, plate_lattice, Solid};
 use crate::error::{positive, Error};
 use glam::DVec2;
+
+/// The number density Σⱼ W(|xⱼ|) of the infinite square lattice of spacing `dx` (self
+/// included): the lattice particles' mass ρ₀ / this makes the summation density exactly
+/// ρ₀ on the undisturbed lattice (rather than ρ₀ (1 + O(lattice error))).
+pub fn lattice_number_density(kernel: &Kernel, dx: f64) -> f64 {
+    let n = libm::ceil(kernel.support() / dx) as i64 + 1;
+    let mut d = 0.0;
+    for j in -n..=n {
+        for i in -n..=n {
+            d += kernel.w(dx * libm::sqrt((i * i + j * j) as f64));
+        }
+    }
+    d
+}
 
 fn check_n(n: usize, name: &'static str) -> Result<(), Error> {
     if n == 0 {
@@ -62,7 +77,7 @@ impl Channel {
     /// Adds the plates as solids, their dummy particles (at rest) and the fluid (at rest).
     pub fn fill(&self, sph: &mut Sph<'_>, rho0: f64) -> Result<(), Error> {
         let dx = self.dx();
-        let m = rho0 * dx * dx;
+        let m = rho0 / lattice_number_density(&sph.params().kernel, dx);
         sph.add_solid(Solid::Below(0.0))?;
         sph.add_solid(Solid::Above(self.width))?;
         for below in [true, false] {
@@ -113,7 +128,7 @@ impl PeriodicBox {
 
     /// Adds the fluid (at rest).
     pub fn fill(&self, sph: &mut Sph<'_>, rho0: f64) -> Result<(), Error> {
-        let m = rho0 * self.dx * self.dx;
+        let m = rho0 / lattice_number_density(&sph.params().kernel, self.dx);
         for j in 0..self.ny {
             for i in 0..self.nx {
                 let x = DVec2::new(i as f64 + 0.5, j as f64 + 0.5) * self.dx;
@@ -190,7 +205,7 @@ impl CylinderArray {
     /// Adds the cylinder (solid and dummy particles at rest) and the fluid (at rest).
     pub fn fill(&self, sph: &mut Sph<'_>, rho0: f64) -> Result<(), Error> {
         let dx = self.dx();
-        let m = rho0 * dx * dx;
+        let m = rho0 / lattice_number_density(&sph.params().kernel, dx);
         let c = self.centre();
         sph.add_solid(Solid::Disk {
             centre: c,

@@ -5,6 +5,13 @@
 //!
 //! - the Shepard-averaged fluid velocity ṽ_w = Σ v_f W_wf / Σ W_wf, and the ghost
 //!   velocity 2 v_wall − ṽ_w for the viscous and gradient sums (no slip);
+//!   With [`GhostVelocity::Extrapolated`] the ghost velocity is instead the linear
+//!   extrapolation through the wall surface, v_wall + (d_w/d̄)(v_wall − ṽ_w), where d_w is
+//!   the depth of the wall particle and d̄ the distance from the surface of the Shepard
+//!   centroid x̄_w = Σ x_f W_wf / Σ W_wf at which ṽ_w is the fluid velocity to first
+//!   order (Adami's form is the case d_w = d̄; the distance ratio is Morris, Fox & Zhu
+//!   1997's, capped at [`MAX_GHOST_RATIO`]). It is exact for a velocity varying linearly
+//!   along the wall normal, so shear rates next to the wall are second-order accurate.
 //! - the pressure p_w = [Σ p_f W_wf + Σ (g_f − a_w)·r_wf ρ_f W_wf] / Σ W_wf
 //!   (r_wf = x_w − x_f, static walls a_w = 0) and from it the density by the inverse
 //!   equation of state;
@@ -19,6 +26,18 @@ use super::domain::Domain;
 use super::particles::{Sph, FLUID, WALL};
 use crate::error::{finite, positive, Error};
 use glam::DVec2;
+
+/// How wall particles' ghost velocities are formed (see the module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum GhostVelocity {
+    /// Adami et al. (2012): 2 v_wall − ṽ_w.
+    Adami,
+    /// Linear extrapolation through the wall surface from the Shepard centroid.
+    Extrapolated,
+}
+
+/// Cap on the distance ratio d_w/d̄ of [`GhostVelocity::Extrapolated`].
+pub const MAX_GHOST_RATIO: f64 = 4.0;
 
 /// A solid region (where fluid particles may not be).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -49,6 +68,16 @@ impl Solid {
                 }
                 positive(radius, "radius").map(|_| ())
             }
+        }
+    }
+
+    /// Signed distance from the surface, positive outside (in the fluid), negative inside.
+    #[inline]
+    pub fn signed_distance(&self, domain: &Domain, x: DVec2) -> f64 {
+        match *self {
+            Solid::Below(y) => x.y - y,
+            Solid::Above(y) => y - x.y,
+            Solid::Disk { centre, radius } => domain.min_image(x - centre).length() - radius,
         }
     }
 
@@ -120,13 +149,14 @@ impl<'a> Sph<'a> {
             if self.kind[w] != WALL {
                 continue;
             }
-            let (mut sw, mut sv, mut sp) = (0.0, DVec2::ZERO, 0.0);
+            let (mut sw, mut sv, mut sp, mut sr) = (0.0, DVec2::ZERO, 0.0, DVec2::ZERO);
             for s in w * k..w * k + self.count[w] as usize {
                 let f = self.nbr[s] as usize;
                 let wt = self.w_ij[s];
                 let g = p.body_force.at(self.pos[f]);
                 sw += wt;
                 sv += wt * self.vel[f];
+                sr += wt * self.r_ij[s];
                 sp += wt * (self.pressure[f] + self.rho[f] * g.dot(self.r_ij[s]));
             }
             let (v_tilde, p_w) = if sw > 0.0 {
@@ -140,7 +170,33 @@ impl<'a> Sph<'a> {
                     what: "wall particle density non-positive or non-finite",
                 });
             }
-            self.vel_eff[w] = 2.0 * self.wall_vel[w] - v_tilde;
+            let vw = self.wall_vel[w];
+            self.vel_eff[w] = match p.ghost_velocity {
+                GhostVelocity::Extrapolated if sw > 0.0 => {
+                    // The solid the particle is deepest in, and the centroid's distance.
+                    let xw = self.pos[w];
+                    let centroid = xw - sr / sw;
+                    let d = &p.domain;
+                    let deepest = self.solids.iter().min_by(|a, b| {
+                        a.signed_distance(d, xw)
+                            .total_cmp(&b.signed_distance(d, xw))
+                    });
+                    match deepest {
+                        Some(solid) if solid.signed_distance(d, xw) < 0.0 => {
+                            let depth = -solid.signed_distance(d, xw);
+                            let dbar = solid.signed_distance(d, centroid);
+                            let ratio = if dbar > 0.0 {
+                                (depth / dbar).min(MAX_GHOST_RATIO)
+                            } else {
+                                MAX_GHOST_RATIO
+                            };
+                            vw + ratio * (vw - v_tilde)
+                        }
+                        _ => 2.0 * vw - v_tilde,
+                    }
+                }
+                _ => 2.0 * vw - v_tilde,
+            };
             self.pressure[w] = p_w;
             self.rho[w] = rho_w;
             self.numdens[w] = rho_w / self.mass[w];
