@@ -1,0 +1,197 @@
+//! The LHMM step: 2D SPH whose fluid particles each carry one persistent stress closure
+//! (DESIGN §6). Per macro step:
+//!
+//! 1. [`Sph::prepare`] builds the stencils and the corrected velocity gradients ∇vᵢ
+//!    (paper eq. 4);
+//! 2. every `k` steps each closure is advanced over the macro time Δ elapsed since its
+//!    last advance (k·Δt for a fixed step) under its particle's latest gradient, mapped
+//!    to micro units by [`UnitsMapping`]; its (micro-time-averaged) stress, mapped back,
+//!    is the particle's polymer stress τ_p, held between advances (intermittent
+//!    stepping; `k = 1` advances every step). Closures are never reset, so each keeps
+//!    its deformation history as it travels with its particle;
+//! 3. [`Sph::advance`] integrates the momentum equation with τ = −pI + 2η_s D + τ_p
+//!    (eq. 2).
+//!
+//! The closures are independent: with the feature `parallel` they are advanced on the
+//! rayon pool, with bitwise the same results for any number of threads.
+
+use super::units::UnitsMapping;
+use crate::closure::StressClosure;
+use crate::error::{positive, Error};
+use crate::sph::{to_mat3, ParticleKind, Sph};
+use crate::tensor::SymMat3;
+use glam::DMat2;
+
+/// One fluid particle's closure and the polymer stress τ_p (macro units) it last gave.
+#[derive(Debug, Clone)]
+pub struct MaterialPoint<C> {
+    /// The closure (its state is the particle's deformation history).
+    pub closure: C,
+    /// τ_p of the last advance, in macro units.
+    pub stress: SymMat3,
+    particle: u32,
+}
+
+impl<C> MaterialPoint<C> {
+    /// A material point with zero initial polymer stress.
+    pub fn new(closure: C) -> Self {
+        MaterialPoint {
+            closure,
+            stress: SymMat3::ZERO,
+            particle: 0,
+        }
+    }
+
+    /// Index of the SPH particle that carries this point.
+    pub fn particle(&self) -> usize {
+        self.particle as usize
+    }
+}
+
+impl<C: StressClosure> MaterialPoint<C> {
+    fn advance(&mut self, grads: &[DMat2], map: &UnitsMapping, dt_macro: f64) -> Result<(), Error> {
+        let l = map.gradient_to_micro(&to_mat3(&grads[self.particle as usize]));
+        let sigma = self.closure.advance(&l, map.dt_to_micro(dt_macro))?;
+        self.stress = map.stress_to_macro(&sigma);
+        Ok(())
+    }
+}
+
+/// The coupled solver: an [`Sph`] flow and one [`MaterialPoint`] per fluid particle, in
+/// caller-provided storage (no allocation in [`Lhmm::step`]).
+pub struct Lhmm<'s, 'p, C> {
+    sph: Sph<'s>,
+    points: &'p mut [MaterialPoint<C>],
+    mapping: UnitsMapping,
+    every: usize,
+    max_dt: f64,
+    since_advance: usize,
+    pending_dt: f64,
+    steps: u64,
+}
+
+impl<'s, 'p, C: StressClosure + Send> Lhmm<'s, 'p, C> {
+    /// Couples `sph` (already filled with its particles) with `points`, one per fluid
+    /// particle in index order, advanced every `every` (≥ 1) macro steps.
+    /// Errors: `points.len()` ≠ the number of fluid particles, `every` = 0.
+    pub fn new(
+        sph: Sph<'s>,
+        points: &'p mut [MaterialPoint<C>],
+        mapping: UnitsMapping,
+        every: usize,
+    ) -> Result<Self, Error> {
+        UnitsMapping::new(mapping.epsilon, mapping.lambda_micro, mapping.lambda_macro)?;
+        if every == 0 {
+            return Err(Error::InvalidParameter {
+                name: "every",
+                reason: "must be >= 1",
+            });
+        }
+        if points.len() != sph.n_fluid() {
+            return Err(Error::Capacity {
+                what: "material points (one per fluid particle)",
+                capacity: points.len(),
+                requested: sph.n_fluid(),
+            });
+        }
+        let fluid = (0..sph.len()).filter(|&i| sph.kind(i) == ParticleKind::Fluid);
+        for (p, i) in points.iter_mut().zip(fluid) {
+            p.particle = i as u32;
+        }
+        Ok(Lhmm {
+            sph,
+            points,
+            mapping,
+            every,
+            max_dt: f64::INFINITY,
+            since_advance: 0,
+            pending_dt: 0.0,
+            steps: 0,
+        })
+    }
+
+    /// Caps the macro time step (e.g. for an elastic wave-speed limit the SPH step does
+    /// not know of). `max_dt` > 0; `f64::INFINITY` removes the cap.
+    pub fn set_max_dt(&mut self, max_dt: f64) -> Result<(), Error> {
+        if max_dt != f64::INFINITY {
+            positive(max_dt, "max_dt")?;
+        }
+        self.max_dt = max_dt;
+        Ok(())
+    }
+
+    /// The macro flow.
+    pub fn sph(&self) -> &Sph<'s> {
+        &self.sph
+    }
+
+    /// The macro flow, mutable (initial conditions, parameters between steps).
+    pub fn sph_mut(&mut self) -> &mut Sph<'s> {
+        &mut self.sph
+    }
+
+    /// The material points, in fluid-particle index order.
+    pub fn points(&self) -> &[MaterialPoint<C>] {
+        self.points
+    }
+
+    /// Macro steps taken.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// Kinetic energy of the fluid Σ ½ mᵢ |vᵢ|² (paper Fig. 1(d)).
+    pub fn kinetic_energy(&self) -> f64 {
+        let (m, v) = (self.sph.masses(), self.sph.velocities());
+        (0..self.sph.len())
+            .filter(|&i| self.sph.kind(i) == ParticleKind::Fluid)
+            .map(|i| 0.5 * m[i] * v[i].length_squared())
+            .sum()
+    }
+
+    /// One macro step (see the module docs); returns Δt. On an error of the flow
+    /// nothing has moved; on an error of a closure (e.g. an overstretched bond in a
+    /// micro box) the flow has not moved and that closure is unchanged, but closures
+    /// advanced before it in this step are ahead by the pending interval.
+    pub fn step(&mut self) -> Result<f64, Error> {
+        self.sph.prepare()?;
+        let dt = self.sph.stable_dt().min(self.max_dt);
+        self.since_advance += 1;
+        if self.since_advance == self.every {
+            let interval = self.pending_dt + dt;
+            self.advance_points(interval)?;
+            self.pending_dt = 0.0;
+            self.since_advance = 0;
+            let (xx, xy, yy) = self.sph.extra_stress_mut();
+            for p in self.points.iter() {
+                let i = p.particle as usize;
+                xx[i] = p.stress.xx;
+                xy[i] = p.stress.xy;
+                yy[i] = p.stress.yy;
+            }
+        } else {
+            self.pending_dt += dt;
+        }
+        self.sph.advance(dt)?;
+        self.steps += 1;
+        Ok(dt)
+    }
+
+    fn advance_points(&mut self, interval: f64) -> Result<(), Error> {
+        let grads = self.sph.velocity_gradients();
+        let map = self.mapping;
+        #[cfg(feature = "parallel")]
+        {
+            use rayon::prelude::*;
+            self.points
+                .par_iter_mut()
+                .try_for_each(|p| p.advance(grads, &map, interval))
+        }
+        #[cfg(not(feature = "parallel"))]
+        {
+            self.points
+                .iter_mut()
+                .try_for_each(|p| p.advance(grads, &map, interval))
+        }
+    }
+}
