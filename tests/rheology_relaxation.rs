@@ -1,11 +1,12 @@
 //! Multiple-tau correlator, G(t) from stress autocorrelation, Maxwell spectrum fit,
-#![allow(clippy::needless_range_loop)]
 //! dynamic moduli and Green–Kubo η₀.
 //!
 //! References: the autocorrelation of an Ornstein–Uhlenbeck process, C(t) = e^(−t/τ)
 //! (Uhlenbeck & Ornstein, Phys. Rev. 36, 823 (1930)); a direct O(T·lag) evaluation of
 //! the correlation sums; the closed forms of a Maxwell model (G′ = G″ at ωτ = 1,
 //! η₀ = Σ g_k τ_k).
+
+#![allow(clippy::needless_range_loop)]
 
 use lhmm::rheology::correlator::MultipleTau;
 use lhmm::rheology::relaxation::{green_kubo_viscosity, MaxwellSpectrum, StressAutocorrelation};

@@ -4,7 +4,9 @@
 //!   Levenberg–Marquardt fit (no_std, no allocation);
 //! - [`correlator`] — a fixed-memory multiple-tau time correlator;
 //! - [`relaxation`] — G(t) from the equilibrium stress autocorrelation, a discrete
-//!   Maxwell spectrum fitted to it (NNLS), G′(ω), G″(ω), crossover and η₀ = ∫G dt.
+//!   Maxwell spectrum fitted to it (NNLS), G′(ω), G″(ω), crossover and η₀ = ∫G dt;
+//! - [`rheometer`] (feature `std`) — the virtual rheometer: Lees–Edwards shear sweeps of
+//!   a FENE melt and its equilibrium G(t).
 
 // Index loops read like the linear algebra they implement.
 #![allow(clippy::needless_range_loop)]
@@ -13,6 +15,8 @@ pub mod carreau_yasuda;
 pub mod correlator;
 mod dense;
 pub mod relaxation;
+#[cfg(feature = "std")]
+pub mod rheometer;
 
 pub use carreau_yasuda::{CarreauYasuda, CyFit};
 pub use correlator::MultipleTau;

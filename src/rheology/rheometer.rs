@@ -1,0 +1,600 @@
+//! The virtual rheometer (feature `std`): steady simple shear of a FENE melt under
+//! Lees–Edwards boundaries, rate by rate, and the equilibrium relaxation modulus G(t).
+//!
+//! For each shear rate γ̇ a copy of an equilibrated melt is sheared (flow x, gradient
+//! y, Lees & Edwards, J. Phys. C 5, 1921 (1972)) through a start-up transient, then
+//! the Irving–Kirkwood stress (DESIGN §3) is sampled and block-averaged (Flyvbjerg &
+//! Petersen, J. Chem. Phys. 91, 461 (1989)) into the steady shear stress σ_xy and the
+//! normal stress differences N₁ = σ_xx − σ_yy, N₂ = σ_yy − σ_zz, giving
+//!
+//! η = σ_xy/γ̇, Ψ₁ = N₁/γ̇², Ψ₂ = N₂/γ̇²
+//!
+//! with standard errors from the spread of the block means. Rates are independent
+//! boxes: [`sweep`] runs them on threads with results independent of the thread count.
+//! G(t) comes from the stress autocorrelation of equilibrium boxes
+//! ([`super::relaxation::StressAutocorrelation`]), averaged over independent replicas.
+
+use std::time::Instant;
+use std::vec::Vec;
+
+use super::relaxation::{Crossover, MaxwellSpectrum, StressAutocorrelation};
+use crate::dpd::{
+    build_melt, temperature, Boundary, BoundaryKind, DpdBox, DpdParams, FeneParams, HeapStorage,
+    MeltSpec,
+};
+use crate::error::{positive, Error};
+
+/// A monodisperse FENE melt in a periodic box: what [`Melt::build`] makes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Melt {
+    /// DPD pair and integrator parameters (density sets the bead count ⌊ρV⌋).
+    pub params: DpdParams,
+    /// FENE bond parameters.
+    pub fene: FeneParams,
+    /// Beads per chain N.
+    pub chain_length: usize,
+    /// Box edge lengths (each ≥ 3 r_c).
+    pub lengths: [f64; 3],
+    /// Seed of the chain walks, the velocities and the pair noise.
+    pub seed: u64,
+    /// DPD steps of equilibration after the random walks are laid down (a few Rouse
+    /// times of the chains).
+    pub equilibration_steps: u64,
+}
+
+impl Melt {
+    /// Builds and equilibrates the melt (periodic boundaries) in heap storage.
+    pub fn build(&self) -> Result<DpdBox<HeapStorage>, Error> {
+        let boundary = Boundary::new(self.lengths, BoundaryKind::Periodic)?;
+        let n = libm::floor(self.params.density * boundary.volume()) as usize;
+        let spec = MeltSpec {
+            chain_length: self.chain_length,
+            seed: self.seed,
+            equilibration_steps: self.equilibration_steps,
+            ..MeltSpec::new(self.chain_length, self.seed)
+        };
+        build_melt(
+            HeapStorage::new(n + 64),
+            self.params,
+            self.fene,
+            boundary,
+            &spec,
+        )
+    }
+}
+
+/// A copy of `b` (same beads, bonds, velocities and clock) with its pair noise keyed on
+/// `seed`: an independent replica once the noise has decorrelated it.
+pub fn replicate(b: &DpdBox<HeapStorage>, seed: u64) -> Result<DpdBox<HeapStorage>, Error> {
+    let mut c = DpdBox::new(
+        HeapStorage::new(b.capacity()),
+        *b.params(),
+        *b.fene(),
+        *b.boundary(),
+        seed,
+    )?;
+    let mut pos = Vec::new();
+    let mut vel = Vec::new();
+    let mut id = 0u32;
+    while (id as usize) < b.len() {
+        // Chains are runs of consecutive ids from their head.
+        let head = b.chain_head(id).unwrap_or(id);
+        debug_assert_eq!(head, id);
+        pos.clear();
+        vel.clear();
+        let (r0, _) = b.bead(head).ok_or(Error::InvalidState {
+            reason: "bead id missing from box",
+        })?;
+        let n = b.walk_chain(head, |_, d| {
+            pos.push([r0[0] + d[0], r0[1] + d[1], r0[2] + d[2]])
+        });
+        if n == 0 {
+            pos.push(r0);
+        }
+        for k in 0..pos.len() as u32 {
+            let (_, v) = b.bead(id + k).ok_or(Error::InvalidState {
+                reason: "bead id missing from box",
+            })?;
+            vel.push(v);
+        }
+        if pos.len() == 1 {
+            c.add_bead(pos[0], vel[0])?;
+        } else {
+            c.add_chain(&pos, Some(&vel))?;
+        }
+        id += pos.len() as u32;
+    }
+    c.set_clock(b.step_count(), b.time())?;
+    Ok(c)
+}
+
+/// A mean and its standard error.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Estimate {
+    /// Mean.
+    pub mean: f64,
+    /// Standard error of the mean.
+    pub std_err: f64,
+}
+
+impl Estimate {
+    /// Mean and standard error √(s²/B) of B ≥ 2 block means (zero error for one block).
+    pub fn from_blocks(blocks: &[f64]) -> Estimate {
+        let b = blocks.len() as f64;
+        if blocks.is_empty() {
+            return Estimate::default();
+        }
+        let mean = blocks.iter().sum::<f64>() / b;
+        if blocks.len() < 2 {
+            return Estimate { mean, std_err: 0.0 };
+        }
+        let var = blocks.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / (b - 1.0);
+        Estimate {
+            mean,
+            std_err: libm::sqrt(var / b),
+        }
+    }
+
+    /// The estimate scaled by a constant factor `f`.
+    pub fn scaled(&self, f: f64) -> Estimate {
+        Estimate {
+            mean: self.mean * f,
+            std_err: self.std_err * f.abs(),
+        }
+    }
+}
+
+/// How each shear rate is run: a start-up of max(`startup_time`, `startup_strain`/γ̇)
+/// and a production of max(`production_time`, `production_strain`/γ̇), each capped at
+/// `max_phase_time`, the stress sampled every `sample_every` steps into `blocks` blocks.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ShearProtocol {
+    /// Minimum start-up time (a few relaxation times λ).
+    pub startup_time: f64,
+    /// Minimum start-up strain (the stress overshoot is over after a few strain units).
+    pub startup_strain: f64,
+    /// Minimum production time.
+    pub production_time: f64,
+    /// Minimum production strain.
+    pub production_strain: f64,
+    /// Cap on each of the two phases (time units).
+    pub max_phase_time: f64,
+    /// Number of blocks B ≥ 2 for the block averages.
+    pub blocks: usize,
+    /// Steps between stress samples (≥ 1).
+    pub sample_every: u64,
+}
+
+impl ShearProtocol {
+    fn validate(&self) -> Result<(), Error> {
+        for (x, name) in [
+            (self.startup_time, "startup_time"),
+            (self.startup_strain, "startup_strain"),
+            (self.production_time, "production_time"),
+            (self.production_strain, "production_strain"),
+        ] {
+            crate::error::non_negative(x, name)?;
+        }
+        positive(self.max_phase_time, "max_phase_time")?;
+        if self.blocks < 2 || self.sample_every == 0 {
+            return Err(Error::InvalidParameter {
+                name: "blocks/sample_every",
+                reason: "need at least 2 blocks and sample_every >= 1",
+            });
+        }
+        Ok(())
+    }
+
+    /// Steps of (start-up, production) at shear rate `rate` and time step `dt`; the
+    /// production is rounded up to whole blocks of whole samples.
+    pub fn steps(&self, rate: f64, dt: f64) -> (u64, u64) {
+        let phase = |t: f64, s: f64| (t.max(s / rate)).min(self.max_phase_time);
+        let startup = libm::ceil(phase(self.startup_time, self.startup_strain) / dt) as u64;
+        let per_block = self.sample_every * self.blocks as u64;
+        let prod = libm::ceil(phase(self.production_time, self.production_strain) / dt) as u64;
+        let prod = prod.div_ceil(per_block).max(1) * per_block;
+        (startup, prod)
+    }
+}
+
+/// The steady-shear result at one rate.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ShearPoint {
+    /// Imposed shear rate γ̇.
+    pub shear_rate: f64,
+    /// Shear stress σ_xy.
+    pub sigma_xy: Estimate,
+    /// First normal stress difference N₁ = σ_xx − σ_yy.
+    pub n1: Estimate,
+    /// Second normal stress difference N₂ = σ_yy − σ_zz.
+    pub n2: Estimate,
+    /// Viscosity η = σ_xy/γ̇.
+    pub viscosity: Estimate,
+    /// First normal stress coefficient Ψ₁ = N₁/γ̇².
+    pub psi1: Estimate,
+    /// Second normal stress coefficient Ψ₂ = N₂/γ̇².
+    pub psi2: Estimate,
+    /// Mean kinetic temperature of the peculiar velocities during production.
+    pub temperature: f64,
+    /// Mean pressure −tr σ/3 during production.
+    pub pressure: f64,
+    /// Start-up and production steps.
+    pub steps: (u64, u64),
+    /// Wall-clock seconds for this rate.
+    pub wall_seconds: f64,
+}
+
+/// What a run is doing, for progress reports.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Phase {
+    /// Building and equilibrating the melt.
+    Equilibrate,
+    /// Shear start-up transient.
+    Startup,
+    /// Shear production (sampling).
+    Production,
+    /// Equilibrium stress autocorrelation.
+    Relaxation,
+}
+
+/// A progress report: task `task` (rate index, or replica index) is in `phase`, `step`
+/// of `steps` done.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Progress {
+    /// Index of the rate (sweep) or replica (relaxation).
+    pub task: usize,
+    /// Current phase.
+    pub phase: Phase,
+    /// Steps done in this phase.
+    pub step: u64,
+    /// Steps of this phase.
+    pub steps: u64,
+}
+
+/// A progress callback; called about 20 times per phase, from the worker threads.
+pub type ProgressFn<'a> = &'a (dyn Fn(&Progress) + Sync);
+
+/// Runs `steps` steps, reporting progress about 20 times.
+fn run_reporting(
+    b: &mut DpdBox<HeapStorage>,
+    steps: u64,
+    task: usize,
+    phase: Phase,
+    progress: ProgressFn,
+    mut each: impl FnMut(&DpdBox<HeapStorage>, u64),
+) -> Result<(), Error> {
+    let every = (steps / 20).max(1);
+    for s in 0..steps {
+        b.step()?;
+        each(b, s);
+        if (s + 1) % every == 0 || s + 1 == steps {
+            progress(&Progress {
+                task,
+                phase,
+                step: s + 1,
+                steps,
+            });
+        }
+    }
+    Ok(())
+}
+
+/// Shears the box `b` (periodic or Lees–Edwards, as left by a previous run) at `rate`
+/// through start-up and production, and returns the block-averaged steady stresses.
+pub fn shear_point(
+    b: &mut DpdBox<HeapStorage>,
+    rate: f64,
+    protocol: &ShearProtocol,
+    task: usize,
+    progress: ProgressFn,
+) -> Result<ShearPoint, Error> {
+    positive(rate, "shear rate")?;
+    protocol.validate()?;
+    let start = Instant::now();
+    b.set_boundary_kind(BoundaryKind::LeesEdwards { shear_rate: rate })?;
+    let (startup, production) = protocol.steps(rate, b.params().dt);
+    run_reporting(b, startup, task, Phase::Startup, progress, |_, _| {})?;
+    let per_block = production / protocol.blocks as u64;
+    let (mut sxy, mut n1, mut n2) = (
+        vec![0.0; protocol.blocks],
+        vec![0.0; protocol.blocks],
+        vec![0.0; protocol.blocks],
+    );
+    let (mut temp, mut pres, mut samples) = (0.0, 0.0, 0u64);
+    run_reporting(b, production, task, Phase::Production, progress, |bx, s| {
+        if (s + 1) % protocol.sample_every != 0 {
+            return;
+        }
+        let k = (s / per_block) as usize;
+        let sigma = bx.stress();
+        sxy[k] += sigma.xy;
+        n1[k] += sigma.xx - sigma.yy;
+        n2[k] += sigma.yy - sigma.zz;
+        temp += temperature(bx);
+        pres -= sigma.trace() / 3.0;
+        samples += 1;
+    })?;
+    let per = (per_block / protocol.sample_every) as f64;
+    for v in [&mut sxy, &mut n1, &mut n2] {
+        for x in v.iter_mut() {
+            *x /= per;
+        }
+    }
+    let (sxy, n1, n2) = (
+        Estimate::from_blocks(&sxy),
+        Estimate::from_blocks(&n1),
+        Estimate::from_blocks(&n2),
+    );
+    Ok(ShearPoint {
+        shear_rate: rate,
+        sigma_xy: sxy,
+        n1,
+        n2,
+        viscosity: sxy.scaled(1.0 / rate),
+        psi1: n1.scaled(1.0 / (rate * rate)),
+        psi2: n2.scaled(1.0 / (rate * rate)),
+        temperature: temp / samples as f64,
+        pressure: pres / samples as f64,
+        steps: (startup, production),
+        wall_seconds: start.elapsed().as_secs_f64(),
+    })
+}
+
+/// Seed of the pair noise of task `k` derived from a base seed (SplitMix64 finaliser).
+fn task_seed(seed: u64, k: usize) -> u64 {
+    let mut z = seed ^ (0x9E37_79B9_7F4A_7C15u64.wrapping_mul(k as u64 + 1));
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// Runs `jobs` independent tasks on up to `threads` threads (work shared through an
+/// atomic counter); results in task order, the first error returned.
+fn parallel_map<T: Send>(
+    jobs: usize,
+    threads: usize,
+    f: &(dyn Fn(usize) -> Result<T, Error> + Sync),
+) -> Result<Vec<T>, Error> {
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    use std::sync::Mutex;
+    let next = AtomicUsize::new(0);
+    let out: Mutex<Vec<Option<Result<T, Error>>>> = Mutex::new((0..jobs).map(|_| None).collect());
+    std::thread::scope(|s| {
+        for _ in 0..threads.clamp(1, jobs.max(1)) {
+            s.spawn(|| loop {
+                let k = next.fetch_add(1, Ordering::Relaxed);
+                if k >= jobs {
+                    break;
+                }
+                let r = f(k);
+                out.lock().unwrap_or_else(|e| e.into_inner())[k] = Some(r);
+            });
+        }
+    });
+    out.into_inner()
+        .unwrap_or_else(|e| e.into_inner())
+        .into_iter()
+        .map(|r| {
+            r.unwrap_or(Err(Error::InvalidState {
+                reason: "a worker thread panicked",
+            }))
+        })
+        .collect()
+}
+
+/// A steady-shear sweep: builds and equilibrates `melt` once, then for each rate
+/// shears an independent replica of it (its own noise seed) per [`shear_point`], on up
+/// to `threads` threads. The results do not depend on the thread count.
+pub fn sweep(
+    melt: &Melt,
+    rates: &[f64],
+    protocol: &ShearProtocol,
+    threads: usize,
+    progress: ProgressFn,
+) -> Result<Vec<ShearPoint>, Error> {
+    protocol.validate()?;
+    for &r in rates {
+        positive(r, "shear rate")?;
+    }
+    progress(&Progress {
+        task: 0,
+        phase: Phase::Equilibrate,
+        step: 0,
+        steps: melt.equilibration_steps,
+    });
+    let base = melt.build()?;
+    parallel_map(rates.len(), threads, &|k| {
+        let mut b = replicate(&base, task_seed(melt.seed, k))?;
+        shear_point(&mut b, rates[k], protocol, k, progress)
+    })
+}
+
+/// How G(t) is measured: `replicas` independent equilibrium boxes, each run for
+/// `steps` steps after `decorrelation_steps`, the stress sampled every step into a
+/// multiple-tau correlator; a Maxwell spectrum of `modes` log-spaced times over
+/// [`tau_min`, `tau_max`] is fitted to the replica-averaged G(t) up to its
+/// noise-dominated tail ([`Relaxation::t_cut`]).
+///
+/// [`tau_min`]: RelaxationProtocol::tau_min
+/// [`tau_max`]: RelaxationProtocol::tau_max
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RelaxationProtocol {
+    /// Independent replicas (≥ 2 for error bars).
+    pub replicas: usize,
+    /// Steps run after replication before sampling, to decorrelate the replicas.
+    pub decorrelation_steps: u64,
+    /// Sampled steps per replica.
+    pub steps: u64,
+    /// Number of Maxwell modes (≤ [`super::relaxation::MAX_MODES`]).
+    pub modes: usize,
+    /// Shortest Maxwell relaxation time.
+    pub tau_min: f64,
+    /// Longest Maxwell relaxation time.
+    pub tau_max: f64,
+}
+
+/// Levels and points per level of the G(t) correlator: lags up to 15·2²³ samples.
+const LEVELS: usize = 24;
+const POINTS: usize = 16;
+
+/// G(t) of a melt and what follows from it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Relaxation {
+    /// Times t_i (from 0).
+    pub t: Vec<f64>,
+    /// G(t_i), the replica mean.
+    pub g: Vec<f64>,
+    /// Standard error of G(t_i) from the replica spread (0 with one replica).
+    pub g_err: Vec<f64>,
+    /// The fitted Maxwell spectrum.
+    pub spectrum: MaxwellSpectrum,
+    /// η₀ = Σ g_k τ_k of the spectrum.
+    pub eta0_maxwell: f64,
+    /// η₀ = ∫ G dt: the trapezoid over the data up to `t_cut`, the spectrum's tail
+    /// beyond, with the standard error of the replica spread of the data part.
+    pub eta0_green_kubo: Estimate,
+    /// Where the data end for the fit and the integral: the first t at which G falls
+    /// below twice its standard error (the noise-dominated tail), or the last point.
+    pub t_cut: f64,
+    /// Lowest-frequency G′ = G″ crossover of the spectrum.
+    pub crossover: Option<Crossover>,
+    /// Mean temperature of the replicas.
+    pub temperature: f64,
+    /// Wall-clock seconds (all replicas).
+    pub wall_seconds: f64,
+}
+
+/// Equilibrium G(t) of `melt` from the stress autocorrelation of `replicas` independent
+/// boxes (run on up to `threads` threads), the Maxwell spectrum, η₀ and the crossover.
+pub fn relaxation(
+    melt: &Melt,
+    protocol: &RelaxationProtocol,
+    threads: usize,
+    progress: ProgressFn,
+) -> Result<Relaxation, Error> {
+    if protocol.replicas == 0 || protocol.steps == 0 {
+        return Err(Error::InvalidParameter {
+            name: "replicas/steps",
+            reason: "need at least one replica and one step",
+        });
+    }
+    let start = Instant::now();
+    progress(&Progress {
+        task: 0,
+        phase: Phase::Equilibrate,
+        step: 0,
+        steps: melt.equilibration_steps,
+    });
+    let base = melt.build()?;
+    let dt = base.params().dt;
+    let kt = base.params().kbt;
+    let runs = parallel_map(protocol.replicas, threads, &|k| {
+        let mut b = replicate(&base, task_seed(melt.seed ^ 0x6A09_E667, k))?;
+        run_reporting(
+            &mut b,
+            protocol.decorrelation_steps,
+            k,
+            Phase::Equilibrate,
+            progress,
+            |_, _| {},
+        )?;
+        let mut acf = Box::new(StressAutocorrelation::<LEVELS, POINTS>::new(
+            b.volume(),
+            kt,
+            dt,
+        )?);
+        let mut temp = 0.0;
+        let mut err = None;
+        run_reporting(
+            &mut b,
+            protocol.steps,
+            k,
+            Phase::Relaxation,
+            progress,
+            |bx, _| {
+                temp += temperature(bx);
+                if let Err(e) = acf.push(&bx.stress()) {
+                    err = Some(e);
+                }
+            },
+        )?;
+        if let Some(e) = err {
+            return Err(e);
+        }
+        Ok((
+            acf.points().collect::<Vec<(f64, f64)>>(),
+            temp / protocol.steps as f64,
+        ))
+    })?;
+    // Replica mean and standard error on the common lags.
+    let m = runs.iter().map(|(p, _)| p.len()).min().unwrap_or(0);
+    let r = runs.len() as f64;
+    let mut t = Vec::with_capacity(m);
+    let mut g = Vec::with_capacity(m);
+    let mut g_err = Vec::with_capacity(m);
+    for i in 0..m {
+        t.push(runs[0].0[i].0);
+        let vals: Vec<f64> = runs.iter().map(|(p, _)| p[i].1).collect();
+        let e = Estimate::from_blocks(&vals);
+        g.push(e.mean);
+        g_err.push(e.std_err);
+    }
+    let temperature = runs.iter().map(|(_, t)| t).sum::<f64>() / r;
+    // Maxwell fit weighted by the replica errors, with a 1 % relative floor.
+    let sigma: Vec<f64> = g
+        .iter()
+        .zip(&g_err)
+        .map(|(&gi, &ei)| {
+            libm::sqrt(ei * ei + (0.01 * gi) * (0.01 * gi)).max(1e-12 * g[0].abs().max(1e-300))
+        })
+        .collect();
+    // The noise-dominated tail: from the first t at which G falls below twice its
+    // replica standard error (or below zero with one replica). Modes longer than that
+    // are not resolved by the data: the spectrum's times are capped at t_cut, and it is
+    // fitted to the data up to 4 t_cut (weighted by their errors).
+    let cut = if runs.len() > 1 {
+        (1..m).find(|&i| g[i] < 2.0 * g_err[i]).unwrap_or(m - 1)
+    } else {
+        (1..m).find(|&i| g[i] <= 0.0).unwrap_or(m - 1)
+    };
+    let tau_max = protocol.tau_max.min(t[cut]).max(protocol.tau_min * 1.0001);
+    let last = t.iter().rposition(|&x| x <= 4.0 * t[cut]).unwrap_or(cut);
+    let fit = MaxwellSpectrum::fit(
+        &t[..=last],
+        &g[..=last],
+        Some(&sigma[..=last]),
+        protocol.tau_min,
+        tau_max,
+        protocol.modes,
+    )?;
+    let spectrum = fit.spectrum;
+    let t_cut = t[cut];
+    let per_replica: Vec<f64> = runs
+        .iter()
+        .map(|(p, _)| {
+            (1..=cut)
+                .map(|i| 0.5 * (p[i].1 + p[i - 1].1) * (p[i].0 - p[i - 1].0))
+                .sum::<f64>()
+        })
+        .collect();
+    let tail: f64 = spectrum
+        .iter()
+        .map(|(tau, gk)| gk * tau * libm::exp(-t_cut / tau))
+        .sum();
+    let data = Estimate::from_blocks(&per_replica);
+    Ok(Relaxation {
+        t,
+        g,
+        g_err,
+        eta0_maxwell: spectrum.zero_shear_viscosity(),
+        eta0_green_kubo: Estimate {
+            mean: data.mean + tail,
+            std_err: data.std_err,
+        },
+        t_cut,
+        crossover: spectrum.crossover(),
+        spectrum,
+        temperature,
+        wall_seconds: start.elapsed().as_secs_f64(),
+    })
+}
