@@ -81,6 +81,27 @@ impl<const L: usize, const P: usize> StressAutocorrelation<L, P> {
         })
     }
 
+    /// The single-component estimates of G at each lag, in increasing t: (t, [G_xy,
+    /// G_xz, G_yz, G_Nxy, G_Nxz, G_Nyz]) with G_αβ = V/(k_BT)⟨σ_αβ(0)σ_αβ(t)⟩ and
+    /// G_Nαβ = V/(4k_BT)⟨N_αβ(0)N_αβ(t)⟩ (each an estimate of G for an isotropic fluid;
+    /// their spread measures the noise of G).
+    pub fn channel_points(&self) -> impl Iterator<Item = (f64, [f64; STRESS_CHANNELS])> + '_ {
+        let f = self.volume / self.kt;
+        self.corr.points().map(move |(lag, c)| {
+            (
+                lag as f64 * self.dt,
+                [
+                    f * c[0],
+                    f * c[1],
+                    f * c[2],
+                    0.25 * f * c[3],
+                    0.25 * f * c[4],
+                    0.25 * f * c[5],
+                ],
+            )
+        })
+    }
+
     /// Writes the points (t, G(t)) into `t` and `g` and returns how many were written;
     /// [`Error::BufferTooSmall`] if a slice is shorter than needed.
     pub fn modulus(&self, t: &mut [f64], g: &mut [f64]) -> Result<usize, Error> {

@@ -444,7 +444,9 @@ pub struct Relaxation {
     pub t: Vec<f64>,
     /// G(t_i), the replica mean.
     pub g: Vec<f64>,
-    /// Standard error of G(t_i) from the replica spread (0 with one replica).
+    /// Standard error of G(t_i): the spread of the single-component estimates
+    /// ([`StressAutocorrelation::channel_points`]) over all replicas, divided by
+    /// √(5 × replicas) (five independent shear components per replica).
     pub g_err: Vec<f64>,
     /// The fitted Maxwell spectrum.
     pub spectrum: MaxwellSpectrum,
@@ -453,8 +455,9 @@ pub struct Relaxation {
     /// η₀ = ∫ G dt: the trapezoid over the data up to `t_cut`, the spectrum's tail
     /// beyond, with the standard error of the replica spread of the data part.
     pub eta0_green_kubo: Estimate,
-    /// Where the data end for the fit and the integral: the first t at which G falls
-    /// below twice its standard error (the noise-dominated tail), or the last point.
+    /// Where the data end for the integral (and the longest Maxwell time): the first t
+    /// at which G falls below twice its standard error (the noise-dominated tail), or
+    /// the last point.
     pub t_cut: f64,
     /// Lowest-frequency G′ = G″ crossover of the spectrum.
     pub crossover: Option<Crossover>,
@@ -521,25 +524,27 @@ pub fn relaxation(
         if let Some(e) = err {
             return Err(e);
         }
-        Ok((
-            acf.points().collect::<Vec<(f64, f64)>>(),
-            temp / protocol.steps as f64,
-        ))
+        let points: Vec<(f64, f64)> = acf.points().collect();
+        let channels: Vec<[f64; 6]> = acf.channel_points().map(|(_, c)| c).collect();
+        Ok((points, channels, temp / protocol.steps as f64))
     })?;
     // Replica mean and standard error on the common lags.
-    let m = runs.iter().map(|(p, _)| p.len()).min().unwrap_or(0);
+    let m = runs.iter().map(|(p, _, _)| p.len()).min().unwrap_or(0);
     let r = runs.len() as f64;
     let mut t = Vec::with_capacity(m);
     let mut g = Vec::with_capacity(m);
     let mut g_err = Vec::with_capacity(m);
     for i in 0..m {
         t.push(runs[0].0[i].0);
-        let vals: Vec<f64> = runs.iter().map(|(p, _)| p[i].1).collect();
-        let e = Estimate::from_blocks(&vals);
-        g.push(e.mean);
-        g_err.push(e.std_err);
+        let vals: Vec<f64> = runs.iter().map(|(p, _, _)| p[i].1).collect();
+        g.push(Estimate::from_blocks(&vals).mean);
+        // Error from the spread of the 6R single-component estimates, of which 5R are
+        // independent (five independent shear components per replica).
+        let single: Vec<f64> = runs.iter().flat_map(|(_, c, _)| c[i]).collect();
+        let e = Estimate::from_blocks(&single);
+        g_err.push(e.std_err * libm::sqrt(single.len() as f64 / (5.0 * r)));
     }
-    let temperature = runs.iter().map(|(_, t)| t).sum::<f64>() / r;
+    let temperature = runs.iter().map(|(_, _, t)| t).sum::<f64>() / r;
     // Maxwell fit weighted by the replica errors, with a 1 % relative floor.
     let sigma: Vec<f64> = g
         .iter()
@@ -549,14 +554,10 @@ pub fn relaxation(
         })
         .collect();
     // The noise-dominated tail: from the first t at which G falls below twice its
-    // replica standard error (or below zero with one replica). Modes longer than that
+    // standard error. Modes longer than that
     // are not resolved by the data: the spectrum's times are capped at t_cut, and it is
     // fitted to the data up to 4 t_cut (weighted by their errors).
-    let cut = if runs.len() > 1 {
-        (1..m).find(|&i| g[i] < 2.0 * g_err[i]).unwrap_or(m - 1)
-    } else {
-        (1..m).find(|&i| g[i] <= 0.0).unwrap_or(m - 1)
-    };
+    let cut = (1..m).find(|&i| g[i] < 2.0 * g_err[i]).unwrap_or(m - 1);
     let tau_max = protocol.tau_max.min(t[cut]).max(protocol.tau_min * 1.0001);
     let last = t.iter().rposition(|&x| x <= 4.0 * t[cut]).unwrap_or(cut);
     let fit = MaxwellSpectrum::fit(
@@ -571,7 +572,7 @@ pub fn relaxation(
     let t_cut = t[cut];
     let per_replica: Vec<f64> = runs
         .iter()
-        .map(|(p, _)| {
+        .map(|(p, _, _)| {
             (1..=cut)
                 .map(|i| 0.5 * (p[i].1 + p[i - 1].1) * (p[i].0 - p[i - 1].0))
                 .sum::<f64>()
