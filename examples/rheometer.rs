@@ -103,7 +103,8 @@ impl Preset {
         }
     }
 
-    /// Hours (estimated ≈ 6 h on 2 cores at 0.4 µs per bead-step; not run by the tests):
+    /// Hours (estimated 2.2 h on 2 idle cores at 0.4 µs per bead-step, 2.6·10⁷ steps of
+    /// 1536 beads; not run by the tests):
     /// 8³ boxes (1536 beads, ≥ 2 R_ee for N = 32), 16 rates over 0.002 ≤ γ̇ ≤ 3, strain
     /// ≥ 50 per rate, 8 × 4000 time units of G(t).
     fn paper() -> Preset {
@@ -576,15 +577,16 @@ fn plot_viscosity(path: &Path, results: &[Result1]) -> PlotResult {
     for (k, (r, area)) in results.iter().zip(panels.iter()).enumerate() {
         let colour = COLOURS[k % 3];
         let mut chart = ChartBuilder::on(area)
-            .caption(format!("N = {}: η(γ̇)", r.n), ("sans-serif", 24))
+            .caption(format!("N = {}: η(dγ/dt)", r.n), ("sans-serif", 24))
             .margin(12)
             .x_label_area_size(45)
             .y_label_area_size(60)
             .build_cartesian_2d((xmin..xmax).log_scale(), (ymin..ymax).log_scale())?;
         chart
             .configure_mesh()
-            .x_desc("shear rate γ̇")
+            .x_desc("shear rate dγ/dt")
             .y_desc("viscosity η")
+            .y_label_formatter(&|y| format!("{y:.3}"))
             .label_style(("sans-serif", 15))
             .draw()?;
         if let Some(f) = &r.cy {

@@ -67,10 +67,16 @@ impl CarreauYasuda {
     }
 
     /// Eq. 1 without input checks (γ̇ ≥ 0 assumed); for hot loops on validated data.
+    /// Evaluated as η∞ + (η₀ − η∞) exp[(n−1)/a · ln(1 + (λγ̇)^a)] with ln(1 + x) taken
+    /// as a ln(λγ̇) + ln(1 + x⁻¹) for x > 1, so that a large (λγ̇)^a cannot overflow.
     #[inline]
     pub fn viscosity_unchecked(&self, gamma_dot: f64) -> f64 {
-        let x = libm::pow(self.lambda * gamma_dot, self.a);
-        self.eta_inf + (self.eta0 - self.eta_inf) * libm::pow(1.0 + x, (self.n - 1.0) / self.a)
+        let wi = self.lambda * gamma_dot;
+        if wi <= 0.0 {
+            return self.eta0;
+        }
+        let ln_b = ln_one_plus_power(wi, self.a);
+        self.eta_inf + (self.eta0 - self.eta_inf) * libm::exp((self.n - 1.0) / self.a * ln_b)
     }
 
     /// The parameters as an array, in the order (η₀, η∞, λ, a, n) used by
@@ -96,13 +102,9 @@ impl CarreauYasuda {
             return [1.0, 0.0, 0.0, 0.0, 0.0];
         }
         let ln_wi = libm::log(wi);
-        let x = libm::exp(self.a * ln_wi);
-        // x/B and ln B without overflow for large x.
-        let (x_over_b, ln_b) = if x > 1.0 {
-            (1.0 / (1.0 + 1.0 / x), self.a * ln_wi + libm::log1p(1.0 / x))
-        } else {
-            (x / (1.0 + x), libm::log1p(x))
-        };
+        let ln_b = ln_one_plus_power(wi, self.a);
+        // x/B = 1/(1 + x⁻¹) without overflow for large x = (λγ̇)^a.
+        let x_over_b = 1.0 / (1.0 + libm::exp(-self.a * ln_wi));
         let p = libm::exp((self.n - 1.0) / self.a * ln_b);
         let dp = d * p;
         [
@@ -115,11 +117,28 @@ impl CarreauYasuda {
     }
 }
 
+/// ln(1 + w^a) for w > 0 without overflow: a ln w + ln(1 + w^(−a)) when w^a > 1.
+#[inline]
+fn ln_one_plus_power(w: f64, a: f64) -> f64 {
+    let y = a * libm::log(w);
+    if y > 0.0 {
+        y + libm::log1p(libm::exp(-y))
+    } else {
+        libm::log1p(libm::exp(y))
+    }
+}
+
 /// Number of Carreau–Yasuda parameters (η₀, η∞, λ, a, n).
 pub const PARAMS: usize = 5;
 
 /// Smallest power-law index the fit may reach (the model needs n > 0).
 const N_MIN: f64 = 1e-6;
+
+/// Range of the transition sharpness a searched by the fit: a guard against the
+/// optimiser wandering off along the flat valley a → ∞ (a sharp corner) or a → 0 on
+/// data that do not resolve the transition; a = 100 is already a corner at any
+/// measurable resolution.
+const A_RANGE: (f64, f64) = (0.01, 100.0);
 
 /// Result of [`fit`]: the parameters, their standard errors and covariance (order
 /// η₀, η∞, λ, a, n) and the goodness of fit.
@@ -152,7 +171,8 @@ pub struct CyFit {
 /// standard errors σ_i of η_i; with `None` every s_i = 1.
 ///
 /// The parameters are kept in range by the parametrisation q = (ln(η₀ − η∞), η∞,
-/// ln λ, ln a, n) with the bounds η∞ ≥ 0 and 1e-6 ≤ n ≤ 1 enforced by projection (a
+/// ln λ, ln a, n) with the bounds η∞ ≥ 0, 1e-6 ≤ n ≤ 1 and 0.01 ≤ a ≤ 100 (a search
+/// guard, see `A_RANGE`) enforced by projection (a
 /// bound variable whose gradient points outward is frozen in that step; Kanzow,
 /// Yamashita & Fukushima, J. Comput. Appl. Math. 172 (2004) 375). Steps use Marquardt's
 /// diagonal scaling (Marquardt, J. SIAM 11 (1963) 431).
@@ -203,66 +223,91 @@ pub fn fit(
     finish(&data, lm.params, lm.chi2, iterations)
 }
 
-/// Automatic starting points for [`fit`], from the shape of the data: η₀ from the
-/// low-rate end, η∞ as 0 and as half the high-rate viscosity, λ = 1/γ̇ where η crosses
-/// the geometric mean of its end values, n from the high-rate log slope, and a ∈
-/// {0.5, 1, 2}. The data are checked as in [`fit`].
-pub fn initial_guesses(rates: &[f64], eta: &[f64]) -> Result<[CarreauYasuda; 6], Error> {
+/// Number of automatic starting points of [`initial_guesses`].
+pub const STARTS: usize = 12;
+
+/// Automatic starting points for [`fit`], from the shape of the data (robust to noise:
+/// log-averages over end ranges, a regression slope): η₀ from the lowest tenth of the
+/// ln γ̇ range, η_h from the highest tenth, n − 1 from the log slope over the highest
+/// quarter, λ = 1/γ̇ where η crosses 0.8 η₀ (onset of thinning) and where it crosses
+/// √(η₀η_h), a ∈ {0.5, 1, 2}, η∞ ∈ {0, η_h/2}. The data are checked as in [`fit`].
+pub fn initial_guesses(rates: &[f64], eta: &[f64]) -> Result<[CarreauYasuda; STARTS], Error> {
     check_data(rates, eta, None)?;
-    // Lowest-rate and highest-rate points, and the second-highest for the slope.
-    let (mut lo, mut hi) = (0, 0);
-    for i in 0..rates.len() {
-        if rates[i] < rates[lo] {
-            lo = i;
+    let (mut lmin, mut lmax) = (f64::INFINITY, f64::NEG_INFINITY);
+    for &r in rates {
+        lmin = lmin.min(libm::log(r));
+        lmax = lmax.max(libm::log(r));
+    }
+    let span = lmax - lmin;
+    // Mean of ln η over the points with ln γ̇ in [lo, hi] (always includes the ends).
+    let mean_ln_eta = |lo: f64, hi: f64| {
+        let (mut s, mut c) = (0.0, 0.0);
+        for i in 0..rates.len() {
+            let x = libm::log(rates[i]);
+            if x >= lo && x <= hi {
+                s += libm::log(eta[i]);
+                c += 1.0;
+            }
         }
-        if rates[i] > rates[hi] {
-            hi = i;
+        s / c
+    };
+    let ln_eta0 = mean_ln_eta(lmin, lmin + 0.1 * span);
+    let ln_eta_h = mean_ln_eta(lmax - 0.1 * span, lmax).min(ln_eta0 - 1e-3);
+    let (eta0, eta_h) = (libm::exp(ln_eta0), libm::exp(ln_eta_h));
+    // Regression slope d ln η / d ln γ̇ over the highest quarter of the range.
+    let (mut sx, mut sy, mut sxx, mut sxy, mut c) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    for i in 0..rates.len() {
+        let x = libm::log(rates[i]);
+        if x >= lmax - 0.25 * span {
+            let y = libm::log(eta[i]);
+            sx += x;
+            sy += y;
+            sxx += x * x;
+            sxy += x * y;
+            c += 1.0;
         }
     }
-    let mut hi2 = if hi == 0 { 1 } else { 0 };
-    for i in 0..rates.len() {
-        if i != hi && rates[i] > rates[hi2] {
-            hi2 = i;
-        }
-    }
-    let eta_max = eta.iter().fold(0.0_f64, |m, &e| m.max(e));
-    let eta_min = eta.iter().fold(f64::INFINITY, |m, &e| m.min(e));
-    let eta0 = eta[lo].max(eta_min * 1.000001).max(0.5 * eta_max);
-    let eta_h = eta[hi].min(eta0 * 0.999);
-    // λ from the crossing of the geometric mean.
-    let mid = 0.5 * (libm::log(eta0) + libm::log(eta_h));
-    let mut k = lo;
-    for i in 0..rates.len() {
-        if (libm::log(eta[i]) - mid).abs() < (libm::log(eta[k]) - mid).abs() {
-            k = i;
-        }
-    }
-    let lambda = 1.0 / rates[k];
-    // n − 1 from the log slope between the two highest rates.
-    let slope = if rates[hi] > rates[hi2] {
-        (libm::log(eta[hi]) - libm::log(eta[hi2])) / (libm::log(rates[hi]) - libm::log(rates[hi2]))
+    let det = c * sxx - sx * sx;
+    let slope = if det > 1e-12 * c * c {
+        (c * sxy - sx * sy) / det
     } else {
         -0.5
     };
     let n = (1.0 + slope).clamp(0.05, 0.95);
+    // λ from the rate where η is nearest to a level.
+    let lambda_at = |level: f64| {
+        let mut k = 0;
+        for i in 0..rates.len() {
+            if (libm::log(eta[i]) - level).abs() < (libm::log(eta[k]) - level).abs() {
+                k = i;
+            }
+        }
+        1.0 / rates[k]
+    };
+    let lambdas = [
+        lambda_at(ln_eta0 + libm::log(0.8)),
+        lambda_at(0.5 * (ln_eta0 + ln_eta_h)),
+    ];
     let mut out = [CarreauYasuda {
         eta0,
         eta_inf: 0.0,
-        lambda,
+        lambda: lambdas[0],
         a: 1.0,
         n,
-    }; 6];
+    }; STARTS];
     let mut idx = 0;
-    for eta_inf in [0.0, 0.5 * eta_h] {
-        for a in [0.5, 1.0, 2.0] {
-            out[idx] = CarreauYasuda {
-                eta0,
-                eta_inf,
-                lambda,
-                a,
-                n,
-            };
-            idx += 1;
+    for lambda in lambdas {
+        for eta_inf in [0.0, 0.5 * eta_h] {
+            for a in [0.5, 1.0, 2.0] {
+                out[idx] = CarreauYasuda {
+                    eta0,
+                    eta_inf,
+                    lambda,
+                    a,
+                    n,
+                };
+                idx += 1;
+            }
         }
     }
     Ok(out)
@@ -327,9 +372,10 @@ fn from_q(q: &[f64; PARAMS]) -> CarreauYasuda {
     }
 }
 
-/// Projects q onto its bounds (η∞ ≥ 0, N_MIN ≤ n ≤ 1).
+/// Projects q onto its bounds (η∞ ≥ 0, 0.01 ≤ a ≤ 100, N_MIN ≤ n ≤ 1).
 fn project(q: &mut [f64; PARAMS]) {
     q[1] = q[1].max(0.0);
+    q[3] = q[3].clamp(libm::log(A_RANGE.0), libm::log(A_RANGE.1));
     q[4] = q[4].clamp(N_MIN, 1.0);
 }
 
@@ -399,8 +445,13 @@ fn levenberg_marquardt(d: &Data, start: &CarreauYasuda) -> Option<Lm> {
     while iterations < MAX_ITER && chi2 > 0.0 {
         iterations += 1;
         // Freeze variables at a bound whose descent direction −g points outward.
-        let at_lower = |k: usize| (k == 1 && q[1] <= 0.0) || (k == 4 && q[4] <= N_MIN);
-        let at_upper = |k: usize| k == 4 && q[4] >= 1.0;
+        let at_lower = |k: usize| {
+            (k == 1 && q[1] <= 0.0)
+                || (k == 3 && q[3] <= libm::log(A_RANGE.0))
+                || (k == 4 && q[4] <= N_MIN)
+        };
+        let at_upper =
+            |k: usize| (k == 3 && q[3] >= libm::log(A_RANGE.1)) || (k == 4 && q[4] >= 1.0);
         let mut m = a;
         let mut rhs = [0.0; PARAMS];
         let dmax = (0..PARAMS).fold(0.0_f64, |s, k| s.max(a[k][k]));
@@ -530,6 +581,14 @@ mod tests {
         let expected = (173.18 - 4.45) * libm::pow(353.48 * g, 0.18 - 1.0);
         let got = cy.viscosity(g).unwrap() - 4.45;
         assert!((got / expected - 1.0).abs() < 1e-3);
+        // A sharp transition (a = 200): (λγ̇)^a overflows f64 at λγ̇ = 100, eq. 1 does not;
+        // there η − η∞ = (η₀ − η∞)(λγ̇)^(n−1) to relative 1e-200.
+        let sharp = CarreauYasuda::new(5.0, 1.0, 1.0, 200.0, 0.5).unwrap();
+        assert!((sharp.viscosity(100.0).unwrap() - (1.0 + 4.0 * 0.1)).abs() < 1e-14);
+        assert!(sharp
+            .parameter_gradient(100.0)
+            .iter()
+            .all(|g| g.is_finite()));
         assert!(cy.viscosity(f64::NAN).is_err());
         assert!(cy.viscosity(-1.0).is_err());
         assert!(CarreauYasuda::new(1.0, 2.0, 1.0, 1.0, 0.5).is_err());
