@@ -111,8 +111,8 @@ fn units_mapping_is_exact() {
         plain.abc().dpd().step_count()
     );
     // ε from the paper's eq. 3: β/(1−β) η_s/η₀.
-    let u = UnitsMapping::from_solvent_fraction(0.5, 2.0, 4.0, 1.0, 1.0).unwrap();
-    assert!((u.epsilon - 0.5).abs() < 1e-15);
+    let eps = UnitsMapping::epsilon_from_beta(0.5, 2.0, 4.0).unwrap();
+    assert!((eps - 0.5).abs() < 1e-15);
 }
 
 fn state<C: Checkpoint>(c: &C) -> Vec<u8> {
@@ -216,7 +216,22 @@ fn micro_dpd_bad_input_gives_typed_errors_and_leaves_state_unchanged() {
     // Invalid parameters.
     assert!(UnitsMapping::new(0.0, 1.0, 1.0).is_err());
     assert!(UnitsMapping::new(1.0, f64::NAN, 1.0).is_err());
-    assert!(UnitsMapping::from_solvent_fraction(1.0, 1.0, 1.0, 1.0, 1.0).is_err());
+    assert!(UnitsMapping::epsilon_from_beta(1.0, 1.0, 1.0).is_err());
+    let bad_units = UnitsMapping {
+        epsilon: -1.0,
+        ..UnitsMapping::IDENTITY
+    };
+    let p = DpdParams::STANDARD;
+    let b = Boundary::new([8.0, 8.0, 3.0], BoundaryKind::Periodic).unwrap();
+    let dpd = build_melt(
+        HeapStorage::new(600),
+        p,
+        FeneParams::DEFAULT,
+        b,
+        &MeltSpec::new(8, 1),
+    )
+    .unwrap();
+    assert!(MicroDpd::new(AbcBox::new(dpd, AbcParams::DEFAULT).unwrap(), bad_units).is_err());
     let p = DpdParams::STANDARD;
     let le = Boundary::new(
         [8.0, 8.0, 3.0],

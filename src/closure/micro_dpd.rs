@@ -16,7 +16,7 @@
 //! A box of zero-shear viscosity η₀ then gives the macro polymer viscosity η₀* = ε η₀
 //! at low rates. In the paper's eq. 2–3, β = η₀*/(η₀* + η_s) and
 //! τ_p = β/(1−β) · (η_s/η₀) · σ̃_IK, i.e. ε = β/(1−β) · η_s/η₀
-//! ([`UnitsMapping::from_solvent_fraction`]); with λ_M = λ_m the mapping is exactly the
+//! ([`UnitsMapping::epsilon_from_beta`]); with λ_M = λ_m the mapping is exactly the
 //! paper's.
 //!
 //! The macro gradient is made trace-free in the buffered (flow) plane before it is
@@ -25,6 +25,11 @@
 //! reset, so its memory (chain conformations) is kept between calls; a micro interval
 //! that is not a whole number of DPD steps is carried over to the next call, and a call
 //! shorter than one DPD step returns the stress of the last interval.
+//!
+//! Inside the LHMM driver `coupling::Lhmm`, which applies the same mapping to every
+//! closure itself, build the closure with [`UnitsMapping::IDENTITY`] so that the mapping
+//! is not applied twice; a host calling the closure directly (the C ABI) gives the
+//! mapping here.
 
 #![allow(clippy::neg_cmp_op_on_partial_ord)] // `!(x < y)` also rejects NaN, on purpose.
 
@@ -32,90 +37,12 @@ use super::state::{check_step, StateReader, StateWriter, TAG_MICRO_DPD};
 use super::{Checkpoint, StressClosure};
 use crate::dpd::abc::{AbcAverages, AbcBox};
 use crate::dpd::Storage;
-use crate::error::{finite, positive, Error};
+use crate::error::{finite, Error};
 use crate::tensor::{mat3_from_rows, mat3_to_rows, Mat3, SymMat3};
 
-/// The micro ↔ macro units mapping of the module docs: ε, λ_m, λ_M.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct UnitsMapping {
-    /// Stress scale ε (> 0): η₀* = ε η₀.
-    pub epsilon: f64,
-    /// Micro relaxation time λ_m (DPD units, > 0).
-    pub lambda_micro: f64,
-    /// Macro relaxation time λ_M (macro units, > 0).
-    pub lambda_macro: f64,
-}
-
-impl UnitsMapping {
-    /// ε = λ_m = λ_M = 1: the box's own units.
-    pub const IDENTITY: UnitsMapping = UnitsMapping {
-        epsilon: 1.0,
-        lambda_micro: 1.0,
-        lambda_macro: 1.0,
-    };
-
-    /// Validated ε, λ_m, λ_M (finite, > 0).
-    pub fn new(epsilon: f64, lambda_micro: f64, lambda_macro: f64) -> Result<Self, Error> {
-        let u = UnitsMapping {
-            epsilon,
-            lambda_micro,
-            lambda_macro,
-        };
-        u.validate()?;
-        Ok(u)
-    }
-
-    /// From the paper's eq. 3: solvent viscosity η_s, polymer fraction β = η₀*/(η₀* + η_s)
-    /// ∈ (0, 1) and the box's zero-shear viscosity η₀: ε = β/(1−β) · η_s/η₀.
-    pub fn from_solvent_fraction(
-        beta: f64,
-        eta_s: f64,
-        eta0: f64,
-        lambda_micro: f64,
-        lambda_macro: f64,
-    ) -> Result<Self, Error> {
-        positive(beta, "beta")?;
-        if beta >= 1.0 {
-            return Err(Error::InvalidParameter {
-                name: "beta",
-                reason: "must lie in (0, 1)",
-            });
-        }
-        positive(eta_s, "eta_s")?;
-        positive(eta0, "eta0")?;
-        Self::new(
-            beta / (1.0 - beta) * eta_s / eta0,
-            lambda_micro,
-            lambda_macro,
-        )
-    }
-
-    /// Checks ε, λ_m, λ_M finite and > 0.
-    pub fn validate(&self) -> Result<(), Error> {
-        positive(self.epsilon, "epsilon")?;
-        positive(self.lambda_micro, "lambda_micro")?;
-        positive(self.lambda_macro, "lambda_macro")?;
-        Ok(())
-    }
-
-    /// λ_M/λ_m: L_micro = (λ_M/λ_m) L_macro.
-    #[inline]
-    pub fn rate_factor(&self) -> f64 {
-        self.lambda_macro / self.lambda_micro
-    }
-
-    /// λ_m/λ_M: Δt_micro = (λ_m/λ_M) Δt_macro.
-    #[inline]
-    pub fn time_factor(&self) -> f64 {
-        self.lambda_micro / self.lambda_macro
-    }
-
-    /// ε λ_m/λ_M: τ_p = ε (λ_m/λ_M) dev σ_IK.
-    #[inline]
-    pub fn stress_factor(&self) -> f64 {
-        self.epsilon * self.lambda_micro / self.lambda_macro
-    }
-}
+/// The micro ↔ macro units mapping of the module docs (ε, λ_m, λ_M): the coupling's
+/// type, shared so that one mapping serves the LHMM driver and direct callers.
+pub use crate::coupling::units::UnitsMapping;
 
 /// A DPD box of FENE chains under arbitrary boundary conditions as a stress closure.
 ///
@@ -138,7 +65,7 @@ pub struct MicroDpd<S: Storage> {
 impl<S: Storage> MicroDpd<S> {
     /// A closure around an (equilibrated) ABC box.
     pub fn new(abc: AbcBox<S>, units: UnitsMapping) -> Result<Self, Error> {
-        units.validate()?;
+        UnitsMapping::new(units.epsilon, units.lambda_micro, units.lambda_macro)?;
         Ok(MicroDpd {
             abc,
             units,
@@ -176,8 +103,7 @@ impl<S: Storage> MicroDpd<S> {
                 row[d] -= tr / nb;
             }
         }
-        let k = self.units.rate_factor();
-        mat3_from_rows(rows.map(|r| r.map(|x| x * k)))
+        self.units.gradient_to_micro(&mat3_from_rows(rows))
     }
 }
 
@@ -185,7 +111,7 @@ impl<S: Storage> StressClosure for MicroDpd<S> {
     fn advance(&mut self, l: &Mat3, dt: f64) -> Result<SymMat3, Error> {
         check_step(l, dt)?;
         let lm = self.micro_gradient(l);
-        let dt_m = finite(dt * self.units.time_factor(), "micro time step")?;
+        let dt_m = finite(self.units.dt_to_micro(dt), "micro time step")?;
         let h = self.abc.dpd().params().dt;
         let owed = self.owed + dt_m;
         // Whole DPD steps (a relative 1e-9 slack so that k·h is k steps, not k − 1).
@@ -203,7 +129,7 @@ impl<S: Storage> StressClosure for MicroDpd<S> {
         }
         let mut avg = AbcAverages::default();
         self.abc.run(steps as u64, &mut avg)?;
-        self.last = avg.stress().deviatoric() * self.units.stress_factor();
+        self.last = self.units.stress_to_macro(&avg.stress());
         self.last_averages = avg;
         Ok(self.last)
     }
@@ -244,8 +170,10 @@ impl<S: Storage> Checkpoint for MicroDpd<S> {
         };
         let owed = r.f64()?;
         let last = r.sym()?;
-        units.validate().map_err(|_| Error::InvalidState {
-            reason: "invalid units mapping",
+        UnitsMapping::new(units.epsilon, units.lambda_micro, units.lambda_macro).map_err(|_| {
+            Error::InvalidState {
+                reason: "invalid units mapping",
+            }
         })?;
         if !owed.is_finite() || !last.is_finite() {
             return Err(Error::InvalidState {
