@@ -250,6 +250,35 @@ fn micro_dpd_bad_input_gives_typed_errors_and_leaves_state_unchanged() {
         AbcBox::new(dpd, AbcParams::DEFAULT).is_err(),
         "the ABC needs a periodic box"
     );
+    // The ABC box itself: a non-finite or compressible gradient is refused, unchanged.
+    let b = Boundary::new([8.0, 8.0, 3.0], BoundaryKind::Periodic).unwrap();
+    let dpd = build_melt(
+        HeapStorage::new(600),
+        p,
+        FeneParams::DEFAULT,
+        b,
+        &MeltSpec::new(8, 2),
+    )
+    .unwrap();
+    let mut abc = AbcBox::new(dpd, AbcParams::DEFAULT).unwrap();
+    abc.set_gradient(&shear(0.2)).unwrap();
+    let mut before = vec![0u8; abc.state_bytes()];
+    abc.save_state(&mut before).unwrap();
+    let mut nan = shear(0.2);
+    nan.x_axis.x = f64::NAN;
+    assert!(matches!(
+        abc.set_gradient(&nan),
+        Err(Error::NonFinite { .. })
+    ));
+    let compressible = mat3_from_rows([[0.1, 0.0, 0.0], [0.0; 3], [0.0; 3]]);
+    assert!(matches!(
+        abc.set_gradient(&compressible),
+        Err(Error::InvalidParameter { .. })
+    ));
+    let mut after = vec![0u8; abc.state_bytes()];
+    abc.save_state(&mut after).unwrap();
+    assert_eq!(before, after);
+    assert_eq!(mat3_to_rows(&abc.gradient()), mat3_to_rows(&shear(0.2)));
     let b = Boundary::new([5.0, 5.0, 3.0], BoundaryKind::Periodic).unwrap();
     let dpd = build_melt(
         HeapStorage::new(300),
