@@ -8,7 +8,8 @@
 //!   law, measured ε̇) within 10 % of the Lees–Edwards η; core density uniform;
 //! - pure rotation: a deviatoric stress within statistical noise of zero;
 //! - objectivity: the rotated gradient QLQᵀ (Q a rotation about z, which turns the
-//!   shear into a mixed shear–extension flow) gives QσQᵀ within noise.
+//!   shear into a mixed shear–extension flow) gives QσQᵀ within noise;
+//! - uniaxial extension with all three directions buffered (smoke scale).
 //!
 //! Errors are block standard errors (16 blocks); tolerances are the physical ones or
 //! ≥ 4 standard errors. Fixed seeds: deterministic. Viscous heating at γ̇ = 1 raises
@@ -264,4 +265,47 @@ fn pure_rotation_gives_no_deviatoric_stress() {
         println!("  deviatoric component {c}: {m:.4} +- {se:.4}");
         assert!(m.abs() < 4.0 * se, "component {c}: {m} +- {se}");
     }
+}
+
+#[test]
+fn uniaxial_extension_with_all_directions_buffered() {
+    // L = diag(ε̇, −ε̇/2, −ε̇/2) moves material across all faces: all three directions
+    // buffered (re-insertion in all of them). Smoke scale: the core sees the imposed
+    // gradient within 15 % and the Newtonian normal stress difference
+    // σ_xx − σ_yy = 2η(G_xx − G_yy) (= 3ηε̇ for the imposed L; measured G, η of
+    // Lees–Edwards) has its size within 25 %.
+    let ed = 0.2;
+    let l = [[ed, 0.0, 0.0], [0.0, -ed / 2.0, 0.0], [0.0, 0.0, -ed / 2.0]];
+    let dpd = fluid([9.0; 3], BoundaryKind::Periodic, 51);
+    let n = dpd.len();
+    let params = AbcParams {
+        buffered: [true; 3],
+        ..AbcParams::DEFAULT
+    };
+    let mut abc = AbcBox::new(dpd, params).unwrap();
+    abc.set_gradient(&mat3_from_rows(l)).unwrap();
+    abc.run(WARM_STEPS, &mut AbcAverages::default()).unwrap();
+    let mut a = AbcAverages::default();
+    let (eta_le, _) = lees_edwards_viscosity();
+    let mut ratios = Vec::new();
+    for _ in 0..8 {
+        let mut b = AbcAverages::default();
+        abc.run(BLOCK_STEPS / 2, &mut b).unwrap();
+        a.merge(&b);
+        let (s, gb) = (b.stress(), rows(&b.measured_gradient().unwrap()));
+        ratios.push((s.xx - s.yy) / (2.0 * eta_le * (gb[0][0] - gb[1][1])));
+    }
+    let g = rows(&a.measured_gradient().unwrap());
+    let (ratio, se) = mean_se(&ratios);
+    println!("ABC uniaxial extension: imposed L = {}\n  measured G = {}; (sxx - syy)/(2 eta_LE (G_xx - G_yy)) = {ratio:.3} +- {se:.3}; re-inserted {}", fmt_rows(&l), fmt_rows(&g), abc.reinsertions());
+    assert_eq!(abc.dpd().len(), n);
+    assert!(abc.reinsertions() > 0);
+    for d in 0..3 {
+        assert!(
+            (g[d][d] - l[d][d]).abs() < 0.15 * ed,
+            "G[{d}][{d}] = {}",
+            g[d][d]
+        );
+    }
+    assert!((ratio - 1.0).abs() < 0.25, "ratio {ratio}");
 }

@@ -143,6 +143,15 @@ pub struct AbcAverages {
 }
 
 impl AbcAverages {
+    /// Adds the samples of `other` (e.g. blocks into a whole run).
+    pub fn merge(&mut self, other: &AbcAverages) {
+        self.stress_sum += other.stress_sum;
+        self.fit.merge(&other.fit);
+        self.kinetic_sum += other.kinetic_sum;
+        self.beads_sum += other.beads_sum;
+        self.samples += other.samples;
+    }
+
     /// Number of samples (steps).
     pub fn samples(&self) -> u64 {
         self.samples
@@ -852,6 +861,18 @@ impl GradientFit {
             }
             for (c, vc) in v.iter().enumerate() {
                 self.vx[c][a] += vc * xt[a];
+            }
+        }
+    }
+
+    /// Adds the sums of another fit.
+    pub fn merge(&mut self, other: &GradientFit) {
+        for a in 0..4 {
+            for b in 0..4 {
+                self.xx[a][b] += other.xx[a][b];
+            }
+            for c in 0..3 {
+                self.vx[c][a] += other.vx[c][a];
             }
         }
     }
