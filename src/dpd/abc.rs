@@ -520,7 +520,7 @@ impl<S: Storage> AbcBox<S> {
         let inner = &buf[head.min(buf.len())..];
         let (lengths, rc) = DpdBox::<S>::peek_state(inner)?;
         let geometry = AbcGeometry::new(lengths, buffered, buffer, margin, rc).map_err(bad)?;
-        if !(pending >= 0.0 && pending < MAX_REINSERTIONS_PER_STEP as f64 + 1.0) {
+        if !(pending >= 0.0 && pending.is_finite()) {
             return Err(Error::InvalidState {
                 reason: "invalid ABC outflow count",
             });
