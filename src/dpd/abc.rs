@@ -68,7 +68,13 @@
 //!   (measured: an N = 8 melt in a 10 r_c box lost a bond, `BondOverstretched`, at
 //!   |L·s| = 10; mixed flows of rate 0.2–0.5 in an 8 r_c box run). Single-bead fluids
 //!   have no such limit.
-//! - Re-inserted chains keep the forces of their old neighbourhood for one half step.
+//! - Re-inserted chains keep the forces of their old neighbourhood for one half step, and
+//!   land at random points where they overlap their new neighbours: the released
+//!   energy, and the sliding images, heat the buffer, and some of that heat reaches the
+//!   core. Measured with the standard fluid under a 30°-rotated simple shear of rate 1
+//!   (14 × 14 × 3 box): core k_BT = 1.14 against 1.09 for the same shear with Lees–Edwards
+//!   images (γ_b = 15: 1.12), and an effective viscosity |dev σ|/(2|D|) 5 % higher
+//!   (0.875 against 0.831). Insertion at low-overlap sites would remove it.
 //! - With inertia the core of an extensional or rotational flow is not at uniform
 //!   pressure (Bernoulli: Δp ≈ ρε̇²R²/2 across a core of half-width R; for the standard
 //!   DPD fluid Δρ/ρ ≈ ε̇²R²/32): keep ε̇R ≲ 1 for a uniform core.
