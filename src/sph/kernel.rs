@@ -144,6 +144,26 @@ impl Kernel {
         }
     }
 
+    /// (W(r), F(r)) together, sharing the common powers for the Wendland kernels.
+    #[inline]
+    pub fn w_and_f(&self, r: f64) -> (f64, f64) {
+        let q = r / self.h;
+        match self.kind {
+            KernelKind::WendlandC2 => {
+                if q >= 2.0 {
+                    return (0.0, 0.0);
+                }
+                let t = 1.0 - 0.5 * q;
+                let t3 = t * t * t;
+                (
+                    self.alpha * t3 * t * (2.0 * q + 1.0),
+                    5.0 * self.alpha * t3 / (self.h * self.h),
+                )
+            }
+            _ => (self.w(r), self.f(r)),
+        }
+    }
+
     /// W′(r) = dW/dr = −r F(r).
     #[inline]
     pub fn dw_dr(&self, r: f64) -> f64 {

@@ -28,6 +28,7 @@ use glam::DVec2;
 
 impl<'a> Sph<'a> {
     /// Summation density and equation of state for the fluid particles.
+    #[inline(never)]
     pub(crate) fn compute_density(&mut self) {
         let k = self.stencil_capacity;
         let w0 = self.params.kernel.w(0.0);
@@ -45,6 +46,7 @@ impl<'a> Sph<'a> {
                     .iter()
                     .sum::<f64>();
             self.numdens[i] = d;
+            self.inv_d[i] = 1.0 / d;
             self.rho[i] = self.mass[i] * d;
             self.pressure[i] = c2 * (self.rho[i] - rho0) + pb;
             self.vel_eff[i] = self.vel[i];
@@ -55,6 +57,7 @@ impl<'a> Sph<'a> {
     /// sum over all neighbours (walls with their ghost velocities); wall particles over
     /// their fluid neighbours (a one-sided corrected gradient through their own ghost
     /// velocity), which gives them the shear rate, hence the viscosity, at the wall.
+    #[inline(never)]
     pub(crate) fn compute_gradients(&mut self) {
         let k = self.stencil_capacity;
         let eta_s = self.params.eta_s;
@@ -65,12 +68,7 @@ impl<'a> Sph<'a> {
             for s in i * k..i * k + self.count[i] as usize {
                 let j = self.nbr[s] as usize;
                 let r = self.r_ij[s];
-                sums.add(
-                    -r,
-                    self.vel_eff[j] - vi,
-                    1.0 / self.numdens[j],
-                    -self.f_ij[s] * r,
-                );
+                sums.add(-r, self.vel_eff[j] - vi, self.inv_d[j], -self.f_ij[s] * r);
             }
             let l = sums.corrected();
             if self.kind[i] == FLUID {
@@ -95,6 +93,7 @@ impl<'a> Sph<'a> {
     /// Accelerations of the fluid particles (momentum equation above) and the force of
     /// the fluid on each wall particle. Error [`Error::NonFinite`] for a non-finite τ_p,
     /// [`Error::Unstable`] for a non-finite acceleration.
+    #[inline(never)]
     pub(crate) fn compute_forces(&mut self) -> Result<(), Error> {
         let k = self.stencil_capacity;
         for i in 0..self.n {
@@ -111,43 +110,46 @@ impl<'a> Sph<'a> {
         for i in 0..self.n {
             self.wall_force[i] = DVec2::ZERO;
         }
+        for i in 0..self.n {
+            let inv_d = 1.0 / self.numdens[i];
+            let inv_d2 = inv_d * inv_d;
+            self.inv_d[i] = inv_d;
+            self.p_d2[i] = self.pressure[i] * inv_d2;
+            self.txx_d2[i] = self.tau_xx[i] * inv_d2;
+            self.txy_d2[i] = self.tau_xy[i] * inv_d2;
+            self.tyy_d2[i] = self.tau_yy[i] * inv_d2;
+            self.eta_k[i] = self.eta[i] / self.kappa[i];
+        }
         let mut max_acc: f64 = 0.0;
         for i in 0..self.n {
             if self.kind[i] != FLUID {
                 self.acc[i] = DVec2::ZERO;
                 continue;
             }
-            let di = self.numdens[i];
-            let inv_di2 = 1.0 / (di * di);
-            let pi = self.pressure[i] * inv_di2;
-            let (txi, tyi, xyi) = (
-                self.tau_xx[i] * inv_di2,
-                self.tau_yy[i] * inv_di2,
-                self.tau_xy[i] * inv_di2,
-            );
-            let (etai, vi) = (self.eta[i] / self.kappa[i], self.vel_eff[i]);
+            let (inv_di, pi) = (self.inv_d[i], self.p_d2[i]);
+            let (txi, xyi, tyi) = (self.txx_d2[i], self.txy_d2[i], self.tyy_d2[i]);
+            let (etai, kappai, vi) = (self.eta_k[i], self.kappa[i], self.vel_eff[i]);
             let mut force = DVec2::ZERO;
             for s in i * k..i * k + self.count[i] as usize {
                 let j = self.nbr[s] as usize;
                 let (r, f) = (self.r_ij[s], self.f_ij[s]);
-                let dj = self.numdens[j];
-                let inv_dj2 = 1.0 / (dj * dj);
                 // Symmetric pair sums (the same bits seen from i and from j).
-                let p = pi + self.pressure[j] * inv_dj2;
-                let sxx = txi + self.tau_xx[j] * inv_dj2;
-                let syy = tyi + self.tau_yy[j] * inv_dj2;
-                let sxy = xyi + self.tau_xy[j] * inv_dj2;
+                let p = pi + self.p_d2[j];
+                let sxx = txi + self.txx_d2[j];
+                let syy = tyi + self.tyy_d2[j];
+                let sxy = xyi + self.txy_d2[j];
                 let s_dot_r = DVec2::new(sxx * r.x + sxy * r.y, sxy * r.x + syy * r.y);
+                let wall = self.kind[j] == WALL;
                 // Walls take the fluid particle's normalisation.
-                let etaj = if self.kind[j] == WALL {
-                    self.eta[j] / self.kappa[i]
+                let etaj = if wall {
+                    self.eta[j] / kappai
                 } else {
-                    self.eta[j] / self.kappa[j]
+                    self.eta_k[j]
                 };
-                let visc = (etai + etaj) * f / (di * dj);
+                let visc = (etai + etaj) * f * (inv_di * self.inv_d[j]);
                 let pair = f * (p * r - s_dot_r) - visc * (vi - self.vel_eff[j]);
                 force += pair;
-                if self.kind[j] == WALL {
+                if wall {
                     self.wall_force[j] -= pair;
                 }
             }

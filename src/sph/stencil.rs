@@ -96,10 +96,39 @@ impl CellGrid {
         let y = wrap(cy, dy, self.ny, self.periodic[1])?;
         Some(y * self.nx + x)
     }
+
+    /// Like [`CellGrid::offset`], also returning the periodic image shift `s` such that
+    /// the neighbour's displacement is r_ij = (xᵢ − xⱼ) + s (±L across a periodic edge).
+    #[inline]
+    pub fn offset_with_shift(
+        &self,
+        cx: usize,
+        cy: usize,
+        dx: isize,
+        dy: isize,
+        length: DVec2,
+    ) -> Option<(usize, DVec2)> {
+        let wrap = |c: usize, d: isize, n: usize, periodic: bool, l: f64| {
+            let c = c as isize + d;
+            if c >= 0 && (c as usize) < n {
+                Some((c as usize, 0.0))
+            } else if !periodic {
+                None
+            } else if c < 0 {
+                Some(((c + n as isize) as usize, l))
+            } else {
+                Some((c as usize - n, -l))
+            }
+        };
+        let (x, sx) = wrap(cx, dx, self.nx, self.periodic[0], length.x)?;
+        let (y, sy) = wrap(cy, dy, self.ny, self.periodic[1], length.y)?;
+        Some((y * self.nx + x, DVec2::new(sx, sy)))
+    }
 }
 
 impl<'a> Sph<'a> {
     /// Sorts the particles into cells (counting sort; no allocation).
+    #[inline(never)]
     pub(crate) fn build_cell_list(&mut self) {
         let n = self.n;
         let nc = self.grid.n_cells();
@@ -129,13 +158,14 @@ impl<'a> Sph<'a> {
 
     /// Builds every particle's stencil. Error [`Error::Capacity`] if a particle has more
     /// neighbours than the stencil capacity (the system is then left unprepared).
+    #[inline(never)]
     pub(crate) fn build_stencils(&mut self) -> Result<(), Error> {
         self.build_cell_list();
         let k = self.stencil_capacity;
         let support = self.params.kernel.support();
         let support2 = support * support;
         let kernel = self.params.kernel;
-        let domain = self.params.domain;
+        let length = self.params.domain.length();
         for i in 0..self.n {
             let xi = self.pos[i];
             let wall_i = self.kind[i] == WALL;
@@ -144,7 +174,8 @@ impl<'a> Sph<'a> {
             let mut cnt = 0usize;
             for dy in -1..=1 {
                 for dx in -1..=1 {
-                    let Some(c) = self.grid.offset(cx, cy, dx, dy) else {
+                    let Some((c, shift)) = self.grid.offset_with_shift(cx, cy, dx, dy, length)
+                    else {
                         continue;
                     };
                     let (s, e) = (self.cell_start[c] as usize, self.cell_start[c + 1] as usize);
@@ -153,7 +184,8 @@ impl<'a> Sph<'a> {
                         if j == i || (wall_i && self.kind[j] != FLUID) {
                             continue;
                         }
-                        let r = domain.min_image(xi - self.pos[j]);
+                        // The image shift of the cell: exactly antisymmetric in (i, j).
+                        let r = (xi - self.pos[j]) + shift;
                         let r2 = r.length_squared();
                         if r2 >= support2 {
                             continue;
@@ -169,8 +201,9 @@ impl<'a> Sph<'a> {
                         let rr = libm::sqrt(r2);
                         self.nbr[base + cnt] = j as u32;
                         self.r_ij[base + cnt] = r;
-                        self.w_ij[base + cnt] = kernel.w(rr);
-                        self.f_ij[base + cnt] = kernel.f(rr);
+                        let (w, f) = kernel.w_and_f(rr);
+                        self.w_ij[base + cnt] = w;
+                        self.f_ij[base + cnt] = f;
                         cnt += 1;
                     }
                 }

@@ -141,6 +141,7 @@ pub fn plate_lattice(
 impl<'a> Sph<'a> {
     /// Adami's ghost velocity, pressure and density of every wall particle from its
     /// fluid neighbours (needs the fluid pressures and densities of this step).
+    #[inline(never)]
     pub(crate) fn update_walls(&mut self) -> Result<(), Error> {
         let k = self.stencil_capacity;
         let p = &self.params;
@@ -200,6 +201,7 @@ impl<'a> Sph<'a> {
             self.pressure[w] = p_w;
             self.rho[w] = rho_w;
             self.numdens[w] = rho_w / self.mass[w];
+            self.inv_d[w] = 1.0 / self.numdens[w];
         }
         Ok(())
     }
