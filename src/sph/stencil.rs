@@ -1,9 +1,9 @@
 //! Fixed-capacity neighbour stencils, built once per step from a cell list and reused by
 //! the density, gradient and force loops.
 //!
-//! The cell list is a counting sort of the particles into square-ish cells of side ≥ the
-//! kernel support, so that all neighbours of a particle lie in its 3×3 block of cells
-//! (periodic directions wrap; they need ≥ 3 cells so no pair is seen twice). Each
+//! The cell list is a counting sort of the particles into square-ish cells of side ≥ half
+//! the kernel support, so that all neighbours of a particle lie in its 5×5 block of
+//! cells (periodic directions wrap; they need ≥ 3 supports so no pair is seen twice). Each
 //! particle's stencil holds, for every neighbour j within the support, the index j, the
 //! minimum-image r_ij = xᵢ − xⱼ, W(r_ij) and F(r_ij) = −W′/r (so ∇ᵢWᵢⱼ = −F r_ij). Fluid
 //! particles list all neighbours, wall particles only their fluid neighbours (all their
@@ -13,6 +13,9 @@ use super::domain::Domain;
 use super::particles::{Sph, FLUID, WALL};
 use crate::error::Error;
 use glam::DVec2;
+
+/// Neighbour cells searched in each direction (cells are support/REACH wide).
+pub const REACH: isize = 2;
 
 /// The cell grid over a bounded domain.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -25,10 +28,19 @@ pub struct CellGrid {
 }
 
 impl CellGrid {
-    /// Cells of side ≥ `support` covering `domain`; a periodic direction needs at
-    /// least 3 cells (a box length ≥ 3 supports).
+    /// Cells of side ≥ `support`/[`REACH`] covering `domain`, so that every neighbour lies
+    /// within ±[`REACH`] cells; a periodic direction must be at least 3 supports long (so
+    /// that no pair is seen twice).
     pub fn new(domain: &Domain, support: f64) -> Result<Self, Error> {
+        let p = domain.periodic();
         let l = domain.length();
+        if (p[0] && l.x < 3.0 * support) || (p[1] && l.y < 3.0 * support) {
+            return Err(Error::InvalidParameter {
+                name: "domain",
+                reason: "a periodic direction must be at least 3 kernel supports long",
+            });
+        }
+        let support = support / REACH as f64;
         if !(l.is_finite() && support > 0.0 && support.is_finite()) {
             return Err(Error::InvalidParameter {
                 name: "domain",
@@ -47,13 +59,6 @@ impl CellGrid {
             Ok((n as usize).max(1))
         };
         let (nx, ny) = (cells(l.x)?, cells(l.y)?);
-        let p = domain.periodic();
-        if (p[0] && nx < 3) || (p[1] && ny < 3) {
-            return Err(Error::InvalidParameter {
-                name: "domain",
-                reason: "a periodic direction must be at least 3 kernel supports long",
-            });
-        }
         Ok(CellGrid {
             lo: domain.lo(),
             inv_size: DVec2::new(nx as f64 / l.x, ny as f64 / l.y),
@@ -172,8 +177,8 @@ impl<'a> Sph<'a> {
             let (cx, cy) = self.grid.cell(xi);
             let base = i * k;
             let mut cnt = 0usize;
-            for dy in -1..=1 {
-                for dx in -1..=1 {
+            for dy in -REACH..=REACH {
+                for dx in -REACH..=REACH {
                     let Some((c, shift)) = self.grid.offset_with_shift(cx, cy, dx, dy, length)
                     else {
                         continue;
