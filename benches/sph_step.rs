@@ -11,7 +11,12 @@ fn sph_step(c: &mut Criterion) {
     let (l, n) = (0.1, 107);
     let dx = l / n as f64;
     let kernel = Kernel::new(KernelKind::WendlandC2, 1.5 * dx).unwrap();
-    let cyl = CylinderArray { cell: l, radius: 0.02, n, depth: kernel.support() + dx };
+    let cyl = CylinderArray {
+        cell: l,
+        radius: 0.02,
+        n,
+        depth: kernel.support() + dx,
+    };
     let mut p = SphParams::new(kernel, cyl.domain().unwrap(), 1.0, 1000.0, 1.0).unwrap();
     p.body_force = BodyForce::Uniform(DVec2::new(1.0, 0.0));
     let (nf, nw) = cyl.counts();

@@ -287,7 +287,7 @@ fn main() {
         }
         "cylinder" => {
             let shifting: f64 = args.get(3).and_then(|s| s.parse().ok()).unwrap_or(0.0);
-            for kind in [KernelKind::WendlandC2] {
+            for kind in [KernelKind::WendlandC2, KernelKind::QuinticSpline] {
                 println!(
                     "{kind:?} n = {n} shifting {shifting}: {:?}",
                     cylinder(n, kind, shifting)

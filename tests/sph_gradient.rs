@@ -3,7 +3,9 @@
 //! without wall dummy particles in the neighbourhoods, and through the solver.
 use glam::{DMat2, DVec2};
 use lhmm::sph::gradient::to_mat3;
-use lhmm::sph::{velocity_gradients, Domain, Kernel, KernelKind, Sph, SphParams, SphStorage};
+use lhmm::sph::{
+    velocity_gradients, Domain, Kernel, KernelKind, NeighbourLists, Sph, SphParams, SphStorage,
+};
 use lhmm::tensor::mat3_get;
 
 /// xorshift64*, fixed seed: uniform in [0, 1).
@@ -35,7 +37,6 @@ fn corrected_gradient_is_exact_for_linear_fields_with_walls() {
     let mut rng = Rng(0x9E37_79B9_7F4A_7C15);
     let mut pos = vec![];
     let mut vol = vec![];
-    let n_fluid;
     // Jittered fluid above y = 0 (rows 0..8), then three rows of wall dummies below.
     for j in 0..8 {
         for i in 0..12 {
@@ -44,7 +45,7 @@ fn corrected_gradient_is_exact_for_linear_fields_with_walls() {
             vol.push(dx * dx * (0.8 + 0.4 * rng.next()));
         }
     }
-    n_fluid = pos.len();
+    let n_fluid = pos.len();
     for k in 0..3 {
         for i in 0..12 {
             pos.push(DVec2::new((i as f64 + 0.5) * dx, -(k as f64 + 0.5) * dx));
@@ -76,8 +77,10 @@ fn corrected_gradient_is_exact_for_linear_fields_with_walls() {
             &pos,
             &vel,
             &vol,
-            &start,
-            &nbr,
+            NeighbourLists {
+                start: &start,
+                indices: &nbr,
+            },
             &mut out,
         )
         .unwrap();
@@ -95,10 +98,34 @@ fn corrected_gradient_is_exact_for_linear_fields_with_walls() {
     let mut out = vec![DMat2::ZERO; 1];
     let k = &kernel;
     let d = Domain::unbounded();
-    assert!(velocity_gradients(k, &d, &pos, &vel, &vol, &[0, 1], &[9999], &mut out).is_err());
+    assert!(velocity_gradients(
+        k,
+        &d,
+        &pos,
+        &vel,
+        &vol,
+        NeighbourLists {
+            start: &[0, 1],
+            indices: &[9999]
+        },
+        &mut out
+    )
+    .is_err());
     let mut bad = vol.clone();
     bad[3] = -1.0;
-    assert!(velocity_gradients(k, &d, &pos, &vel, &bad, &[0, 0], &[], &mut out).is_err());
+    assert!(velocity_gradients(
+        k,
+        &d,
+        &pos,
+        &vel,
+        &bad,
+        NeighbourLists {
+            start: &[0, 0],
+            indices: &[]
+        },
+        &mut out
+    )
+    .is_err());
 }
 
 /// The solver's own gradient (its stencils, volumes from summation density) on a

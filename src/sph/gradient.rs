@@ -103,10 +103,20 @@ pub fn shear_rate(l: &DMat2) -> f64 {
     libm::sqrt(2.0 * (dxx * dxx + dyy * dyy + 2.0 * dxy * dxy))
 }
 
+/// Neighbour lists in compressed form: particle `i` has neighbours
+/// `indices[start[i]..start[i + 1]]`.
+#[derive(Debug, Clone, Copy)]
+pub struct NeighbourLists<'a> {
+    /// Offsets, one more than the particles asked for.
+    pub start: &'a [u32],
+    /// Neighbour indices.
+    pub indices: &'a [u32],
+}
+
 /// Corrected velocity gradients (eq. 4 + Bonet–Lok) as a pure function over slices,
 /// independent of any particle container (the form the C ABI exposes).
 ///
-/// Particle `i` has neighbours `neighbours[start[i]..start[i+1]]` (indices into the
+/// Particle `i` has neighbours `lists.indices[lists.start[i]..lists.start[i+1]]` (indices into the
 /// particle slices; `i` itself is skipped if listed, and pairs beyond the kernel support
 /// contribute nothing). Displacements use `domain`'s minimum image
 /// ([`Domain::unbounded`] for none). `out[i]` receives ∇vᵢ for `i < out.len()`, so a
@@ -120,10 +130,10 @@ pub fn velocity_gradients(
     positions: &[DVec2],
     velocities: &[DVec2],
     volumes: &[f64],
-    start: &[u32],
-    neighbours: &[u32],
+    lists: NeighbourLists<'_>,
     out: &mut [DMat2],
 ) -> Result<(), Error> {
+    let (start, neighbours) = (lists.start, lists.indices);
     let n = positions.len();
     if velocities.len() != n || volumes.len() != n {
         return Err(Error::InvalidParameter {
@@ -144,7 +154,7 @@ pub fn velocity_gradients(
         if !velocities[k].is_finite() {
             return Err(Error::NonFinite { what: "velocities" });
         }
-        if !(finite(volumes[k], "volumes")? > 0.0) {
+        if finite(volumes[k], "volumes")? <= 0.0 {
             return Err(Error::InvalidParameter {
                 name: "volumes",
                 reason: "must be > 0",

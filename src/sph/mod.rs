@@ -50,7 +50,7 @@ pub mod stencil;
 pub mod walls;
 
 pub use domain::Domain;
-pub use gradient::{to_mat3, velocity_gradients};
+pub use gradient::{to_mat3, velocity_gradients, NeighbourLists};
 pub use kernel::{Kernel, KernelKind};
 #[cfg(feature = "std")]
 pub use particles::SphStorage;
