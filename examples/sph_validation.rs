@@ -201,11 +201,17 @@ fn cylinder(n: usize, kind: KernelKind, shifting: f64) -> (f64, f64, f64) {
 
 /// Carreau–Yasuda plane Poiseuille against the semi-analytic profile: L∞ error / u_centre.
 fn carreau_yasuda(n: usize, kind: KernelKind) -> (f64, f64) {
-    let (l, rho0) = (1.0, 1.0);
+    let l = 1.0;
+    let rho0: f64 = std::env::var("RHO")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(1.0);
+    // G is the force per unit volume ρg.
     let g: f64 = std::env::var("G")
         .ok()
         .and_then(|s| s.parse().ok())
-        .unwrap_or(5.0);
+        .unwrap_or(5.0)
+        / rho0;
     let cy = CarreauYasuda::new(1.0, 1e-3, 1.0, 2.0, 0.3).unwrap();
     let uc = carreau_yasuda_poiseuille(&cy, rho0 * g, 0.5 * l, 0.5 * l).unwrap();
     let ch = Channel {
@@ -221,7 +227,8 @@ fn carreau_yasuda(n: usize, kind: KernelKind) -> (f64, f64) {
         n_along: (3.0 * kernel.support() / dx).ceil() as usize + 1,
         ..ch
     };
-    let c_sound = (10.0 * uc).max((100.0f64 * g * l).sqrt());
+    // Periodic along the flow: no hydrostatic compression, so c = 10 u_c suffices.
+    let c_sound = 10.0 * uc;
     let mut p = SphParams::new(kernel, ch.domain().unwrap(), rho0, c_sound, 0.0).unwrap();
     p.carreau_yasuda = Some(cy);
     if std::env::var("EXTRAP").is_ok() {
@@ -232,14 +239,33 @@ fn carreau_yasuda(n: usize, kind: KernelKind) -> (f64, f64) {
     let mut st = SphStorage::new(Sph::storage_len(&p, cap, K).unwrap());
     let mut sph = Sph::new(p, st.buffers(), cap, K).unwrap();
     ch.fill(&mut sph, rho0).unwrap();
-    let t_end: f64 = std::env::var("TEND")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(2.0);
+    // Viscous time ρL²/η₀.
+    let t_end: f64 = rho0
+        * std::env::var("TEND")
+            .ok()
+            .and_then(|s| s.parse().ok())
+            .unwrap_or(2.0);
     while sph.time() < t_end {
         sph.step().unwrap();
     }
     let mut err: f64 = 0.0;
+    if std::env::var("PROFILE").is_ok() {
+        sph.prepare().unwrap();
+        for i in 0..sph.len() {
+            let x = sph.positions()[i];
+            if x.x < dx && x.y < 0.2 {
+                let gd = lhmm::sph::gradient::shear_rate(&sph.velocity_gradients()[i]);
+                println!(
+                    "{:?} y {:.4} eta {:.4} ghost {:.4} u {:.4}, gamma(fluid) {gd:.3}",
+                    sph.kind(i),
+                    x.y,
+                    sph.viscosities()[i],
+                    sph.wall_ghost_velocities()[i].x,
+                    sph.velocities()[i].x
+                );
+            }
+        }
+    }
     for i in 0..sph.len() {
         let x = sph.positions()[i];
         if sph.kind(i) == lhmm::sph::ParticleKind::Fluid {

@@ -196,3 +196,125 @@ pub fn velocity_gradients(
     }
     Ok(())
 }
+
+/// A weighted least-squares quadratic fit v(x₀ + Δx) ≈ c₀ + G Δx + ½ Δxᵀ H Δx of a 2D
+/// velocity field from scattered samples, for the gradient G at x₀ (exact for quadratic
+/// fields). Used where eq. 4's linear correction is only first-order accurate: at fluid
+/// particles next to a wall (fluid samples only, one-sided) and at wall particles (the
+/// extrapolated shear rate at the wall), for the Carreau–Yasuda viscosity. Moving least
+/// squares with a quadratic basis: Liu, Jun & Zhang, Int. J. Numer. Meth. Fluids 20
+/// (1995) 1081; Dilts, Int. J. Numer. Meth. Engng 44 (1999) 1115.
+#[derive(Debug, Clone, Copy)]
+pub struct QuadraticFit {
+    scale: f64,
+    a: [[f64; 6]; 6],
+    ru: [f64; 6],
+    rv: [f64; 6],
+    samples: usize,
+}
+
+impl QuadraticFit {
+    /// An empty fit with length scale `scale` (e.g. h) for conditioning.
+    pub fn new(scale: f64) -> Self {
+        QuadraticFit {
+            scale,
+            a: [[0.0; 6]; 6],
+            ru: [0.0; 6],
+            rv: [0.0; 6],
+            samples: 0,
+        }
+    }
+
+    /// Adds a sample `v` at offset `dx` from x₀ with weight `w` ≥ 0.
+    #[inline]
+    pub fn add(&mut self, dx: DVec2, v: DVec2, w: f64) {
+        let (x, y) = (dx.x / self.scale, dx.y / self.scale);
+        let b = [1.0, x, y, x * x, x * y, y * y];
+        for r in 0..6 {
+            let wb = w * b[r];
+            for c in 0..6 {
+                self.a[r][c] += wb * b[c];
+            }
+            self.ru[r] += wb * v.x;
+            self.rv[r] += wb * v.y;
+        }
+        self.samples += 1;
+    }
+
+    /// The gradient G at x₀ (`L_ab = ∂v_a/∂x_b`), or `None` if the samples do not
+    /// determine a quadratic (fewer than 6, or nearly degenerate).
+    pub fn gradient(&self) -> Option<DMat2> {
+        if self.samples < 6 {
+            return None;
+        }
+        let mut a = self.a;
+        let mut u = self.ru;
+        let mut v = self.rv;
+        let tol = 1e-10 * (0..6).map(|k| a[k][k].abs()).fold(0.0, f64::max);
+        for col in 0..6 {
+            let piv = (col..6).max_by(|&p, &q| a[p][col].abs().total_cmp(&a[q][col].abs()))?;
+            if !(a[piv][col].abs() > tol) {
+                return None;
+            }
+            a.swap(col, piv);
+            u.swap(col, piv);
+            v.swap(col, piv);
+            for r in col + 1..6 {
+                let f = a[r][col] / a[col][col];
+                for c in col..6 {
+                    a[r][c] -= f * a[col][c];
+                }
+                u[r] -= f * u[col];
+                v[r] -= f * v[col];
+            }
+        }
+        for r in (0..6).rev() {
+            for c in r + 1..6 {
+                u[r] -= a[r][c] * u[c];
+                v[r] -= a[r][c] * v[c];
+            }
+            u[r] /= a[r][r];
+            v[r] /= a[r][r];
+        }
+        let s = 1.0 / self.scale;
+        let g = DMat2::from_cols(DVec2::new(u[1], v[1]) * s, DVec2::new(u[2], v[2]) * s);
+        g.is_finite().then_some(g)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The quadratic fit reproduces the gradient of a quadratic field from one-sided data.
+    #[test]
+    fn quadratic_fit_is_exact_for_quadratic_fields() {
+        let field = |p: DVec2| {
+            DVec2::new(
+                1.0 + 2.0 * p.x - 3.0 * p.y + 0.5 * p.y * p.y,
+                -0.4 * p.x * p.y + p.x * p.x,
+            )
+        };
+        let x0 = DVec2::new(0.3, -0.05);
+        let mut fit = QuadraticFit::new(0.1);
+        for j in 0..3 {
+            for i in -2..=2 {
+                let p = DVec2::new(0.3 + 0.05 * i as f64, 0.025 + 0.05 * j as f64);
+                fit.add(p - x0, field(p), 1.0 + 0.1 * i as f64);
+            }
+        }
+        let g = fit.gradient().unwrap();
+        // Exact: ∂u/∂x = 2, ∂u/∂y = −3 + y₀, ∂v/∂x = −0.4 y₀ + 2x₀, ∂v/∂y = −0.4 x₀.
+        let exact = DMat2::from_cols(
+            DVec2::new(2.0, -0.4 * x0.y + 2.0 * x0.x),
+            DVec2::new(-3.0 + x0.y, -0.4 * x0.x),
+        );
+        assert!(
+            (g - exact).abs().to_cols_array().iter().all(|e| *e < 1e-9),
+            "{g:?}"
+        );
+        let mut few = QuadraticFit::new(1.0);
+        few.add(DVec2::X, DVec2::ONE, 1.0);
+        assert!(few.gradient().is_none());
+    }
+}

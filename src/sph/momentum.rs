@@ -21,7 +21,7 @@
 //! with the viscosity of their own shear rate (see `compute_gradients`). κᵢ is the Laplacian normalisation of
 //! [`crate::sph::SphParams::laplacian_correction`] (1 when off).
 
-use super::gradient::{shear_rate, GradientSums};
+use super::gradient::{shear_rate, GradientSums, QuadraticFit};
 use super::particles::{Sph, FLUID, WALL};
 use crate::error::Error;
 use glam::DVec2;
@@ -62,6 +62,8 @@ impl<'a> Sph<'a> {
         let k = self.stencil_capacity;
         let eta_s = self.params.eta_s;
         let cy = self.params.carreau_yasuda;
+        let h = self.params.kernel.h();
+        let w0 = self.params.kernel.w(0.0);
         for i in 0..self.n {
             let mut sums = GradientSums::new();
             let vi = self.vel_eff[i];
@@ -81,12 +83,37 @@ impl<'a> Sph<'a> {
                     1.0
                 };
             }
-            self.eta[i] = eta_s
-                + match &cy {
-                    Some(cy) if self.count[i] > 0 => cy.viscosity_unchecked(shear_rate(&l)),
-                    Some(cy) => cy.eta0,
-                    None => 0.0,
-                };
+            let Some(cy) = &cy else {
+                self.eta[i] = eta_s;
+                continue;
+            };
+            // Next to and in walls eq. 4 is only first-order accurate where the profile
+            // is curved; the shear rate for η there comes from a quadratic fit to the
+            // fluid velocities (exact for quadratic fields).
+            let near_wall = self.kind[i] == WALL
+                || self.nbr[i * k..i * k + self.count[i] as usize]
+                    .iter()
+                    .any(|&j| self.kind[j as usize] == WALL);
+            let l_eta = if near_wall {
+                let mut fit = QuadraticFit::new(h);
+                if self.kind[i] == FLUID {
+                    fit.add(DVec2::ZERO, self.vel[i], w0);
+                }
+                for s in i * k..i * k + self.count[i] as usize {
+                    let j = self.nbr[s] as usize;
+                    if self.kind[j] == FLUID {
+                        fit.add(-self.r_ij[s], self.vel[j], self.w_ij[s]);
+                    }
+                }
+                fit.gradient().unwrap_or(l)
+            } else {
+                l
+            };
+            self.eta[i] = if self.count[i] > 0 {
+                eta_s + cy.viscosity_unchecked(shear_rate(&l_eta))
+            } else {
+                eta_s + cy.eta0
+            };
         }
     }
 
