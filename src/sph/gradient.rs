@@ -230,10 +230,10 @@ impl QuadraticFit {
     pub fn add(&mut self, dx: DVec2, v: DVec2, w: f64) {
         let (x, y) = (dx.x / self.scale, dx.y / self.scale);
         let b = [1.0, x, y, x * x, x * y, y * y];
-        for r in 0..6 {
+        for (r, row) in self.a.iter_mut().enumerate() {
             let wb = w * b[r];
-            for c in 0..6 {
-                self.a[r][c] += wb * b[c];
+            for (a, bc) in row.iter_mut().zip(b) {
+                *a += wb * bc;
             }
             self.ru[r] += wb * v.x;
             self.rv[r] += wb * v.y;
@@ -253,7 +253,7 @@ impl QuadraticFit {
         let tol = 1e-10 * (0..6).map(|k| a[k][k].abs()).fold(0.0, f64::max);
         for col in 0..6 {
             let piv = (col..6).max_by(|&p, &q| a[p][col].abs().total_cmp(&a[q][col].abs()))?;
-            if !(a[piv][col].abs() > tol) {
+            if a[piv][col].abs() <= tol || a[piv][col].is_nan() {
                 return None;
             }
             a.swap(col, piv);
@@ -261,8 +261,9 @@ impl QuadraticFit {
             v.swap(col, piv);
             for r in col + 1..6 {
                 let f = a[r][col] / a[col][col];
-                for c in col..6 {
-                    a[r][c] -= f * a[col][c];
+                let pivot_row = a[col];
+                for (x, p) in a[r][col..].iter_mut().zip(&pivot_row[col..]) {
+                    *x -= f * p;
                 }
                 u[r] -= f * u[col];
                 v[r] -= f * v[col];
