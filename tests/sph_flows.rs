@@ -195,3 +195,50 @@ fn cylinder_array_drag_sangani_acrivos() {
     assert!(balance.abs() < 0.01, "not steady: {balance}");
     assert!(err.abs() < 0.03, "{err}");
 }
+
+/// The coupling path: prepare → read ∇v → set τ_p → advance. With τ_p = η_p(∇v + ∇vᵀ)
+/// (a Newtonian "closure") and solvent η_s, steady plane Poiseuille must be the parabola
+/// of the total viscosity η_s + η_p (Morris et al. 1997 steady limit): the extra stress
+/// enters through the symmetric stress-divergence form and the wall extrapolation
+/// (measured: 1.1 % at n = 20, 0.73 % at n = 40; 2.0 % / 1.2 % with Adami's ghost velocity).
+#[test]
+fn extra_stress_closure_gives_total_viscosity_poiseuille() {
+    let (l, rho0, f) = (1.0, 1.0, 1.0);
+    let n = 20;
+    let (eta_s, eta_p) = (0.25, 0.75);
+    let nu = (eta_s + eta_p) / rho0;
+    let vmax = f * l * l / (8.0 * nu);
+    let dx = l / n as f64;
+    let kernel = Kernel::new(KernelKind::WendlandC2, H_OVER_DX * dx).unwrap();
+    let ch = Channel {
+        width: l,
+        n_across: n,
+        n_along: (3.0 * kernel.support() / dx).ceil() as usize + 1,
+        wall_layers: (kernel.support() / dx).ceil() as usize,
+    };
+    let mut p = SphParams::new(kernel, ch.domain().unwrap(), rho0, 10.0 * vmax, eta_s).unwrap();
+    p.body_force = BodyForce::Uniform(DVec2::new(f, 0.0));
+    // The polymer part is not in η_s, so the viscous time-step limit must cover it.
+    p.viscous_number = 0.125 * eta_s / (eta_s + eta_p);
+    // Linearly extrapolated ghost velocities (the gradient next to the wall feeds τ_p).
+    p.ghost_velocity = GhostVelocity::Extrapolated;
+    let cap = ch.particles();
+    let mut st = SphStorage::new(Sph::storage_len(&p, cap, K).unwrap());
+    let mut sph = Sph::new(p, st.buffers(), cap, K).unwrap();
+    ch.fill(&mut sph, rho0).unwrap();
+    while sph.time() < 1.0 * l * l / nu {
+        sph.prepare().unwrap();
+        for i in 0..sph.len() {
+            if sph.kind(i) == ParticleKind::Fluid {
+                let g = lhmm::sph::to_mat3(&sph.velocity_gradients()[i]);
+                let tau = lhmm::SymMat3::sym(&g) * (2.0 * eta_p);
+                sph.set_extra_stress(i, &tau).unwrap();
+            }
+        }
+        let dt = sph.stable_dt();
+        sph.advance(dt).unwrap();
+    }
+    let err = fluid_max_error(&sph, |y| f / (2.0 * nu) * y * (l - y)) / vmax;
+    eprintln!("Poiseuille with τ_p = 2η_p D closure, n = {n}: L∞/v_max = {err:.5}");
+    assert!(err < 0.02, "{err}");
+}

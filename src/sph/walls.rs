@@ -15,8 +15,9 @@
 //! - the pressure p_w = [Σ p_f W_wf + Σ (g_f − a_w)·r_wf ρ_f W_wf] / Σ W_wf
 //!   (r_wf = x_w − x_f, static walls a_w = 0) and from it the density by the inverse
 //!   equation of state;
-//! - the extra stress τ_w = Σ τ_f W_wf / Σ W_wf (a zero-gradient extrapolation, so τ_p
-//!   enters the wall pairs of the stress divergence).
+//! - the extra stress τ_w, linearly extrapolated from the fluid by weighted least
+//!   squares (falling back to the Shepard average Σ τ_f W_wf / Σ W_wf), so τ_p enters the
+//!   wall pairs of the stress divergence.
 //!
 //! [`Solid`] describes the regions the dummy particles fill, for the check that no fluid
 //! particle starts inside a wall; [`disk_lattice`] and [`plate_lattice`] generate dummy
@@ -206,14 +207,18 @@ impl<'a> Sph<'a> {
         Ok(())
     }
 
-    /// The zero-gradient extrapolation τ_w = Σ τ_f W / Σ W of the extra stress to the walls.
+    /// The extra stress of the walls: the linear least-squares extrapolation of the fluid
+    /// τ_p to each wall particle ([`LinearStressFit`]), or where that is degenerate (deep
+    /// particles seeing one row of fluid) the Shepard average Σ τ_f W / Σ W.
     pub(crate) fn extrapolate_wall_stress(&mut self) {
         let k = self.stencil_capacity;
+        let h = self.params.kernel.h();
         for w in 0..self.n {
             if self.kind[w] != WALL {
                 continue;
             }
             let (mut sw, mut xx, mut xy, mut yy) = (0.0, 0.0, 0.0, 0.0);
+            let mut fit = LinearStressFit::new(h);
             for s in w * k..w * k + self.count[w] as usize {
                 let f = self.nbr[s] as usize;
                 debug_assert_eq!(self.kind[f], FLUID);
@@ -222,11 +227,83 @@ impl<'a> Sph<'a> {
                 xx += wt * self.tau_xx[f];
                 xy += wt * self.tau_xy[f];
                 yy += wt * self.tau_yy[f];
+                fit.add(
+                    -self.r_ij[s],
+                    [self.tau_xx[f], self.tau_xy[f], self.tau_yy[f]],
+                    wt,
+                );
             }
-            let inv = if sw > 0.0 { 1.0 / sw } else { 0.0 };
-            self.tau_xx[w] = xx * inv;
-            self.tau_xy[w] = xy * inv;
-            self.tau_yy[w] = yy * inv;
+            let t = fit.value().unwrap_or_else(|| {
+                let inv = if sw > 0.0 { 1.0 / sw } else { 0.0 };
+                [xx * inv, xy * inv, yy * inv]
+            });
+            self.tau_xx[w] = t[0];
+            self.tau_xy[w] = t[1];
+            self.tau_yy[w] = t[2];
         }
+    }
+}
+
+/// Weighted least-squares linear fit τ(x₀ + Δx) ≈ c₀ + c·Δx of the three in-plane extra
+/// stress components from the fluid neighbours of a wall particle, evaluated at x₀:
+/// a first-order (linear) extrapolation into the wall, exact for linearly varying
+/// stress (e.g. the shear stress of plane Poiseuille flow).
+#[derive(Debug, Clone, Copy)]
+struct LinearStressFit {
+    scale: f64,
+    a: [[f64; 3]; 3],
+    r: [[f64; 3]; 3],
+    samples: usize,
+}
+
+impl LinearStressFit {
+    fn new(scale: f64) -> Self {
+        LinearStressFit {
+            scale,
+            a: [[0.0; 3]; 3],
+            r: [[0.0; 3]; 3],
+            samples: 0,
+        }
+    }
+
+    fn add(&mut self, dx: DVec2, tau: [f64; 3], w: f64) {
+        let b = [1.0, dx.x / self.scale, dx.y / self.scale];
+        for (row, (a, r)) in self.a.iter_mut().zip(self.r.iter_mut()).enumerate() {
+            let wb = w * b[row];
+            for (x, bc) in a.iter_mut().zip(b) {
+                *x += wb * bc;
+            }
+            for (x, t) in r.iter_mut().zip(tau) {
+                *x += wb * t;
+            }
+        }
+        self.samples += 1;
+    }
+
+    /// c₀ (the value at x₀) by Cramer's rule, `None` if degenerate.
+    fn value(&self) -> Option<[f64; 3]> {
+        if self.samples < 3 {
+            return None;
+        }
+        let a = &self.a;
+        let det3 = |m: &[[f64; 3]; 3]| {
+            m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
+                - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+                + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
+        };
+        let det = det3(a);
+        let scale = a[0][0] * a[1][1] * a[2][2];
+        if !(det.abs() > 1e-8 * scale.abs()) {
+            return None;
+        }
+        let mut out = [0.0; 3];
+        for (c, o) in out.iter_mut().enumerate() {
+            let mut m = *a;
+            for row in 0..3 {
+                m[row][0] = self.r[row][c];
+            }
+            *o = det3(&m) / det;
+        }
+        out.iter().all(|x| x.is_finite()).then_some(out)
     }
 }
