@@ -293,14 +293,14 @@ impl LinearStressFit {
         };
         let det = det3(a);
         let scale = a[0][0] * a[1][1] * a[2][2];
-        if !(det.abs() > 1e-8 * scale.abs()) {
+        if det.is_nan() || det.abs() <= 1e-8 * scale.abs() {
             return None;
         }
         let mut out = [0.0; 3];
         for (c, o) in out.iter_mut().enumerate() {
             let mut m = *a;
-            for row in 0..3 {
-                m[row][0] = self.r[row][c];
+            for (mrow, rrow) in m.iter_mut().zip(&self.r) {
+                mrow[0] = rrow[c];
             }
             *o = det3(&m) / det;
         }
