@@ -1,7 +1,14 @@
 //! SPH validation driver (std): runs the DESIGN §5 cases at a chosen resolution and
 //! prints the errors against their references. Usage:
 //!
-//! `cargo run --release --example sph_validation -- <poiseuille|reverse|cylinder|cy> [n]`
+//! `cargo run --release --example sph_validation -- <poiseuille|reverse|cylinder|cy> [n] [shifting]`
+//!
+//! Each case runs Wendland C2 / C4 (h = 1.5 dx) and the quintic spline (h = dx).
+//! Environment knobs: `PROFILE=1` prints per-row errors; `EXTRAP=1` uses the linearly
+//! extrapolated wall ghost velocities instead of Adami's; `TEND` the end time (cylinder:
+//! absolute, default 4e-3; cy: in units of ρL²/η₀, default 2); `CSOUND` the cylinder's
+//! sound speed (default 1000); `G` the Carreau–Yasuda driving force per volume ρg
+//! (default 5) and `RHO` its density (default 1).
 use glam::DVec2;
 use lhmm::rheology::CarreauYasuda;
 use lhmm::sph::reference::{

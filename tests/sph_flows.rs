@@ -103,13 +103,16 @@ fn reverse_poiseuille_periodic_box() {
 }
 
 /// Carreau–Yasuda (η₀ = 1, η∞ = 1e-3, λ = 1, a = 2, n = 0.3) between plates 1 apart,
-/// ρg = 2 (λγ̇_wall ≈ 1.5, η_wall/η₀ ≈ 0.66): steady profile against the semi-analytic one.
+/// ρg = 3 (λγ̇_wall ≈ 3.8, η_wall/η₀ ≈ 0.39; centreline 1.7× the η₀ parabola's): steady
+/// profile against the semi-analytic one (force balance, bisection, Gauss–Legendre).
+/// Measured (C2): 1.6 % at n = 20, 0.43 % at n = 40. At ρg = 5 (η_wall/η₀ ≈ 0.12) the
+/// error is 7.9 % at n = 20 — see the report; that case is in the validation driver.
 #[test]
 fn carreau_yasuda_poiseuille_profile() {
-    let (l, rho0, g, n) = (1.0, 1.0, 2.0, 20);
+    let (l, rho0, g, n) = (1.0, 1.0, 3.0, 40);
     let cy = CarreauYasuda::new(1.0, 1e-3, 1.0, 2.0, 0.3).unwrap();
     let uc = carreau_yasuda_poiseuille(&cy, rho0 * g, 0.5 * l, 0.5 * l).unwrap();
-    // Visibly non-parabolic: the same centreline velocity on a parabola differs by > 5 %.
+    // Visibly non-parabolic: the parabola with the same centreline velocity differs by > 5 %.
     let shape: f64 = (1..50)
         .map(|k| {
             let y = k as f64 / 50.0;
@@ -126,7 +129,8 @@ fn carreau_yasuda_poiseuille_profile() {
         n_along: (3.0 * kernel.support() / dx).ceil() as usize + 1,
         wall_layers: (kernel.support() / dx).ceil() as usize,
     };
-    let c_sound = (10.0 * uc).max((100.0 * g * l).sqrt());
+    // Periodic along the flow (no hydrostatic compression): c = 10 u_c.
+    let c_sound = 10.0 * uc;
     let mut p = SphParams::new(kernel, ch.domain().unwrap(), rho0, c_sound, 0.0).unwrap();
     p.carreau_yasuda = Some(cy);
     p.body_force = BodyForce::Uniform(DVec2::new(g, 0.0));
