@@ -222,8 +222,8 @@ fn extra_stress_closure_gives_total_viscosity_poiseuille() {
     };
     let mut p = SphParams::new(kernel, ch.domain().unwrap(), rho0, 10.0 * vmax, eta_s).unwrap();
     p.body_force = BodyForce::Uniform(DVec2::new(f, 0.0));
-    // The polymer part is not in η_s, so the viscous time-step limit must cover it.
-    p.viscous_number = 0.125 * eta_s / (eta_s + eta_p);
+    // The polymer part is not in η_s: the viscous time-step limit must cover it.
+    p.extra_viscosity = eta_p;
     // Linearly extrapolated ghost velocities (the gradient next to the wall feeds τ_p).
     p.ghost_velocity = GhostVelocity::Extrapolated;
     let cap = ch.particles();

@@ -5,11 +5,12 @@
 //!
 //! with aⁿ from the state prepared at tⁿ, and the stable step
 //!
-//! Δt = min(cfl · h/(c + |v|_max), viscous_number · h² ρ₀/η_max, force_number · √(h/|a|_max))
+//! Δt = min(cfl · h/(c + |v|_max), viscous_number · h² ρ₀/(η_max + η_p),
+//!          force_number · √(h/|a|_max))
 //!
 //! (Morris, Fox & Zhu 1997, eqs. 24–25; Monaghan 1992), where |a|_max is that of the
-//! previous step. A step is split so that a coupling can act in the middle:
-//! [`Sph::prepare`] → read [`Sph::velocity_gradients`] → fill the extra stress →
+//! previous step and η_p = [`crate::sph::SphParams::extra_viscosity`]. A step is split
+//! so that a coupling can act in the middle: [`Sph::prepare`] → read [`Sph::velocity_gradients`] → fill the extra stress →
 //! [`Sph::advance`].
 
 use super::particles::{Sph, FLUID};
@@ -41,6 +42,7 @@ impl<'a> Sph<'a> {
             }
         }
         let mut dt = p.cfl * h / (p.sound_speed + v_max);
+        let eta_max = eta_max + p.extra_viscosity;
         if eta_max > 0.0 {
             dt = dt.min(p.viscous_number * h * h * p.rho0 / eta_max);
         }

@@ -81,6 +81,10 @@ pub struct SphParams {
     pub cfl: f64,
     /// Viscous number: Δt ≤ viscous_number · h² ρ₀ / η_max (default 0.125).
     pub viscous_number: f64,
+    /// Viscosity of the extra stress for the viscous time-step limit (≥ 0): a coupling
+    /// whose τ_p carries a polymer viscosity η_p sets it, so Δt ≤ viscous_number ·
+    /// h² ρ₀/(η_max + η_p). Default 0.
+    pub extra_viscosity: f64,
     /// Force number: Δt ≤ force_number · √(h / |a|_max) (default 0.25).
     pub force_number: f64,
     /// Wall ghost velocities: Adami's 2v_w − ṽ (default) or the linear extrapolation.
@@ -120,6 +124,7 @@ impl SphParams {
             body_force: BodyForce::Uniform(DVec2::ZERO),
             cfl: 0.25,
             viscous_number: 0.125,
+            extra_viscosity: 0.0,
             force_number: 0.25,
             ghost_velocity: GhostVelocity::Adami,
             laplacian_correction: true,
@@ -172,6 +177,7 @@ impl SphParams {
             }
         }
         non_negative(self.shifting, "shifting")?;
+        non_negative(self.extra_viscosity, "extra_viscosity")?;
         Ok(())
     }
 }
