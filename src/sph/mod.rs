@@ -12,7 +12,8 @@
 //! - [`momentum`] — density, equation of state, viscosity and the momentum equation;
 //! - [`walls`] — Adami walls and solids;
 //! - [`integrator`] — the time step and its limits;
-//! - [`reference`] — analytic and semi-analytic reference solutions.
+//! - [`mod@reference`] — analytic and semi-analytic reference solutions;
+//! - [`setup`] — lattice set-ups of the validation and benchmark cases.
 //!
 //! A coupled step: [`Sph::prepare`], read [`Sph::velocity_gradients`], fill
 //! [`Sph::set_extra_stress`] / [`Sph::extra_stress_mut`], then [`Sph::advance`].
