@@ -293,6 +293,64 @@ fn carreau_yasuda(n: usize, kind: KernelKind) -> (f64, f64) {
     (err / uc, uc)
 }
 
+/// Reverse Poiseuille of the Carreau–Yasuda fluid in a periodic box of side 1 (no walls):
+/// on [0, ½] the profile is the channel profile of half-width ¼ (u = 0 at y = 0 and ½ by
+/// antisymmetry), negated on [½, 1]. Returns L∞ error / peak.
+fn carreau_yasuda_reverse(n: usize, kind: KernelKind) -> f64 {
+    let l = 1.0;
+    let rho0 = 1.0;
+    let g: f64 = std::env::var("G")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(10.0);
+    let cy = CarreauYasuda::new(1.0, 1e-3, 1.0, 2.0, 0.3).unwrap();
+    let exact = |y: f64| {
+        let y = y - (y / l).floor() * l;
+        if y < 0.5 * l {
+            carreau_yasuda_poiseuille(&cy, rho0 * g, 0.25 * l, y).unwrap()
+        } else {
+            -carreau_yasuda_poiseuille(&cy, rho0 * g, 0.25 * l, y - 0.5 * l).unwrap()
+        }
+    };
+    let uc = exact(0.25 * l);
+    let dx = l / n as f64;
+    let kernel = Kernel::new(kind, h_over_dx(kind) * dx).unwrap();
+    let bx = PeriodicBox {
+        dx,
+        nx: (3.0 * kernel.support() / dx).ceil() as usize + 1,
+        ny: n,
+    };
+    let mut p = SphParams::new(kernel, bx.domain().unwrap(), rho0, 10.0 * uc, 0.0).unwrap();
+    p.carreau_yasuda = Some(cy);
+    p.body_force = BodyForce::SplitY {
+        y_split: 0.5 * l,
+        below: DVec2::new(g, 0.0),
+        above: DVec2::new(-g, 0.0),
+    };
+    let cap = bx.particles();
+    let mut st = SphStorage::new(Sph::storage_len(&p, cap, K).unwrap());
+    let mut sph = Sph::new(p, st.buffers(), cap, K).unwrap();
+    bx.fill(&mut sph, rho0).unwrap();
+    let t_end: f64 = std::env::var("TEND")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(1.0);
+    while sph.time() < t_end {
+        sph.step().unwrap();
+    }
+    let mut err: f64 = 0.0;
+    for i in 0..sph.len() {
+        let x = sph.positions()[i];
+        let e = sph.velocities()[i].x - exact(x.y);
+        err = err.max(e.abs());
+        if std::env::var("PROFILE").is_ok() && x.x < dx {
+            println!("{:.4} {:+.5} eta {:.4}", x.y, e / uc, sph.viscosities()[i]);
+        }
+    }
+    eprintln!("  u_peak {uc:.4}");
+    err / uc
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let case = args.get(1).map(|s| s.as_str()).unwrap_or("poiseuille");
@@ -330,6 +388,11 @@ fn main() {
         "cy" => {
             for kind in [KernelKind::WendlandC2, KernelKind::QuinticSpline] {
                 println!("{kind:?} n = {n}: {:?}", carreau_yasuda(n, kind));
+            }
+        }
+        "cyrev" => {
+            for kind in [KernelKind::WendlandC2, KernelKind::QuinticSpline] {
+                println!("{kind:?} n = {n}: {:?}", carreau_yasuda_reverse(n, kind));
             }
         }
         _ => eprintln!("unknown case {case}"),
