@@ -28,6 +28,10 @@ pub struct Kernel {
     kind: KernelKind,
     h: f64,
     alpha: f64,
+    /// 1/h.
+    inv_h: f64,
+    /// The constant factor of F: 5α/h² (C2), 14α/(3h²) (C4), 5α/h² (quintic).
+    f_coef: f64,
 }
 
 impl Kernel {
@@ -39,7 +43,17 @@ impl Kernel {
             KernelKind::WendlandC4 => 9.0 / (4.0 * PI * h * h),
             KernelKind::QuinticSpline => 7.0 / (478.0 * PI * h * h),
         };
-        Ok(Kernel { kind, h, alpha })
+        let f_coef = match kind {
+            KernelKind::WendlandC4 => 14.0 / 3.0 * alpha / (h * h),
+            _ => 5.0 * alpha / (h * h),
+        };
+        Ok(Kernel {
+            kind,
+            h,
+            alpha,
+            inv_h: 1.0 / h,
+            f_coef,
+        })
     }
 
     /// The kernel kind.
@@ -147,7 +161,7 @@ impl Kernel {
     /// (W(r), F(r)) together, sharing the common powers for the Wendland kernels.
     #[inline]
     pub fn w_and_f(&self, r: f64) -> (f64, f64) {
-        let q = r / self.h;
+        let q = r * self.inv_h;
         match self.kind {
             KernelKind::WendlandC2 => {
                 if q >= 2.0 {
@@ -155,10 +169,7 @@ impl Kernel {
                 }
                 let t = 1.0 - 0.5 * q;
                 let t3 = t * t * t;
-                (
-                    self.alpha * t3 * t * (2.0 * q + 1.0),
-                    5.0 * self.alpha * t3 / (self.h * self.h),
-                )
+                (self.alpha * t3 * t * (2.0 * q + 1.0), self.f_coef * t3)
             }
             _ => (self.w(r), self.f(r)),
         }
