@@ -1,7 +1,14 @@
 //! SPH validation driver (std): runs the DESIGN §5 cases at a chosen resolution and
 //! prints the errors against their references. Usage:
 //!
-//! `cargo run --release --example sph_validation -- <poiseuille|reverse|cylinder|cy> [n]`
+//! `cargo run --release --example sph_validation -- <poiseuille|reverse|cylinder|cy> [n] [shifting]`
+//!
+//! Each case runs Wendland C2 / C4 (h = 1.5 dx) and the quintic spline (h = dx).
+//! Environment knobs: `PROFILE=1` prints per-row errors; `EXTRAP=1` uses the linearly
+//! extrapolated wall ghost velocities instead of Adami's; `TEND` the end time (cylinder:
+//! absolute, default 4e-3; cy: in units of ρL²/η₀, default 2); `CSOUND` the cylinder's
+//! sound speed (default 1000); `G` the Carreau–Yasuda driving force per volume ρg
+//! (default 5) and `RHO` its density (default 1).
 use glam::DVec2;
 use lhmm::rheology::CarreauYasuda;
 use lhmm::sph::reference::{
@@ -201,11 +208,17 @@ fn cylinder(n: usize, kind: KernelKind, shifting: f64) -> (f64, f64, f64) {
 
 /// Carreau–Yasuda plane Poiseuille against the semi-analytic profile: L∞ error / u_centre.
 fn carreau_yasuda(n: usize, kind: KernelKind) -> (f64, f64) {
-    let (l, rho0) = (1.0, 1.0);
+    let l = 1.0;
+    let rho0: f64 = std::env::var("RHO")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(1.0);
+    // G is the force per unit volume ρg.
     let g: f64 = std::env::var("G")
         .ok()
         .and_then(|s| s.parse().ok())
-        .unwrap_or(5.0);
+        .unwrap_or(5.0)
+        / rho0;
     let cy = CarreauYasuda::new(1.0, 1e-3, 1.0, 2.0, 0.3).unwrap();
     let uc = carreau_yasuda_poiseuille(&cy, rho0 * g, 0.5 * l, 0.5 * l).unwrap();
     let ch = Channel {
@@ -221,7 +234,8 @@ fn carreau_yasuda(n: usize, kind: KernelKind) -> (f64, f64) {
         n_along: (3.0 * kernel.support() / dx).ceil() as usize + 1,
         ..ch
     };
-    let c_sound = (10.0 * uc).max((100.0f64 * g * l).sqrt());
+    // Periodic along the flow: no hydrostatic compression, so c = 10 u_c suffices.
+    let c_sound = 10.0 * uc;
     let mut p = SphParams::new(kernel, ch.domain().unwrap(), rho0, c_sound, 0.0).unwrap();
     p.carreau_yasuda = Some(cy);
     if std::env::var("EXTRAP").is_ok() {
@@ -232,14 +246,33 @@ fn carreau_yasuda(n: usize, kind: KernelKind) -> (f64, f64) {
     let mut st = SphStorage::new(Sph::storage_len(&p, cap, K).unwrap());
     let mut sph = Sph::new(p, st.buffers(), cap, K).unwrap();
     ch.fill(&mut sph, rho0).unwrap();
-    let t_end: f64 = std::env::var("TEND")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(2.0);
+    // Viscous time ρL²/η₀.
+    let t_end: f64 = rho0
+        * std::env::var("TEND")
+            .ok()
+            .and_then(|s| s.parse().ok())
+            .unwrap_or(2.0);
     while sph.time() < t_end {
         sph.step().unwrap();
     }
     let mut err: f64 = 0.0;
+    if std::env::var("PROFILE").is_ok() {
+        sph.prepare().unwrap();
+        for i in 0..sph.len() {
+            let x = sph.positions()[i];
+            if x.x < dx && x.y < 0.2 {
+                let gd = lhmm::sph::gradient::shear_rate(&sph.velocity_gradients()[i]);
+                println!(
+                    "{:?} y {:.4} eta {:.4} ghost {:.4} u {:.4}, gamma(fluid) {gd:.3}",
+                    sph.kind(i),
+                    x.y,
+                    sph.viscosities()[i],
+                    sph.wall_ghost_velocities()[i].x,
+                    sph.velocities()[i].x
+                );
+            }
+        }
+    }
     for i in 0..sph.len() {
         let x = sph.positions()[i];
         if sph.kind(i) == lhmm::sph::ParticleKind::Fluid {
@@ -258,6 +291,64 @@ fn carreau_yasuda(n: usize, kind: KernelKind) -> (f64, f64) {
         }
     }
     (err / uc, uc)
+}
+
+/// Reverse Poiseuille of the Carreau–Yasuda fluid in a periodic box of side 1 (no walls):
+/// on [0, ½] the profile is the channel profile of half-width ¼ (u = 0 at y = 0 and ½ by
+/// antisymmetry), negated on [½, 1]. Returns L∞ error / peak.
+fn carreau_yasuda_reverse(n: usize, kind: KernelKind) -> f64 {
+    let l = 1.0;
+    let rho0 = 1.0;
+    let g: f64 = std::env::var("G")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(10.0);
+    let cy = CarreauYasuda::new(1.0, 1e-3, 1.0, 2.0, 0.3).unwrap();
+    let exact = |y: f64| {
+        let y = y - (y / l).floor() * l;
+        if y < 0.5 * l {
+            carreau_yasuda_poiseuille(&cy, rho0 * g, 0.25 * l, y).unwrap()
+        } else {
+            -carreau_yasuda_poiseuille(&cy, rho0 * g, 0.25 * l, y - 0.5 * l).unwrap()
+        }
+    };
+    let uc = exact(0.25 * l);
+    let dx = l / n as f64;
+    let kernel = Kernel::new(kind, h_over_dx(kind) * dx).unwrap();
+    let bx = PeriodicBox {
+        dx,
+        nx: (3.0 * kernel.support() / dx).ceil() as usize + 1,
+        ny: n,
+    };
+    let mut p = SphParams::new(kernel, bx.domain().unwrap(), rho0, 10.0 * uc, 0.0).unwrap();
+    p.carreau_yasuda = Some(cy);
+    p.body_force = BodyForce::SplitY {
+        y_split: 0.5 * l,
+        below: DVec2::new(g, 0.0),
+        above: DVec2::new(-g, 0.0),
+    };
+    let cap = bx.particles();
+    let mut st = SphStorage::new(Sph::storage_len(&p, cap, K).unwrap());
+    let mut sph = Sph::new(p, st.buffers(), cap, K).unwrap();
+    bx.fill(&mut sph, rho0).unwrap();
+    let t_end: f64 = std::env::var("TEND")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(1.0);
+    while sph.time() < t_end {
+        sph.step().unwrap();
+    }
+    let mut err: f64 = 0.0;
+    for i in 0..sph.len() {
+        let x = sph.positions()[i];
+        let e = sph.velocities()[i].x - exact(x.y);
+        err = err.max(e.abs());
+        if std::env::var("PROFILE").is_ok() && x.x < dx {
+            println!("{:.4} {:+.5} eta {:.4}", x.y, e / uc, sph.viscosities()[i]);
+        }
+    }
+    eprintln!("  u_peak {uc:.4}");
+    err / uc
 }
 
 fn main() {
@@ -287,7 +378,7 @@ fn main() {
         }
         "cylinder" => {
             let shifting: f64 = args.get(3).and_then(|s| s.parse().ok()).unwrap_or(0.0);
-            for kind in [KernelKind::WendlandC2] {
+            for kind in [KernelKind::WendlandC2, KernelKind::QuinticSpline] {
                 println!(
                     "{kind:?} n = {n} shifting {shifting}: {:?}",
                     cylinder(n, kind, shifting)
@@ -297,6 +388,11 @@ fn main() {
         "cy" => {
             for kind in [KernelKind::WendlandC2, KernelKind::QuinticSpline] {
                 println!("{kind:?} n = {n}: {:?}", carreau_yasuda(n, kind));
+            }
+        }
+        "cyrev" => {
+            for kind in [KernelKind::WendlandC2, KernelKind::QuinticSpline] {
+                println!("{kind:?} n = {n}: {:?}", carreau_yasuda_reverse(n, kind));
             }
         }
         _ => eprintln!("unknown case {case}"),
