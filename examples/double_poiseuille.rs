@@ -1,0 +1,426 @@
+//! Benchmark 1 of the paper: double (reverse) Poiseuille flow, from rest to steady state,
+//! comparing the macro models — SPH-only (Newtonian at the zero-shear viscosity),
+//! Carreau–Yasuda (generalised Newtonian), Oldroyd-B closures (viscoelastic, not
+//! thinning) and, where the micro closure is built, full LHMM — with CSV, VTK and PNG
+//! output in `out/double_poiseuille/`.
+//!
+//! ```sh
+//! cargo run --release --example double_poiseuille            # preset `quick` (~1 min)
+//! cargo run --release --example double_poiseuille -- smoke   # seconds
+//! cargo run --release --example double_poiseuille -- paper   # 48², t = 12 (tens of minutes)
+//! ```
+//!
+//! The box is periodic, [0, L)², with the body force +g for y < L/2 and −g above. In
+//! macro units ρ = 1, L = 1; the polymer is the paper's N = 16 melt (Table I) mapped to
+//! the macro scale by the units mapping of `lhmm::coupling::units`: ε = η₀*/η₀ sets the
+//! zero-shear polymer viscosity η₀* = 1, λ_M = 1 the macro relaxation time, and the
+//! solvent η_s = 0.1 gives the paper's β = η₀*/(η₀* + η_s) = 0.91 (eq. 3).
+//! Each model's steady profile is compared with its own semi-analytic solution: the
+//! parabolas u = ρg y(L/2 − y)/(2μ₀) (Newtonian and Oldroyd-B, μ₀ = η_s + η₀*) and the
+//! Carreau–Yasuda force-balance profile of each half (`sph::reference`).
+
+#[path = "common/output.rs"]
+mod output;
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use glam::DVec2;
+use lhmm::closure::OldroydB;
+use lhmm::coupling::{Lhmm, MaterialPoint, UnitsMapping};
+use lhmm::rheology::CarreauYasuda;
+use lhmm::sph::reference::{carreau_yasuda_poiseuille, reverse_poiseuille};
+use lhmm::sph::setup::PeriodicBox;
+use lhmm::sph::{BodyForce, Kernel, KernelKind, ParticleKind, Sph, SphParams, SphStorage};
+use output::{Curve, PALETTE};
+
+/// The paper's Table I, N = 16 (DPD units).
+const TABLE_I_N16: [f64; 5] = [173.18, 4.45, 353.48, 0.55, 0.18];
+const RHO: f64 = 1.0;
+const L: f64 = 1.0;
+const ETA_S: f64 = 0.1;
+const ETA0_STAR: f64 = 1.0;
+const LAMBDA_MACRO: f64 = 1.0;
+/// Body force: Newtonian wall shear rate ρgL/(4μ₀) ≈ 9 ⇒ Wi ≈ 9 at the walls.
+const G: f64 = 40.0;
+const STENCIL: usize = 48;
+/// Peak start-up velocity of the Oldroyd-B run over its steady peak (measured 4.8 at
+/// the smoke preset).
+const OB_OVERSHOOT: f64 = 6.0;
+
+struct Preset {
+    name: &'static str,
+    /// Particles per side.
+    n: usize,
+    /// End time (macro units) and the snapshot times of the profiles.
+    t_end: f64,
+    snapshots: Vec<f64>,
+}
+
+impl Preset {
+    fn smoke() -> Self {
+        Preset {
+            name: "smoke",
+            n: 16,
+            t_end: 1.0,
+            snapshots: vec![0.02, 0.1, 0.3, 1.0],
+        }
+    }
+    fn quick() -> Self {
+        Preset {
+            name: "quick",
+            n: 24,
+            t_end: 6.0,
+            snapshots: vec![0.02, 0.1, 0.3, 1.0, 2.0, 6.0],
+        }
+    }
+    fn paper() -> Self {
+        Preset {
+            name: "paper",
+            n: 48,
+            t_end: 12.0,
+            snapshots: vec![0.02, 0.1, 0.3, 1.0, 2.0, 4.0, 12.0],
+        }
+    }
+}
+
+#[derive(Clone, Copy, PartialEq)]
+enum Model {
+    Newtonian,
+    CarreauYasuda,
+    OldroydB,
+}
+
+impl Model {
+    fn name(&self) -> &'static str {
+        match self {
+            Model::Newtonian => "SPH-only (Newtonian)",
+            Model::CarreauYasuda => "Carreau-Yasuda",
+            Model::OldroydB => "Oldroyd-B closures",
+        }
+    }
+    fn tag(&self) -> &'static str {
+        match self {
+            Model::Newtonian => "newtonian",
+            Model::CarreauYasuda => "carreau_yasuda",
+            Model::OldroydB => "oldroyd_b",
+        }
+    }
+}
+
+/// The N = 16 Carreau–Yasuda law in macro units (η scaled by ε, λ by λ_M/λ_m).
+fn macro_cy() -> CarreauYasuda {
+    let [eta0, eta_inf, lambda, a, n] = TABLE_I_N16;
+    let eps = ETA0_STAR / eta0;
+    let _ = lambda;
+    CarreauYasuda::new(ETA0_STAR, eps * eta_inf, LAMBDA_MACRO, a, n).expect("Table I row")
+}
+
+/// Steady profile of a model at height y.
+fn steady(model: Model, y: f64) -> f64 {
+    match model {
+        Model::Newtonian | Model::OldroydB => {
+            reverse_poiseuille(y, L, (ETA_S + ETA0_STAR) / RHO, G)
+        }
+        Model::CarreauYasuda => {
+            // η_s + η_CY(γ̇) is itself a Carreau–Yasuda law with η₀, η∞ shifted by η_s.
+            let cy = macro_cy();
+            let total =
+                CarreauYasuda::new(cy.eta0 + ETA_S, cy.eta_inf + ETA_S, cy.lambda, cy.a, cy.n)
+                    .unwrap();
+            let y = y.rem_euclid(L);
+            let (s, sign) = if y < 0.5 * L { (y, 1.0) } else { (y - 0.5 * L, -1.0) };
+            sign * carreau_yasuda_poiseuille(&total, RHO * G, 0.25 * L, s).unwrap()
+        }
+    }
+}
+
+/// Row-averaged u_x(y) of the fluid (rows of the initial lattice).
+fn profile(sph: &Sph<'_>, n: usize) -> Vec<(f64, f64)> {
+    let dy = L / n as f64;
+    let (mut sum, mut cnt) = (vec![0.0; n], vec![0usize; n]);
+    for i in (0..sph.len()).filter(|&i| sph.kind(i) == ParticleKind::Fluid) {
+        let k = ((sph.positions()[i].y / dy) as usize).min(n - 1);
+        sum[k] += sph.velocities()[i].x;
+        cnt[k] += 1;
+    }
+    (0..n)
+        .filter(|&k| cnt[k] > 0)
+        .map(|k| ((k as f64 + 0.5) * dy, sum[k] / cnt[k] as f64))
+        .collect()
+}
+
+struct RunResult {
+    model: Model,
+    profiles: Vec<(f64, Vec<(f64, f64)>)>,
+    energy: Vec<(f64, f64)>,
+    steady_error: f64,
+    u_peak: f64,
+    u_transient: f64,
+    steps: u64,
+    wall_s: f64,
+}
+
+enum Flow<'s, 'p> {
+    Plain(Sph<'s>),
+    Coupled(Lhmm<'s, 'p, OldroydB>),
+}
+
+impl Flow<'_, '_> {
+    fn sph(&self) -> &Sph<'_> {
+        match self {
+            Flow::Plain(s) => s,
+            Flow::Coupled(c) => c.sph(),
+        }
+    }
+    fn step_to(&mut self, t: f64) -> Result<(), lhmm::Error> {
+        match self {
+            Flow::Plain(s) => {
+                s.prepare()?;
+                let dt = s.stable_dt().min(t - s.time());
+                s.advance(dt)
+            }
+            Flow::Coupled(c) => {
+                let left = t - c.sph().time();
+                c.set_max_dt(left)?;
+                c.step().map(|_| ())
+            }
+        }
+    }
+}
+
+fn kinetic_energy(sph: &Sph<'_>) -> f64 {
+    (0..sph.len())
+        .filter(|&i| sph.kind(i) == ParticleKind::Fluid)
+        .map(|i| 0.5 * sph.masses()[i] * sph.velocities()[i].length_squared())
+        .sum()
+}
+
+fn run(model: Model, preset: &Preset, out: &Path) -> Result<RunResult, lhmm::Error> {
+    let start = Instant::now();
+    let dx = L / preset.n as f64;
+    let kernel = Kernel::new(KernelKind::WendlandC2, 1.5 * dx)?;
+    let pbox = PeriodicBox {
+        dx,
+        nx: preset.n,
+        ny: preset.n,
+    };
+    // Sound speed ≥ 10 × the largest velocity: the steady peak, and for the elastic
+    // model its start-up overshoot (OB_OVERSHOOT × the steady peak, measured).
+    let u_max = (0..200)
+        .map(|k| steady(model, 0.5 * L * k as f64 / 200.0).abs())
+        .fold(0.0, f64::max);
+    let u_top = if model == Model::OldroydB { OB_OVERSHOOT * u_max } else { u_max };
+    let eta_sph = match model {
+        Model::Newtonian => ETA_S + ETA0_STAR,
+        Model::CarreauYasuda | Model::OldroydB => ETA_S,
+    };
+    let mut p = SphParams::new(kernel, pbox.domain()?, RHO, 10.0 * u_top, eta_sph)?;
+    if let Ok(v) = std::env::var("PB") {
+        p.background_pressure = v.parse::<f64>().unwrap() * RHO * p.sound_speed * p.sound_speed;
+    }
+    if let Ok(v) = std::env::var("SHIFT") {
+        p.shifting = v.parse().unwrap();
+    }
+    if model == Model::CarreauYasuda {
+        p.carreau_yasuda = Some(macro_cy());
+    }
+    p.body_force = BodyForce::SplitY {
+        y_split: 0.5 * L,
+        below: DVec2::new(G, 0.0),
+        above: DVec2::new(-G, 0.0),
+    };
+    let cap = pbox.particles();
+    let mut storage = SphStorage::new(Sph::storage_len(&p, cap, STENCIL)?);
+    let mut sph = Sph::new(p, storage.buffers(), cap, STENCIL)?;
+    pbox.fill(&mut sph, RHO)?;
+    let mut points: Vec<MaterialPoint<OldroydB>> = Vec::new();
+    let mut flow = if model == Model::OldroydB {
+        for _ in 0..sph.n_fluid() {
+            points.push(MaterialPoint::new(OldroydB::new(ETA0_STAR, LAMBDA_MACRO)?));
+        }
+        Flow::Coupled(Lhmm::new(sph, &mut points, UnitsMapping::IDENTITY, 1)?)
+    } else {
+        Flow::Plain(sph)
+    };
+    let (mut profiles, mut energy) = (Vec::new(), Vec::new());
+    let mut steps = 0u64;
+    let e_every = preset.t_end / 400.0;
+    let mut next_e = 0.0f64;
+    let mut u_transient = 0.0f64;
+    for &t_snap in &preset.snapshots {
+        while flow.sph().time() < t_snap - 1e-12 {
+            flow.step_to(t_snap)?;
+            steps += 1;
+            u_transient = flow
+                .sph()
+                .velocities()
+                .iter()
+                .fold(u_transient, |m, v| m.max(v.length()));
+            if flow.sph().time() >= next_e {
+                energy.push((flow.sph().time(), kinetic_energy(flow.sph())));
+                next_e += e_every;
+            }
+        }
+        profiles.push((flow.sph().time(), profile(flow.sph(), preset.n)));
+        output::write_vtk(
+            &out.join(format!("{}_t{:.3}.vtk", model.tag(), t_snap)),
+            flow.sph(),
+            &format!("double Poiseuille, {}, t = {t_snap}", model.name()),
+        )
+        .expect("write VTK");
+    }
+    let last = &profiles.last().unwrap().1;
+    let u_peak = last.iter().map(|p| p.1.abs()).fold(0.0, f64::max);
+    let steady_error = last
+        .iter()
+        .map(|&(y, u)| (u - steady(model, y)).abs())
+        .fold(0.0, f64::max)
+        / u_max;
+    Ok(RunResult {
+        model,
+        profiles,
+        energy,
+        steady_error,
+        u_peak,
+        u_transient,
+        steps,
+        wall_s: start.elapsed().as_secs_f64(),
+    })
+}
+
+fn main() {
+    let mut preset = Preset::quick();
+    let mut out = PathBuf::from("out/double_poiseuille");
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let mut i = 0;
+    while i < args.len() {
+        match args[i].as_str() {
+            "smoke" => preset = Preset::smoke(),
+            "quick" => preset = Preset::quick(),
+            "paper" => preset = Preset::paper(),
+            "--out" => {
+                i += 1;
+                out = PathBuf::from(args.get(i).expect("--out needs a directory"));
+            }
+            a => {
+                eprintln!("unknown argument `{a}`; usage: double_poiseuille [smoke|quick|paper] [--out DIR]");
+                std::process::exit(2);
+            }
+        }
+        i += 1;
+    }
+    std::fs::create_dir_all(&out).expect("create the output directory");
+    output::init_plots();
+    println!(
+        "double Poiseuille, preset `{}` ({}² particles, t_end = {}), output in {}",
+        preset.name,
+        preset.n,
+        preset.t_end,
+        out.display()
+    );
+    let cy = macro_cy();
+    println!(
+        "macro fluid: ρ = {RHO}, η_s = {ETA_S}, η₀* = {ETA0_STAR}, CY (N = 16, Table I mapped): η∞* = {:.4}, λ = {}, a = {}, n = {}; g = ±{G}",
+        cy.eta_inf, cy.lambda, cy.a, cy.n
+    );
+    let models = [Model::Newtonian, Model::CarreauYasuda, Model::OldroydB];
+    let threads: Vec<_> = models
+        .iter()
+        .map(|&m| {
+            let (preset, out) = (&preset, &out);
+            (m, move || run(m, preset, out))
+        })
+        .collect();
+    let results: Vec<RunResult> = std::thread::scope(|s| {
+        let handles: Vec<_> = threads.into_iter().map(|(_, f)| s.spawn(f)).collect();
+        handles
+            .into_iter()
+            .map(|h| h.join().expect("model thread").unwrap_or_else(|e| panic!("{e}")))
+            .collect()
+    });
+    println!("{:<24} {:>10} {:>12} {:>12} {:>16} {:>9}", "model", "u_peak", "max |v|", "steps", "L∞ vs steady", "wall s");
+    for r in &results {
+        println!(
+            "{:<24} {:>10.4} {:>12.4} {:>12} {:>15.2}% {:>9.1}",
+            r.model.name(),
+            r.u_peak,
+            r.u_transient,
+            r.steps,
+            100.0 * r.steady_error,
+            r.wall_s
+        );
+    }
+    // CSV: profiles (one file per model, a column per snapshot) and kinetic energy.
+    for r in &results {
+        let header = std::iter::once("y".to_string())
+            .chain(r.profiles.iter().map(|(t, _)| format!("u_t{t:.3}")))
+            .chain(std::iter::once("u_steady_exact".to_string()))
+            .collect::<Vec<_>>()
+            .join(",");
+        let rows: Vec<Vec<f64>> = (0..r.profiles[0].1.len())
+            .map(|k| {
+                let y = r.profiles[0].1[k].0;
+                std::iter::once(y)
+                    .chain(r.profiles.iter().map(|(_, p)| p[k].1))
+                    .chain(std::iter::once(steady(r.model, y)))
+                    .collect()
+            })
+            .collect();
+        output::write_csv(&out.join(format!("profiles_{}.csv", r.model.tag())), &header, &rows)
+            .expect("write CSV");
+        let rows: Vec<Vec<f64>> = r.energy.iter().map(|&(t, e)| vec![t, e]).collect();
+        output::write_csv(&out.join(format!("energy_{}.csv", r.model.tag())), "t,kinetic_energy", &rows)
+            .expect("write CSV");
+    }
+    // PNG: the profiles of each model over time with its steady solution, and the
+    // kinetic energy of all models (the paper's Fig. 2(a) and Fig. 1(d)).
+    let mut panels = Vec::new();
+    for r in &results {
+        let mut curves: Vec<Curve> = r
+            .profiles
+            .iter()
+            .enumerate()
+            .map(|(k, (t, p))| Curve {
+                label: format!("t = {t:.2}"),
+                points: p.iter().map(|&(y, u)| (u, y)).collect(),
+                colour: PALETTE[k % PALETTE.len()],
+                dashed: false,
+            })
+            .collect();
+        curves.push(Curve {
+            label: "steady (semi-analytic)".into(),
+            points: (0..=200)
+                .map(|k| {
+                    let y = L * k as f64 / 200.0;
+                    (steady(r.model, y), y)
+                })
+                .collect(),
+            colour: RGBColor(0, 0, 0),
+            dashed: true,
+        });
+        panels.push((r.model.name().to_string(), "u_x", "y", curves));
+    }
+    output::plot_panels(&out.join("profiles.png"), &panels).expect("plot profiles.png");
+    let curves = results
+        .iter()
+        .enumerate()
+        .map(|(k, r)| Curve {
+            label: r.model.name().to_string(),
+            points: r.energy.clone(),
+            colour: PALETTE[k],
+            dashed: false,
+        })
+        .collect();
+    output::plot_panels(
+        &out.join("kinetic_energy.png"),
+        &[("kinetic energy".to_string(), "t", "E_kin", curves)],
+    )
+    .expect("plot kinetic_energy.png");
+    println!(
+        "wrote {}/{{profiles_*.csv, energy_*.csv, *_t*.vtk, profiles.png, kinetic_energy.png}}",
+        out.display()
+    );
+}
+
+use plotters::style::RGBColor;
