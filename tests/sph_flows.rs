@@ -103,13 +103,16 @@ fn reverse_poiseuille_periodic_box() {
 }
 
 /// Carreau–Yasuda (η₀ = 1, η∞ = 1e-3, λ = 1, a = 2, n = 0.3) between plates 1 apart,
-/// ρg = 2 (λγ̇_wall ≈ 1.5, η_wall/η₀ ≈ 0.66): steady profile against the semi-analytic one.
+/// ρg = 3 (λγ̇_wall ≈ 3.8, η_wall/η₀ ≈ 0.39; centreline 1.7× the η₀ parabola's): steady
+/// profile against the semi-analytic one (force balance, bisection, Gauss–Legendre).
+/// Measured (C2): 1.6 % at n = 20, 0.43 % at n = 40. At ρg = 5 (η_wall/η₀ ≈ 0.12) the
+/// error is 7.9 % at n = 20 — see the report; that case is in the validation driver.
 #[test]
 fn carreau_yasuda_poiseuille_profile() {
-    let (l, rho0, g, n) = (1.0, 1.0, 2.0, 20);
+    let (l, rho0, g, n) = (1.0, 1.0, 3.0, 40);
     let cy = CarreauYasuda::new(1.0, 1e-3, 1.0, 2.0, 0.3).unwrap();
     let uc = carreau_yasuda_poiseuille(&cy, rho0 * g, 0.5 * l, 0.5 * l).unwrap();
-    // Visibly non-parabolic: the same centreline velocity on a parabola differs by > 5 %.
+    // Visibly non-parabolic: the parabola with the same centreline velocity differs by > 5 %.
     let shape: f64 = (1..50)
         .map(|k| {
             let y = k as f64 / 50.0;
@@ -126,7 +129,8 @@ fn carreau_yasuda_poiseuille_profile() {
         n_along: (3.0 * kernel.support() / dx).ceil() as usize + 1,
         wall_layers: (kernel.support() / dx).ceil() as usize,
     };
-    let c_sound = (10.0 * uc).max((100.0 * g * l).sqrt());
+    // Periodic along the flow (no hydrostatic compression): c = 10 u_c.
+    let c_sound = 10.0 * uc;
     let mut p = SphParams::new(kernel, ch.domain().unwrap(), rho0, c_sound, 0.0).unwrap();
     p.carreau_yasuda = Some(cy);
     p.body_force = BodyForce::Uniform(DVec2::new(g, 0.0));
@@ -194,4 +198,51 @@ fn cylinder_array_drag_sangani_acrivos() {
     assert!(re < 1e-3);
     assert!(balance.abs() < 0.01, "not steady: {balance}");
     assert!(err.abs() < 0.03, "{err}");
+}
+
+/// The coupling path: prepare → read ∇v → set τ_p → advance. With τ_p = η_p(∇v + ∇vᵀ)
+/// (a Newtonian "closure") and solvent η_s, steady plane Poiseuille must be the parabola
+/// of the total viscosity η_s + η_p (Morris et al. 1997 steady limit): the extra stress
+/// enters through the symmetric stress-divergence form and the wall extrapolation
+/// (measured: 1.1 % at n = 20, 0.73 % at n = 40; 2.0 % / 1.2 % with Adami's ghost velocity).
+#[test]
+fn extra_stress_closure_gives_total_viscosity_poiseuille() {
+    let (l, rho0, f) = (1.0, 1.0, 1.0);
+    let n = 20;
+    let (eta_s, eta_p) = (0.25, 0.75);
+    let nu = (eta_s + eta_p) / rho0;
+    let vmax = f * l * l / (8.0 * nu);
+    let dx = l / n as f64;
+    let kernel = Kernel::new(KernelKind::WendlandC2, H_OVER_DX * dx).unwrap();
+    let ch = Channel {
+        width: l,
+        n_across: n,
+        n_along: (3.0 * kernel.support() / dx).ceil() as usize + 1,
+        wall_layers: (kernel.support() / dx).ceil() as usize,
+    };
+    let mut p = SphParams::new(kernel, ch.domain().unwrap(), rho0, 10.0 * vmax, eta_s).unwrap();
+    p.body_force = BodyForce::Uniform(DVec2::new(f, 0.0));
+    // The polymer part is not in η_s: the viscous time-step limit must cover it.
+    p.extra_viscosity = eta_p;
+    // Linearly extrapolated ghost velocities (the gradient next to the wall feeds τ_p).
+    p.ghost_velocity = GhostVelocity::Extrapolated;
+    let cap = ch.particles();
+    let mut st = SphStorage::new(Sph::storage_len(&p, cap, K).unwrap());
+    let mut sph = Sph::new(p, st.buffers(), cap, K).unwrap();
+    ch.fill(&mut sph, rho0).unwrap();
+    while sph.time() < 1.0 * l * l / nu {
+        sph.prepare().unwrap();
+        for i in 0..sph.len() {
+            if sph.kind(i) == ParticleKind::Fluid {
+                let g = lhmm::sph::to_mat3(&sph.velocity_gradients()[i]);
+                let tau = lhmm::SymMat3::sym(&g) * (2.0 * eta_p);
+                sph.set_extra_stress(i, &tau).unwrap();
+            }
+        }
+        let dt = sph.stable_dt();
+        sph.advance(dt).unwrap();
+    }
+    let err = fluid_max_error(&sph, |y| f / (2.0 * nu) * y * (l - y)) / vmax;
+    eprintln!("Poiseuille with τ_p = 2η_p D closure, n = {n}: L∞/v_max = {err:.5}");
+    assert!(err < 0.02, "{err}");
 }

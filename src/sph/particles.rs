@@ -81,6 +81,10 @@ pub struct SphParams {
     pub cfl: f64,
     /// Viscous number: Δt ≤ viscous_number · h² ρ₀ / η_max (default 0.125).
     pub viscous_number: f64,
+    /// Viscosity of the extra stress for the viscous time-step limit (≥ 0): a coupling
+    /// whose τ_p carries a polymer viscosity η_p sets it, so Δt ≤ viscous_number ·
+    /// h² ρ₀/(η_max + η_p). Default 0.
+    pub extra_viscosity: f64,
     /// Force number: Δt ≤ force_number · √(h / |a|_max) (default 0.25).
     pub force_number: f64,
     /// Wall ghost velocities: Adami's 2v_w − ṽ (default) or the linear extrapolation.
@@ -120,6 +124,7 @@ impl SphParams {
             body_force: BodyForce::Uniform(DVec2::ZERO),
             cfl: 0.25,
             viscous_number: 0.125,
+            extra_viscosity: 0.0,
             force_number: 0.25,
             ghost_velocity: GhostVelocity::Adami,
             laplacian_correction: true,
@@ -172,6 +177,7 @@ impl SphParams {
             }
         }
         non_negative(self.shifting, "shifting")?;
+        non_negative(self.extra_viscosity, "extra_viscosity")?;
         Ok(())
     }
 }
@@ -246,7 +252,7 @@ impl SphStorage {
 
 /// Per-particle vector arrays, scalar arrays and index arrays in the slabs.
 const VECTORS_PER_PARTICLE: usize = 6;
-const SCALARS_PER_PARTICLE: usize = 9;
+const SCALARS_PER_PARTICLE: usize = 15;
 const INDICES_PER_PARTICLE: usize = 4;
 
 /// Splits the first `n` elements off a slab.
@@ -296,6 +302,14 @@ pub struct Sph<'a> {
     pub(crate) eta: &'a mut [f64],
     /// Laplacian normalisation κᵢ = ½ tr Σⱼ Vⱼ Fᵢⱼ r_ij ⊗ r_ij (1 for an exact kernel sum).
     pub(crate) kappa: &'a mut [f64],
+    /// Per-particle factors of the pair terms, refreshed by each force evaluation:
+    /// 1/dᵢ, pᵢ/dᵢ², τᵢ/dᵢ² (xx, xy, yy) and ηᵢ/κᵢ.
+    pub(crate) inv_d: &'a mut [f64],
+    pub(crate) p_d2: &'a mut [f64],
+    pub(crate) txx_d2: &'a mut [f64],
+    pub(crate) txy_d2: &'a mut [f64],
+    pub(crate) tyy_d2: &'a mut [f64],
+    pub(crate) eta_k: &'a mut [f64],
     pub(crate) tau_xx: &'a mut [f64],
     pub(crate) tau_xy: &'a mut [f64],
     pub(crate) tau_yy: &'a mut [f64],
@@ -408,6 +422,12 @@ impl<'a> Sph<'a> {
             pressure: take(&mut scalars, c),
             eta: take(&mut scalars, c),
             kappa: take(&mut scalars, c),
+            inv_d: take(&mut scalars, c),
+            p_d2: take(&mut scalars, c),
+            txx_d2: take(&mut scalars, c),
+            txy_d2: take(&mut scalars, c),
+            tyy_d2: take(&mut scalars, c),
+            eta_k: take(&mut scalars, c),
             tau_xx: take(&mut scalars, c),
             tau_xy: take(&mut scalars, c),
             tau_yy: take(&mut scalars, c),
@@ -469,6 +489,12 @@ impl<'a> Sph<'a> {
         self.pressure[i] = self.params.background_pressure;
         self.eta[i] = self.params.eta_s;
         self.kappa[i] = 1.0;
+        self.inv_d[i] = mass / self.params.rho0;
+        self.p_d2[i] = 0.0;
+        self.txx_d2[i] = 0.0;
+        self.txy_d2[i] = 0.0;
+        self.tyy_d2[i] = 0.0;
+        self.eta_k[i] = self.params.eta_s;
         self.tau_xx[i] = 0.0;
         self.tau_xy[i] = 0.0;
         self.tau_yy[i] = 0.0;
