@@ -1,14 +1,19 @@
 //! Benchmark 1 of the paper: double (reverse) Poiseuille flow, from rest to steady state,
 //! comparing the macro models — SPH-only (Newtonian at the zero-shear viscosity),
-//! Carreau–Yasuda (generalised Newtonian), Oldroyd-B closures (viscoelastic, not
-//! thinning) and, where the micro closure is built, full LHMM — with CSV, VTK and PNG
-//! output in `out/double_poiseuille/`.
+//! Carreau–Yasuda (generalised Newtonian) and Oldroyd-B closures (viscoelastic, not
+//! thinning) — with CSV, VTK and PNG output in `out/double_poiseuille/`.
 //!
 //! ```sh
 //! cargo run --release --example double_poiseuille            # preset `quick` (~1 min)
 //! cargo run --release --example double_poiseuille -- smoke   # seconds
 //! cargo run --release --example double_poiseuille -- paper   # 48², t = 12 (tens of minutes)
+//! cargo run --release --example double_poiseuille -- --models newtonian,cy,oldroyd-b
 //! ```
+//!
+//! Models: `newtonian`, `cy` (default both) and `oldroyd-b` (Oldroyd-B closures through
+//! `coupling::Lhmm`; at this elasticity, E = λμ₀/(ρ(L/4)²) ≈ 18 and Wi ≈ 9 at the
+//! walls, the explicit SPH–Oldroyd-B coupling develops a particle instability after a
+//! few λ — the high-Weissenberg problem — so it is off by default).
 //!
 //! The box is periodic, [0, L)², with the body force +g for y < L/2 and −g above. In
 //! macro units ρ = 1, L = 1; the polymer is the paper's N = 16 melt (Table I) mapped to
@@ -129,7 +134,11 @@ fn steady(model: Model, y: f64) -> f64 {
                 CarreauYasuda::new(cy.eta0 + ETA_S, cy.eta_inf + ETA_S, cy.lambda, cy.a, cy.n)
                     .unwrap();
             let y = y.rem_euclid(L);
-            let (s, sign) = if y < 0.5 * L { (y, 1.0) } else { (y - 0.5 * L, -1.0) };
+            let (s, sign) = if y < 0.5 * L {
+                (y, 1.0)
+            } else {
+                (y - 0.5 * L, -1.0)
+            };
             sign * carreau_yasuda_poiseuille(&total, RHO * G, 0.25 * L, s).unwrap()
         }
     }
@@ -210,17 +219,19 @@ fn run(model: Model, preset: &Preset, out: &Path) -> Result<RunResult, lhmm::Err
     let u_max = (0..200)
         .map(|k| steady(model, 0.5 * L * k as f64 / 200.0).abs())
         .fold(0.0, f64::max);
-    let u_top = if model == Model::OldroydB { OB_OVERSHOOT * u_max } else { u_max };
+    let u_top = if model == Model::OldroydB {
+        OB_OVERSHOOT * u_max
+    } else {
+        u_max
+    };
     let eta_sph = match model {
         Model::Newtonian => ETA_S + ETA0_STAR,
         Model::CarreauYasuda | Model::OldroydB => ETA_S,
     };
     let mut p = SphParams::new(kernel, pbox.domain()?, RHO, 10.0 * u_top, eta_sph)?;
-    if let Ok(v) = std::env::var("PB") {
-        p.background_pressure = v.parse::<f64>().unwrap() * RHO * p.sound_speed * p.sound_speed;
-    }
-    if let Ok(v) = std::env::var("SHIFT") {
-        p.shifting = v.parse().unwrap();
+    if model == Model::OldroydB {
+        // The polymer viscosity enters the viscous time-step limit.
+        p.extra_viscosity = ETA0_STAR;
     }
     if model == Model::CarreauYasuda {
         p.carreau_yasuda = Some(macro_cy());
@@ -292,6 +303,7 @@ fn run(model: Model, preset: &Preset, out: &Path) -> Result<RunResult, lhmm::Err
 fn main() {
     let mut preset = Preset::quick();
     let mut out = PathBuf::from("out/double_poiseuille");
+    let mut models = vec![Model::Newtonian, Model::CarreauYasuda];
     let args: Vec<String> = std::env::args().skip(1).collect();
     let mut i = 0;
     while i < args.len() {
@@ -299,12 +311,28 @@ fn main() {
             "smoke" => preset = Preset::smoke(),
             "quick" => preset = Preset::quick(),
             "paper" => preset = Preset::paper(),
+            "--models" => {
+                i += 1;
+                let list = args.get(i).expect("--models needs a list");
+                models = list
+                    .split(',')
+                    .map(|m| match m {
+                        "newtonian" => Model::Newtonian,
+                        "cy" => Model::CarreauYasuda,
+                        "oldroyd-b" => Model::OldroydB,
+                        other => {
+                            eprintln!("unknown model `{other}` (newtonian, cy, oldroyd-b)");
+                            std::process::exit(2);
+                        }
+                    })
+                    .collect();
+            }
             "--out" => {
                 i += 1;
                 out = PathBuf::from(args.get(i).expect("--out needs a directory"));
             }
             a => {
-                eprintln!("unknown argument `{a}`; usage: double_poiseuille [smoke|quick|paper] [--out DIR]");
+                eprintln!("unknown argument `{a}`; usage: double_poiseuille [smoke|quick|paper] [--models LIST] [--out DIR]");
                 std::process::exit(2);
             }
         }
@@ -324,7 +352,6 @@ fn main() {
         "macro fluid: ρ = {RHO}, η_s = {ETA_S}, η₀* = {ETA0_STAR}, CY (N = 16, Table I mapped): η∞* = {:.4}, λ = {}, a = {}, n = {}; g = ±{G}",
         cy.eta_inf, cy.lambda, cy.a, cy.n
     );
-    let models = [Model::Newtonian, Model::CarreauYasuda, Model::OldroydB];
     let threads: Vec<_> = models
         .iter()
         .map(|&m| {
@@ -336,10 +363,17 @@ fn main() {
         let handles: Vec<_> = threads.into_iter().map(|(_, f)| s.spawn(f)).collect();
         handles
             .into_iter()
-            .map(|h| h.join().expect("model thread").unwrap_or_else(|e| panic!("{e}")))
+            .map(|h| {
+                h.join()
+                    .expect("model thread")
+                    .unwrap_or_else(|e| panic!("{e}"))
+            })
             .collect()
     });
-    println!("{:<24} {:>10} {:>12} {:>12} {:>16} {:>9}", "model", "u_peak", "max |v|", "steps", "L∞ vs steady", "wall s");
+    println!(
+        "{:<24} {:>10} {:>12} {:>12} {:>16} {:>9}",
+        "model", "u_peak", "max |v|", "steps", "L∞ vs steady", "wall s"
+    );
     for r in &results {
         println!(
             "{:<24} {:>10.4} {:>12.4} {:>12} {:>15.2}% {:>9.1}",
@@ -367,11 +401,19 @@ fn main() {
                     .collect()
             })
             .collect();
-        output::write_csv(&out.join(format!("profiles_{}.csv", r.model.tag())), &header, &rows)
-            .expect("write CSV");
+        output::write_csv(
+            &out.join(format!("profiles_{}.csv", r.model.tag())),
+            &header,
+            &rows,
+        )
+        .expect("write CSV");
         let rows: Vec<Vec<f64>> = r.energy.iter().map(|&(t, e)| vec![t, e]).collect();
-        output::write_csv(&out.join(format!("energy_{}.csv", r.model.tag())), "t,kinetic_energy", &rows)
-            .expect("write CSV");
+        output::write_csv(
+            &out.join(format!("energy_{}.csv", r.model.tag())),
+            "t,kinetic_energy",
+            &rows,
+        )
+        .expect("write CSV");
     }
     // PNG: the profiles of each model over time with its steady solution, and the
     // kinetic energy of all models (the paper's Fig. 2(a) and Fig. 1(d)).

@@ -38,7 +38,10 @@ pub fn write_csv(path: &Path, header: &str, rows: &[Vec<f64>]) -> io::Result<()>
 pub fn write_vtk(path: &Path, sph: &Sph<'_>, title: &str) -> io::Result<()> {
     let n = sph.len();
     let mut s = String::with_capacity(200 * n);
-    let _ = writeln!(s, "# vtk DataFile Version 3.0\n{title}\nASCII\nDATASET POLYDATA");
+    let _ = writeln!(
+        s,
+        "# vtk DataFile Version 3.0\n{title}\nASCII\nDATASET POLYDATA"
+    );
     let _ = writeln!(s, "POINTS {n} double");
     for x in sph.positions() {
         let _ = writeln!(s, "{:.9e} {:.9e} 0", x.x, x.y);
@@ -47,9 +50,16 @@ pub fn write_vtk(path: &Path, sph: &Sph<'_>, title: &str) -> io::Result<()> {
     for i in 0..n {
         let _ = writeln!(s, "1 {i}");
     }
-    let _ = writeln!(s, "POINT_DATA {n}\nSCALARS kind int 1\nLOOKUP_TABLE default");
+    let _ = writeln!(
+        s,
+        "POINT_DATA {n}\nSCALARS kind int 1\nLOOKUP_TABLE default"
+    );
     for i in 0..n {
-        let k = if sph.kind(i) == ParticleKind::Fluid { 0 } else { 1 };
+        let k = if sph.kind(i) == ParticleKind::Fluid {
+            0
+        } else {
+            1
+        };
         let _ = writeln!(s, "{k}");
     }
     let _ = writeln!(s, "VECTORS velocity double");
@@ -59,7 +69,10 @@ pub fn write_vtk(path: &Path, sph: &Sph<'_>, title: &str) -> io::Result<()> {
     let scalars: [(&str, Box<dyn Fn(usize) -> f64 + '_>); 4] = [
         ("density", Box::new(|i| sph.densities()[i])),
         ("pressure", Box::new(|i| sph.pressures()[i])),
-        ("shear_rate", Box::new(|i| shear_rate(&sph.velocity_gradients()[i]))),
+        (
+            "shear_rate",
+            Box::new(|i| shear_rate(&sph.velocity_gradients()[i])),
+        ),
         ("tau_p_xy", Box::new(|i| sph.extra_stress(i).xy)),
     ];
     for (name, f) in scalars.iter() {
@@ -99,7 +112,8 @@ pub fn plot_panels(
     root.fill(&WHITE)?;
     let areas = root.split_evenly((1, panels.len().max(1)));
     for ((title, xlabel, ylabel, curves), area) in panels.iter().zip(areas.iter()) {
-        let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, -f64::INFINITY, f64::INFINITY, -f64::INFINITY);
+        let (mut x0, mut x1, mut y0, mut y1) =
+            (f64::INFINITY, -f64::INFINITY, f64::INFINITY, -f64::INFINITY);
         for c in curves {
             for &(x, y) in &c.points {
                 x0 = x0.min(x);
