@@ -49,6 +49,8 @@ const LAMBDA_MACRO: f64 = 1.0;
 /// Body force: Newtonian wall shear rate ρgL/(4μ₀) ≈ 9 ⇒ Wi ≈ 9 at the walls.
 const G: f64 = 40.0;
 const STENCIL: usize = 48;
+/// Particle-shifting coefficient D (Lind et al. 2012), see `SphParams::shifting`.
+const SHIFTING: f64 = 0.05;
 /// Peak start-up velocity of the Oldroyd-B run over its steady peak (measured 4.8 at
 /// the smoke preset).
 const OB_OVERSHOOT: f64 = 6.0;
@@ -198,13 +200,6 @@ impl Flow<'_, '_> {
     }
 }
 
-fn kinetic_energy(sph: &Sph<'_>) -> f64 {
-    (0..sph.len())
-        .filter(|&i| sph.kind(i) == ParticleKind::Fluid)
-        .map(|i| 0.5 * sph.masses()[i] * sph.velocities()[i].length_squared())
-        .sum()
-}
-
 fn run(model: Model, preset: &Preset, out: &Path) -> Result<RunResult, lhmm::Error> {
     let start = Instant::now();
     let dx = L / preset.n as f64;
@@ -229,6 +224,9 @@ fn run(model: Model, preset: &Preset, out: &Path) -> Result<RunResult, lhmm::Err
         Model::CarreauYasuda | Model::OldroydB => ETA_S,
     };
     let mut p = SphParams::new(kernel, pbox.domain()?, RHO, 10.0 * u_top, eta_sph)?;
+    // Particles shear past each other over many box lengths: shifting keeps the
+    // particle distribution isotropic.
+    p.shifting = SHIFTING;
     if model == Model::OldroydB {
         // The polymer viscosity enters the viscous time-step limit.
         p.extra_viscosity = ETA0_STAR;
@@ -269,7 +267,7 @@ fn run(model: Model, preset: &Preset, out: &Path) -> Result<RunResult, lhmm::Err
                 .iter()
                 .fold(u_transient, |m, v| m.max(v.length()));
             if flow.sph().time() >= next_e {
-                energy.push((flow.sph().time(), kinetic_energy(flow.sph())));
+                energy.push((flow.sph().time(), output::kinetic_energy(flow.sph())));
                 next_e += e_every;
             }
         }

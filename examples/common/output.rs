@@ -12,6 +12,14 @@ use lhmm::sph::{gradient::shear_rate, ParticleKind, Sph};
 use plotters::prelude::*;
 use plotters::style::{register_font, FontStyle};
 
+/// Kinetic energy of the fluid Σ ½ mᵢ |vᵢ|².
+pub fn kinetic_energy(sph: &Sph<'_>) -> f64 {
+    (0..sph.len())
+        .filter(|&i| sph.kind(i) == ParticleKind::Fluid)
+        .map(|i| 0.5 * sph.masses()[i] * sph.velocities()[i].length_squared())
+        .sum()
+}
+
 /// Registers the embedded font; call once before plotting.
 pub fn init_plots() {
     register_font("sans-serif", FontStyle::Normal, dejavu::sans::regular())

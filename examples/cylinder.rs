@@ -1,0 +1,411 @@
+//! Benchmark 2 of the paper: flow around a cylinder — here one cell of a periodic square
+//! array of cylinders driven by a body force, from rest to steady state — comparing
+//! SPH-only (Newtonian at the zero-shear viscosity) with the Carreau–Yasuda fluid of the
+//! paper's N = 16 melt; CSV, VTK and PNG output in `out/cylinder/`.
+//!
+//! ```sh
+//! cargo run --release --example cylinder            # preset `quick` (~1 min)
+//! cargo run --release --example cylinder -- smoke   # seconds
+//! cargo run --release --example cylinder -- paper   # finer (tens of minutes)
+//! ```
+//!
+//! Cell side L = 1, cylinder radius R = 0.2 (solid fraction c = 0.1257), ρ = 1,
+//! η_s = 0.1, η₀* = 1 and the Carreau–Yasuda law of `double_poiseuille` (Table I, N = 16,
+//! mapped to λ_M = 1). The Newtonian run is checked against the Stokes drag of a square
+//! array (Sangani & Acrivos 1982), F/(μU) = (1 − c)·K(c) with the body force on the fluid
+//! only (inertia, Re = ρUL/μ₀ ≈ 0.5, raises it slightly); the shear-thinning run shows
+//! the flattened gap profile of the paper's Fig. 2(b).
+
+#[path = "common/output.rs"]
+mod output;
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use glam::DVec2;
+use lhmm::rheology::CarreauYasuda;
+use lhmm::sph::reference::sangani_acrivos_drag;
+use lhmm::sph::setup::CylinderArray;
+use lhmm::sph::{
+    BodyForce, GhostVelocity, Kernel, KernelKind, ParticleKind, Sph, SphParams, SphStorage,
+};
+use output::{Curve, PALETTE};
+use plotters::style::RGBColor;
+
+/// The paper's Table I, N = 16 (DPD units): η₀, η∞, λ, a, n.
+const TABLE_I_N16: [f64; 5] = [173.18, 4.45, 353.48, 0.55, 0.18];
+const RHO: f64 = 1.0;
+const L: f64 = 1.0;
+const R: f64 = 0.2;
+const ETA_S: f64 = 0.1;
+const ETA0_STAR: f64 = 1.0;
+const LAMBDA_MACRO: f64 = 1.0;
+/// Body force per unit mass: Newtonian superficial velocity ≈ 0.5, Wi ≈ 5 in the gap.
+const G: f64 = 20.0;
+const STENCIL: usize = 48;
+/// Particle-shifting coefficient D (Lind et al. 2012), see `SphParams::shifting`.
+const SHIFTING: f64 = 0.05;
+
+struct Preset {
+    name: &'static str,
+    n: usize,
+    t_end: f64,
+    snapshots: Vec<f64>,
+}
+
+impl Preset {
+    fn smoke() -> Self {
+        Preset {
+            name: "smoke",
+            n: 24,
+            t_end: 0.3,
+            snapshots: vec![0.01, 0.05, 0.3],
+        }
+    }
+    fn quick() -> Self {
+        Preset {
+            name: "quick",
+            n: 40,
+            t_end: 1.0,
+            snapshots: vec![0.01, 0.05, 0.2, 1.0],
+        }
+    }
+    fn paper() -> Self {
+        Preset {
+            name: "paper",
+            n: 80,
+            t_end: 2.0,
+            snapshots: vec![0.01, 0.05, 0.2, 1.0, 2.0],
+        }
+    }
+}
+
+#[derive(Clone, Copy, PartialEq)]
+enum Model {
+    Newtonian,
+    CarreauYasuda,
+}
+
+impl Model {
+    fn name(&self) -> &'static str {
+        match self {
+            Model::Newtonian => "SPH-only (Newtonian)",
+            Model::CarreauYasuda => "Carreau-Yasuda",
+        }
+    }
+    fn tag(&self) -> &'static str {
+        match self {
+            Model::Newtonian => "newtonian",
+            Model::CarreauYasuda => "carreau_yasuda",
+        }
+    }
+}
+
+/// The N = 16 Carreau–Yasuda law in macro units (η scaled by ε = η₀*/η₀, λ → λ_M).
+fn macro_cy() -> CarreauYasuda {
+    let [eta0, eta_inf, _lambda, a, n] = TABLE_I_N16;
+    CarreauYasuda::new(ETA0_STAR, ETA0_STAR / eta0 * eta_inf, LAMBDA_MACRO, a, n)
+        .expect("Table I row")
+}
+
+struct RunResult {
+    model: Model,
+    /// (t, u_x(y) on the vertical line through the gap above the cylinder).
+    profiles: Vec<(f64, Vec<(f64, f64)>)>,
+    energy: Vec<(f64, f64)>,
+    /// Superficial velocity U = flux / L² and drag per unit length at the end
+    /// (averaged over the last 20 % of the run).
+    u_superficial: f64,
+    drag: f64,
+    steps: u64,
+    wall_s: f64,
+}
+
+/// u_x(y) of the fluid particles within dx/2 of the line x = L/2, binned in rows, over
+/// the gap y ∈ [R, L − R] measured from the cylinder centre (wrapped periodically).
+fn gap_profile(sph: &Sph<'_>, dx: f64) -> Vec<(f64, f64)> {
+    let nbins = ((L - 2.0 * R) / dx).round() as usize;
+    let (mut sum, mut cnt) = (vec![0.0; nbins], vec![0usize; nbins]);
+    for i in (0..sph.len()).filter(|&i| sph.kind(i) == ParticleKind::Fluid) {
+        let x = sph.positions()[i];
+        if (x.x - 0.5 * L).abs() > 0.5 * dx {
+            continue;
+        }
+        // Height above the cylinder centre, in [0, L).
+        let s = (x.y - 0.5 * L).rem_euclid(L);
+        if s < R || s >= L - R {
+            continue;
+        }
+        let k = (((s - R) / dx) as usize).min(nbins - 1);
+        sum[k] += sph.velocities()[i].x;
+        cnt[k] += 1;
+    }
+    (0..nbins)
+        .filter(|&k| cnt[k] > 0)
+        .map(|k| (R + (k as f64 + 0.5) * dx, sum[k] / cnt[k] as f64))
+        .collect()
+}
+
+fn flux_and_drag(sph: &Sph<'_>) -> (f64, f64) {
+    let drag: f64 = sph.wall_forces().iter().map(|f| f.x).sum();
+    let flux: f64 = (0..sph.len())
+        .filter(|&i| sph.kind(i) == ParticleKind::Fluid)
+        .map(|i| sph.masses()[i] / sph.densities()[i] * sph.velocities()[i].x)
+        .sum();
+    (flux / (L * L), drag)
+}
+
+fn run(model: Model, preset: &Preset, out: &Path) -> Result<RunResult, lhmm::Error> {
+    let start = Instant::now();
+    let dx = L / preset.n as f64;
+    let kernel = Kernel::new(KernelKind::WendlandC2, 1.5 * dx)?;
+    let cyl = CylinderArray {
+        cell: L,
+        radius: R,
+        n: preset.n,
+        depth: kernel.support() + dx,
+    };
+    let c = cyl.solid_fraction();
+    let mu0 = ETA_S + ETA0_STAR;
+    // Stokes estimate of the Newtonian superficial velocity; the thinning fluid runs
+    // faster (measured ≈ 4× at the quick preset), and the gap velocity is ≈ 3 U.
+    let u_newton = RHO * G * (1.0 - c) * L * L / (sangani_acrivos_drag(c) * mu0);
+    let u_top = 3.0
+        * u_newton
+        * if model == Model::CarreauYasuda {
+            5.0
+        } else {
+            1.0
+        };
+    // Sound speed: ≥ 10 × the peak velocity, and an acoustic time L/c short against
+    // the viscous time L²/(Kν) (c ≥ 10 Kν/L).
+    let c_sound = (10.0 * u_top).max(10.0 * sangani_acrivos_drag(c) * mu0 / (RHO * L));
+    let eta_sph = match model {
+        Model::Newtonian => mu0,
+        Model::CarreauYasuda => ETA_S,
+    };
+    let mut p = SphParams::new(kernel, cyl.domain()?, RHO, c_sound, eta_sph)?;
+    if model == Model::CarreauYasuda {
+        p.carreau_yasuda = Some(macro_cy());
+    }
+    p.body_force = BodyForce::Uniform(DVec2::new(G, 0.0));
+    // Particles travel about L in the run: without shifting the lattice disorder raises
+    // the Newtonian drag by 12–24 % (measured, smoke and quick presets); with it and the
+    // extrapolated ghost velocities the drag is within ~3 % of Sangani–Acrivos.
+    p.shifting = SHIFTING;
+    p.ghost_velocity = GhostVelocity::Extrapolated;
+    let (nf, nw) = cyl.counts();
+    let cap = nf + nw;
+    let mut storage = SphStorage::new(Sph::storage_len(&p, cap, STENCIL)?);
+    let mut sph = Sph::new(p, storage.buffers(), cap, STENCIL)?;
+    cyl.fill(&mut sph, RHO)?;
+    let (mut profiles, mut energy) = (Vec::new(), Vec::new());
+    let (mut steps, mut next_e) = (0u64, 0.0f64);
+    let (mut u_sum, mut f_sum, mut samples) = (0.0, 0.0, 0u64);
+    for &t_snap in &preset.snapshots {
+        while sph.time() < t_snap - 1e-12 {
+            sph.prepare()?;
+            let dt = sph.stable_dt().min(t_snap - sph.time());
+            sph.advance(dt)?;
+            steps += 1;
+            if sph.time() >= next_e {
+                energy.push((sph.time(), output::kinetic_energy(&sph)));
+                next_e += preset.t_end / 400.0;
+            }
+            if sph.time() > 0.8 * preset.t_end {
+                let (u, f) = flux_and_drag(&sph);
+                u_sum += u;
+                f_sum += f;
+                samples += 1;
+            }
+        }
+        profiles.push((sph.time(), gap_profile(&sph, dx)));
+        output::write_vtk(
+            &out.join(format!("{}_t{:.3}.vtk", model.tag(), t_snap)),
+            &sph,
+            &format!("cylinder array, {}, t = {t_snap}", model.name()),
+        )
+        .expect("write VTK");
+    }
+    Ok(RunResult {
+        model,
+        profiles,
+        energy,
+        u_superficial: u_sum / samples as f64,
+        drag: f_sum / samples as f64,
+        steps,
+        wall_s: start.elapsed().as_secs_f64(),
+    })
+}
+
+fn main() {
+    let mut preset = Preset::quick();
+    let mut out = PathBuf::from("out/cylinder");
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let mut i = 0;
+    while i < args.len() {
+        match args[i].as_str() {
+            "smoke" => preset = Preset::smoke(),
+            "quick" => preset = Preset::quick(),
+            "paper" => preset = Preset::paper(),
+            "--out" => {
+                i += 1;
+                out = PathBuf::from(args.get(i).expect("--out needs a directory"));
+            }
+            a => {
+                eprintln!(
+                    "unknown argument `{a}`; usage: cylinder [smoke|quick|paper] [--out DIR]"
+                );
+                std::process::exit(2);
+            }
+        }
+        i += 1;
+    }
+    std::fs::create_dir_all(&out).expect("create the output directory");
+    output::init_plots();
+    let c = core::f64::consts::PI * R * R / (L * L);
+    println!(
+        "cylinder array, preset `{}` ({}² lattice, t_end = {}), c = {c:.4}, g = {G}, output in {}",
+        preset.name,
+        preset.n,
+        preset.t_end,
+        out.display()
+    );
+    let models = [Model::Newtonian, Model::CarreauYasuda];
+    let results: Vec<RunResult> = std::thread::scope(|s| {
+        let handles: Vec<_> = models
+            .iter()
+            .map(|&m| {
+                let (preset, out) = (&preset, &out);
+                s.spawn(move || run(m, preset, out))
+            })
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| {
+                h.join()
+                    .expect("model thread")
+                    .unwrap_or_else(|e| panic!("{e}"))
+            })
+            .collect()
+    });
+    let mu0 = ETA_S + ETA0_STAR;
+    let k_ref = (1.0 - c) * sangani_acrivos_drag(c);
+    println!(
+        "{:<24} {:>10} {:>12} {:>14} {:>8} {:>9}",
+        "model", "U", "drag F", "F/(μ₀U)", "steps", "wall s"
+    );
+    for r in &results {
+        println!(
+            "{:<24} {:>10.4} {:>12.4} {:>14.3} {:>8} {:>9.1}",
+            r.model.name(),
+            r.u_superficial,
+            r.drag,
+            r.drag / (mu0 * r.u_superficial),
+            r.steps,
+            r.wall_s
+        );
+    }
+    let newton = &results[0];
+    println!(
+        "Newtonian F/(μ₀U) = {:.3} vs Stokes (1 − c)K(c) = {k_ref:.3} (Sangani–Acrivos): {:+.2} %, Re = ρUL/μ₀ = {:.2}",
+        newton.drag / (mu0 * newton.u_superficial),
+        100.0 * (newton.drag / (mu0 * newton.u_superficial) / k_ref - 1.0),
+        RHO * newton.u_superficial * L / mu0
+    );
+    for r in &results {
+        let header = std::iter::once("s_above_centre".to_string())
+            .chain(r.profiles.iter().map(|(t, _)| format!("u_t{t:.3}")))
+            .collect::<Vec<_>>()
+            .join(",");
+        let rows: Vec<Vec<f64>> = r.profiles[0]
+            .1
+            .iter()
+            .map(|&(s, _)| {
+                std::iter::once(s)
+                    .chain(r.profiles.iter().map(|(_, p)| {
+                        p.iter()
+                            .find(|q| (q.0 - s).abs() < 1e-9)
+                            .map_or(f64::NAN, |q| q.1)
+                    }))
+                    .collect()
+            })
+            .collect();
+        output::write_csv(
+            &out.join(format!("gap_profiles_{}.csv", r.model.tag())),
+            &header,
+            &rows,
+        )
+        .expect("write CSV");
+        let rows: Vec<Vec<f64>> = r.energy.iter().map(|&(t, e)| vec![t, e]).collect();
+        output::write_csv(
+            &out.join(format!("energy_{}.csv", r.model.tag())),
+            "t,kinetic_energy",
+            &rows,
+        )
+        .expect("write CSV");
+    }
+    // PNG: the gap profiles over time, and the steady ones normalised by their maximum
+    // (the flattening of the paper's Fig. 2(b)); kinetic energy of both models.
+    let mut panels = Vec::new();
+    for r in &results {
+        let curves = r
+            .profiles
+            .iter()
+            .enumerate()
+            .map(|(k, (t, p))| Curve {
+                label: format!("t = {t:.2}"),
+                points: p.iter().map(|&(s, u)| (u, s)).collect(),
+                colour: PALETTE[k % PALETTE.len()],
+                dashed: false,
+            })
+            .collect();
+        panels.push((
+            format!("{}: gap profile", r.model.name()),
+            "u_x",
+            "height above centre",
+            curves,
+        ));
+    }
+    let curves = results
+        .iter()
+        .enumerate()
+        .map(|(k, r)| {
+            let p = &r.profiles.last().unwrap().1;
+            let umax = p.iter().map(|q| q.1).fold(0.0, f64::max);
+            Curve {
+                label: r.model.name().to_string(),
+                points: p.iter().map(|&(s, u)| (u / umax, s)).collect(),
+                colour: PALETTE[k],
+                dashed: false,
+            }
+        })
+        .collect();
+    panels.push((
+        "steady, normalised".to_string(),
+        "u_x / max u_x",
+        "height above centre",
+        curves,
+    ));
+    output::plot_panels(&out.join("gap_profiles.png"), &panels).expect("plot gap_profiles.png");
+    let curves = results
+        .iter()
+        .enumerate()
+        .map(|(k, r)| Curve {
+            label: r.model.name().to_string(),
+            points: r.energy.clone(),
+            colour: PALETTE[k],
+            dashed: false,
+        })
+        .collect();
+    output::plot_panels(
+        &out.join("kinetic_energy.png"),
+        &[("kinetic energy".to_string(), "t", "E_kin", curves)],
+    )
+    .expect("plot kinetic_energy.png");
+    let _ = RGBColor(0, 0, 0);
+    println!(
+        "wrote {}/{{gap_profiles_*.csv, energy_*.csv, *_t*.vtk, gap_profiles.png, kinetic_energy.png}}",
+        out.display()
+    );
+}
