@@ -48,9 +48,12 @@ fn channel<C: StressClosure + Send>(
     // Peak velocity ≈ 2.5 ū∞ (the overshoot): c = 10 × that.
     let mut p = SphParams::new(kernel, ch.domain().unwrap(), RHO, 25.0, eta_s).unwrap();
     p.body_force = BodyForce::Uniform(DVec2::new(F, 0.0));
+    // The closures' viscosity enters the viscous time-step limit.
+    p.extra_viscosity = MU0 - eta_s;
     // Wall ghost velocities extrapolated linearly: the polymer stress follows the
     // near-wall velocity gradient, which Adami's 2v_w − ṽ resolves only to first order
-    // (measured L∞/ū∞ at n = 40: 2.0 %, 1.8 %, 3.2 % with it, against 1.2 %, 0.8 %, 2.3 %).
+    // (measured before the SPH's least-squares wall stress, L∞/ū∞ at n = 40: 2.0 %,
+    // 1.8 %, 3.2 % with Adami's against 1.2 %, 0.8 %, 2.3 % extrapolated).
     p.ghost_velocity = GhostVelocity::Extrapolated;
     let cap = ch.particles();
     let mut st = SphStorage::new(Sph::storage_len(&p, cap, K).unwrap());
