@@ -10,10 +10,13 @@
 //! cargo run --release --example double_poiseuille -- --models newtonian,cy,oldroyd-b
 //! ```
 //!
-//! Models: `newtonian`, `cy` (default both) and `oldroyd-b` (Oldroyd-B closures through
+//! Models: `newtonian`, `cy` (default both), `oldroyd-b` (Oldroyd-B closures through
 //! `coupling::Lhmm`; at this elasticity, E = λμ₀/(ρ(L/4)²) ≈ 18 and Wi ≈ 9 at the
 //! walls, the explicit SPH–Oldroyd-B coupling develops a particle instability after a
-//! few λ — the high-Weissenberg problem — so it is off by default).
+//! few λ — the high-Weissenberg problem — so it is off by default) and `lhmm` (one
+//! persistent DPD box of N = 8 FENE chains per fluid particle, `closure::MicroDpd`,
+//! mapped with ε = η₀*/η₀(micro) and λ_m/λ_M; costly: use `smoke`, and
+//! `--features parallel` to advance the boxes on all cores).
 //!
 //! The box is periodic, [0, L)², with the body force +g for y < L/2 and −g above. In
 //! macro units ρ = 1, L = 1; the polymer is the paper's N = 16 melt (Table I) mapped to
@@ -31,7 +34,9 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use glam::DVec2;
-use lhmm::closure::OldroydB;
+use lhmm::closure::{MicroDpd, OldroydB};
+use lhmm::dpd::abc::{AbcBox, AbcParams};
+use lhmm::dpd::{build_melt, Boundary, BoundaryKind, DpdParams, FeneParams, HeapStorage, MeltSpec};
 use lhmm::coupling::{Lhmm, MaterialPoint, UnitsMapping};
 use lhmm::rheology::CarreauYasuda;
 use lhmm::sph::reference::{carreau_yasuda_poiseuille, reverse_poiseuille};
@@ -96,6 +101,7 @@ enum Model {
     Newtonian,
     CarreauYasuda,
     OldroydB,
+    Lhmm,
 }
 
 impl Model {
@@ -104,6 +110,7 @@ impl Model {
             Model::Newtonian => "SPH-only (Newtonian)",
             Model::CarreauYasuda => "Carreau-Yasuda",
             Model::OldroydB => "Oldroyd-B closures",
+            Model::Lhmm => "LHMM (DPD N = 8 boxes)",
         }
     }
     fn tag(&self) -> &'static str {
@@ -111,8 +118,27 @@ impl Model {
             Model::Newtonian => "newtonian",
             Model::CarreauYasuda => "carreau_yasuda",
             Model::OldroydB => "oldroyd_b",
+            Model::Lhmm => "lhmm",
         }
     }
+}
+
+/// Zero-shear viscosity and relaxation time of the LHMM micro melt (N = 8 FENE chains in
+/// the standard DPD fluid, 10×10×3 box), measured by `tests/closure_micro_dpd.rs`:
+/// η₀ = 4.0 ± 0.3, λ = N₁/(2η₀γ̇²) = 2.9 at γ̇ = 0.1.
+const MICRO_ETA0: f64 = 4.0;
+const MICRO_LAMBDA: f64 = 2.9;
+
+/// One LHMM material point: an equilibrated N = 8 melt in an ABC box (10×10×3 r_c³,
+/// 900 beads), its own seed.
+fn micro_box(seed: u64) -> Result<MicroDpd<HeapStorage>, lhmm::Error> {
+    let p = DpdParams::STANDARD;
+    let b = Boundary::new([10.0, 10.0, 3.0], BoundaryKind::Periodic)?;
+    let mut spec = MeltSpec::new(8, 1000 + seed);
+    spec.equilibration_steps = 300;
+    let n = (p.density * b.volume()) as usize;
+    let dpd = build_melt(HeapStorage::new(n), p, FeneParams::DEFAULT, b, &spec)?;
+    MicroDpd::new(AbcBox::new(dpd, AbcParams::DEFAULT)?, UnitsMapping::IDENTITY)
 }
 
 /// The N = 16 Carreau–Yasuda law in macro units (η scaled by ε, λ by λ_M/λ_m).
@@ -126,7 +152,9 @@ fn macro_cy() -> CarreauYasuda {
 /// Steady profile of a model at height y.
 fn steady(model: Model, y: f64) -> f64 {
     match model {
-        Model::Newtonian | Model::OldroydB => {
+        // LHMM: the zero-shear parabola (the micro box's own Carreau–Yasuda law is the
+        // rheometer's to measure).
+        Model::Newtonian | Model::OldroydB | Model::Lhmm => {
             reverse_poiseuille(y, L, (ETA_S + ETA0_STAR) / RHO, G)
         }
         Model::CarreauYasuda => {
@@ -175,6 +203,7 @@ struct RunResult {
 enum Flow<'s, 'p> {
     Plain(Sph<'s>),
     Coupled(Lhmm<'s, 'p, OldroydB>),
+    Micro(Lhmm<'s, 'p, MicroDpd<HeapStorage>>),
 }
 
 impl Flow<'_, '_> {
@@ -182,6 +211,7 @@ impl Flow<'_, '_> {
         match self {
             Flow::Plain(s) => s,
             Flow::Coupled(c) => c.sph(),
+            Flow::Micro(c) => c.sph(),
         }
     }
     fn step_to(&mut self, t: f64) -> Result<(), lhmm::Error> {
@@ -192,6 +222,11 @@ impl Flow<'_, '_> {
                 s.advance(dt)
             }
             Flow::Coupled(c) => {
+                let left = t - c.sph().time();
+                c.set_max_dt(left)?;
+                c.step().map(|_| ())
+            }
+            Flow::Micro(c) => {
                 let left = t - c.sph().time();
                 c.set_max_dt(left)?;
                 c.step().map(|_| ())
@@ -214,20 +249,20 @@ fn run(model: Model, preset: &Preset, out: &Path) -> Result<RunResult, lhmm::Err
     let u_max = (0..200)
         .map(|k| steady(model, 0.5 * L * k as f64 / 200.0).abs())
         .fold(0.0, f64::max);
-    let u_top = if model == Model::OldroydB {
+    let u_top = if model == Model::OldroydB || model == Model::Lhmm {
         OB_OVERSHOOT * u_max
     } else {
         u_max
     };
     let eta_sph = match model {
         Model::Newtonian => ETA_S + ETA0_STAR,
-        Model::CarreauYasuda | Model::OldroydB => ETA_S,
+        Model::CarreauYasuda | Model::OldroydB | Model::Lhmm => ETA_S,
     };
     let mut p = SphParams::new(kernel, pbox.domain()?, RHO, 10.0 * u_top, eta_sph)?;
     // Particles shear past each other over many box lengths: shifting keeps the
     // particle distribution isotropic.
     p.shifting = SHIFTING;
-    if model == Model::OldroydB {
+    if model == Model::OldroydB || model == Model::Lhmm {
         // The polymer viscosity enters the viscous time-step limit.
         p.extra_viscosity = ETA0_STAR;
     }
@@ -244,11 +279,19 @@ fn run(model: Model, preset: &Preset, out: &Path) -> Result<RunResult, lhmm::Err
     let mut sph = Sph::new(p, storage.buffers(), cap, STENCIL)?;
     pbox.fill(&mut sph, RHO)?;
     let mut points: Vec<MaterialPoint<OldroydB>> = Vec::new();
+    let mut micro: Vec<MaterialPoint<MicroDpd<HeapStorage>>> = Vec::new();
     let mut flow = if model == Model::OldroydB {
         for _ in 0..sph.n_fluid() {
             points.push(MaterialPoint::new(OldroydB::new(ETA0_STAR, LAMBDA_MACRO)?));
         }
         Flow::Coupled(Lhmm::new(sph, &mut points, UnitsMapping::IDENTITY, 1)?)
+    } else if model == Model::Lhmm {
+        for k in 0..sph.n_fluid() {
+            micro.push(MaterialPoint::new(micro_box(k as u64)?));
+        }
+        // ε = η₀*/η₀(micro), λ_m of the micro melt, λ_M of the macro fluid (DESIGN §6).
+        let map = UnitsMapping::new(ETA0_STAR / MICRO_ETA0, MICRO_LAMBDA, LAMBDA_MACRO)?;
+        Flow::Micro(Lhmm::new(sph, &mut micro, map, 1)?)
     } else {
         Flow::Plain(sph)
     };
@@ -318,8 +361,9 @@ fn main() {
                         "newtonian" => Model::Newtonian,
                         "cy" => Model::CarreauYasuda,
                         "oldroyd-b" => Model::OldroydB,
+                        "lhmm" => Model::Lhmm,
                         other => {
-                            eprintln!("unknown model `{other}` (newtonian, cy, oldroyd-b)");
+                            eprintln!("unknown model `{other}` (newtonian, cy, oldroyd-b, lhmm)");
                             std::process::exit(2);
                         }
                     })
