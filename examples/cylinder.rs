@@ -283,9 +283,10 @@ fn main() {
         handles
             .into_iter()
             .map(|h| {
-                h.join()
-                    .expect("model thread")
-                    .unwrap_or_else(|e| panic!("{e}"))
+                h.join().expect("model thread").unwrap_or_else(|e| {
+                    eprintln!("error: {e}");
+                    std::process::exit(1)
+                })
             })
             .collect()
     });

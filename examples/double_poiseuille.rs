@@ -35,9 +35,9 @@ use std::time::Instant;
 
 use glam::DVec2;
 use lhmm::closure::{MicroDpd, OldroydB};
+use lhmm::coupling::{Lhmm, MaterialPoint, UnitsMapping};
 use lhmm::dpd::abc::{AbcBox, AbcParams};
 use lhmm::dpd::{build_melt, Boundary, BoundaryKind, DpdParams, FeneParams, HeapStorage, MeltSpec};
-use lhmm::coupling::{Lhmm, MaterialPoint, UnitsMapping};
 use lhmm::rheology::CarreauYasuda;
 use lhmm::sph::reference::{carreau_yasuda_poiseuille, reverse_poiseuille};
 use lhmm::sph::setup::PeriodicBox;
@@ -52,7 +52,7 @@ const ETA_S: f64 = 0.1;
 const ETA0_STAR: f64 = 1.0;
 const LAMBDA_MACRO: f64 = 1.0;
 /// Body force: Newtonian wall shear rate ρgL/(4μ₀) ≈ 9 ⇒ Wi ≈ 9 at the walls.
-const G: f64 = 40.0;
+const G_DEFAULT: f64 = 40.0;
 const STENCIL: usize = 48;
 /// Particle-shifting coefficient D (Lind et al. 2012), see `SphParams::shifting`.
 const SHIFTING: f64 = 0.05;
@@ -67,6 +67,8 @@ struct Preset {
     /// End time (macro units) and the snapshot times of the profiles.
     t_end: f64,
     snapshots: Vec<f64>,
+    /// Body force ±g (`--g`).
+    g: f64,
 }
 
 impl Preset {
@@ -76,6 +78,7 @@ impl Preset {
             n: 16,
             t_end: 1.0,
             snapshots: vec![0.02, 0.1, 0.3, 1.0],
+            g: G_DEFAULT,
         }
     }
     fn quick() -> Self {
@@ -84,6 +87,7 @@ impl Preset {
             n: 24,
             t_end: 6.0,
             snapshots: vec![0.02, 0.1, 0.3, 1.0, 2.0, 6.0],
+            g: G_DEFAULT,
         }
     }
     fn paper() -> Self {
@@ -92,6 +96,7 @@ impl Preset {
             n: 48,
             t_end: 12.0,
             snapshots: vec![0.02, 0.1, 0.3, 1.0, 2.0, 4.0, 12.0],
+            g: G_DEFAULT,
         }
     }
 }
@@ -138,7 +143,10 @@ fn micro_box(seed: u64) -> Result<MicroDpd<HeapStorage>, lhmm::Error> {
     spec.equilibration_steps = 300;
     let n = (p.density * b.volume()) as usize;
     let dpd = build_melt(HeapStorage::new(n), p, FeneParams::DEFAULT, b, &spec)?;
-    MicroDpd::new(AbcBox::new(dpd, AbcParams::DEFAULT)?, UnitsMapping::IDENTITY)
+    MicroDpd::new(
+        AbcBox::new(dpd, AbcParams::DEFAULT)?,
+        UnitsMapping::IDENTITY,
+    )
 }
 
 /// The N = 16 Carreau–Yasuda law in macro units (η scaled by ε, λ by λ_M/λ_m).
@@ -150,12 +158,12 @@ fn macro_cy() -> CarreauYasuda {
 }
 
 /// Steady profile of a model at height y.
-fn steady(model: Model, y: f64) -> f64 {
+fn steady(model: Model, y: f64, g: f64) -> f64 {
     match model {
         // LHMM: the zero-shear parabola (the micro box's own Carreau–Yasuda law is the
         // rheometer's to measure).
         Model::Newtonian | Model::OldroydB | Model::Lhmm => {
-            reverse_poiseuille(y, L, (ETA_S + ETA0_STAR) / RHO, G)
+            reverse_poiseuille(y, L, (ETA_S + ETA0_STAR) / RHO, g)
         }
         Model::CarreauYasuda => {
             // η_s + η_CY(γ̇) is itself a Carreau–Yasuda law with η₀, η∞ shifted by η_s.
@@ -169,7 +177,7 @@ fn steady(model: Model, y: f64) -> f64 {
             } else {
                 (y - 0.5 * L, -1.0)
             };
-            sign * carreau_yasuda_poiseuille(&total, RHO * G, 0.25 * L, s).unwrap()
+            sign * carreau_yasuda_poiseuille(&total, RHO * g, 0.25 * L, s).unwrap()
         }
     }
 }
@@ -247,7 +255,7 @@ fn run(model: Model, preset: &Preset, out: &Path) -> Result<RunResult, lhmm::Err
     // Sound speed ≥ 10 × the largest velocity: the steady peak, and for the elastic
     // model its start-up overshoot (OB_OVERSHOOT × the steady peak, measured).
     let u_max = (0..200)
-        .map(|k| steady(model, 0.5 * L * k as f64 / 200.0).abs())
+        .map(|k| steady(model, 0.5 * L * k as f64 / 200.0, preset.g).abs())
         .fold(0.0, f64::max);
     let u_top = if model == Model::OldroydB || model == Model::Lhmm {
         OB_OVERSHOOT * u_max
@@ -271,8 +279,8 @@ fn run(model: Model, preset: &Preset, out: &Path) -> Result<RunResult, lhmm::Err
     }
     p.body_force = BodyForce::SplitY {
         y_split: 0.5 * L,
-        below: DVec2::new(G, 0.0),
-        above: DVec2::new(-G, 0.0),
+        below: DVec2::new(preset.g, 0.0),
+        above: DVec2::new(-preset.g, 0.0),
     };
     let cap = pbox.particles();
     let mut storage = SphStorage::new(Sph::storage_len(&p, cap, STENCIL)?);
@@ -326,7 +334,7 @@ fn run(model: Model, preset: &Preset, out: &Path) -> Result<RunResult, lhmm::Err
     let u_peak = last.iter().map(|p| p.1.abs()).fold(0.0, f64::max);
     let steady_error = last
         .iter()
-        .map(|&(y, u)| (u - steady(model, y)).abs())
+        .map(|&(y, u)| (u - steady(model, y, preset.g)).abs())
         .fold(0.0, f64::max)
         / u_max;
     Ok(RunResult {
@@ -345,6 +353,7 @@ fn main() {
     let mut preset = Preset::quick();
     let mut out = PathBuf::from("out/double_poiseuille");
     let mut models = vec![Model::Newtonian, Model::CarreauYasuda];
+    let mut g = None;
     let args: Vec<String> = std::env::args().skip(1).collect();
     let mut i = 0;
     while i < args.len() {
@@ -369,16 +378,27 @@ fn main() {
                     })
                     .collect();
             }
+            "--g" => {
+                i += 1;
+                g = Some(
+                    args.get(i)
+                        .and_then(|s| s.parse().ok())
+                        .expect("--g needs a number"),
+                );
+            }
             "--out" => {
                 i += 1;
                 out = PathBuf::from(args.get(i).expect("--out needs a directory"));
             }
             a => {
-                eprintln!("unknown argument `{a}`; usage: double_poiseuille [smoke|quick|paper] [--models LIST] [--out DIR]");
+                eprintln!("unknown argument `{a}`; usage: double_poiseuille [smoke|quick|paper] [--models LIST] [--g G] [--out DIR]");
                 std::process::exit(2);
             }
         }
         i += 1;
+    }
+    if let Some(g) = g {
+        preset.g = g;
     }
     std::fs::create_dir_all(&out).expect("create the output directory");
     output::init_plots();
@@ -391,8 +411,8 @@ fn main() {
     );
     let cy = macro_cy();
     println!(
-        "macro fluid: ρ = {RHO}, η_s = {ETA_S}, η₀* = {ETA0_STAR}, CY (N = 16, Table I mapped): η∞* = {:.4}, λ = {}, a = {}, n = {}; g = ±{G}",
-        cy.eta_inf, cy.lambda, cy.a, cy.n
+        "macro fluid: ρ = {RHO}, η_s = {ETA_S}, η₀* = {ETA0_STAR}, CY (N = 16, Table I mapped): η∞* = {:.4}, λ = {}, a = {}, n = {}; g = ±{}",
+        cy.eta_inf, cy.lambda, cy.a, cy.n, preset.g
     );
     let threads: Vec<_> = models
         .iter()
@@ -439,7 +459,7 @@ fn main() {
                 let y = r.profiles[0].1[k].0;
                 std::iter::once(y)
                     .chain(r.profiles.iter().map(|(_, p)| p[k].1))
-                    .chain(std::iter::once(steady(r.model, y)))
+                    .chain(std::iter::once(steady(r.model, y, preset.g)))
                     .collect()
             })
             .collect();
@@ -477,7 +497,7 @@ fn main() {
             points: (0..=200)
                 .map(|k| {
                     let y = L * k as f64 / 200.0;
-                    (steady(r.model, y), y)
+                    (steady(r.model, y, preset.g), y)
                 })
                 .collect(),
             colour: RGBColor(0, 0, 0),
