@@ -22,6 +22,11 @@
 #include <stdint.h>
 
 /**
+ * A batch of `n` material points of one closure kind (opaque to C).
+ */
+typedef struct lhmm_closure lhmm_closure;
+
+/**
  * Status code returned by every fallible function of the C ABI (`0` is success).
  */
 typedef int32_t lhmm_status;
@@ -51,6 +56,63 @@ typedef struct lhmm_carreau_yasuda {
      */
     double n;
 } lhmm_carreau_yasuda;
+
+/**
+ * Which constitutive model a closure handle holds (an `int32_t`; unknown values give
+ * `LHMM_STATUS_INVALID_ARGUMENT`).
+ */
+typedef int32_t lhmm_closure_kind;
+
+/**
+ * Newtonian parameters.
+ */
+typedef struct lhmm_newtonian_params {
+    /**
+     * Viscosity η (> 0).
+     */
+    double viscosity;
+} lhmm_newtonian_params;
+
+/**
+ * Oldroyd-B parameters.
+ */
+typedef struct lhmm_oldroyd_b_params {
+    /**
+     * Polymer viscosity η_p (> 0).
+     */
+    double polymer_viscosity;
+    /**
+     * Relaxation time λ (> 0).
+     */
+    double relaxation_time;
+} lhmm_oldroyd_b_params;
+
+/**
+ * What to build: `kind` selects the model, and only that kind's member is read.
+ */
+typedef struct lhmm_closure_params {
+    /**
+     * One of the `LHMM_CLOSURE_*` kinds.
+     */
+    lhmm_closure_kind kind;
+    /**
+     * For `LHMM_CLOSURE_NEWTONIAN`.
+     */
+    struct lhmm_newtonian_params newtonian;
+    /**
+     * For `LHMM_CLOSURE_CARREAU_YASUDA`.
+     */
+    struct lhmm_carreau_yasuda carreau_yasuda;
+    /**
+     * For `LHMM_CLOSURE_OLDROYD_B`.
+     */
+    struct lhmm_oldroyd_b_params oldroyd_b;
+} lhmm_closure_params;
+
+/**
+ * How a velocity gradient is stored, 9 doubles per point (an `int32_t`).
+ */
+typedef int32_t lhmm_gradient_layout;
 
 /**
  * Success.
@@ -125,6 +187,33 @@ typedef struct lhmm_carreau_yasuda {
  */
 #define LHMM_STATUS_PANIC 13
 
+/**
+ * Newtonian: τ = 2ηD (parameters: `newtonian`).
+ */
+#define LHMM_CLOSURE_NEWTONIAN 1
+
+/**
+ * Generalised Newtonian with the Carreau–Yasuda viscosity: τ = 2η(γ̇)D,
+ * γ̇ = √(2D:D) (parameters: `carreau_yasuda`).
+ */
+#define LHMM_CLOSURE_CARREAU_YASUDA 2
+
+/**
+ * Oldroyd-B conformation tensor, integrated exactly for a gradient held over the step;
+ * returns the polymer stress τ_p = (η_p/λ)(c − I) (parameters: `oldroyd_b`).
+ */
+#define LHMM_CLOSURE_OLDROYD_B 3
+
+/**
+ * Row-major `L_ij = ∂v_i/∂x_j` at index `3i + j` (the library's convention, v = L·r).
+ */
+#define LHMM_GRADIENT_ROW_MAJOR 0
+
+/**
+ * OpenFOAM's `fvc::grad(U)`: `(∇u)_ij = ∂_i u_j` at index `3i + j`, the transpose of L.
+ */
+#define LHMM_GRADIENT_OPENFOAM 1
+
 #ifdef __cplusplus
 extern "C" {
 #endif // __cplusplus
@@ -171,6 +260,132 @@ lhmm_status lhmm_carreau_yasuda_viscosity(const struct lhmm_carreau_yasuda *para
                                           const double *shear_rates,
                                           size_t n,
                                           double *eta_out);
+
+/**
+ * Creates a handle of `n` material points (`n ≥ 1`) of the kind and parameters in
+ * `params`, allocated by the library; `*out` receives it (release it with
+ * `lhmm_closure_destroy`). `seed` seeds the thermal noise of stochastic kinds and is
+ * ignored by the deterministic ones. Every point starts at rest (relaxed).
+ *
+ * Statuses: `NULL_ARGUMENT` (`params` or `out`), `INVALID_ARGUMENT` (unknown kind, bad
+ * parameter, `n = 0`), `NON_FINITE`, `CAPACITY` (`n` too large to describe or
+ * allocate), `UNSUPPORTED` (freestanding build). `*out` is written only on success.
+ *
+ * # Safety
+ * `params` is NULL or readable; `out` is NULL or writable.
+ */
+lhmm_status lhmm_closure_create(const struct lhmm_closure_params *params,
+                                size_t n,
+                                uint64_t seed,
+                                struct lhmm_closure **out);
+
+/**
+ * The size and alignment of the memory block `lhmm_closure_init` needs for `n` points of
+ * `params`' kind; the parameters are validated as by `lhmm_closure_create`.
+ * `UNSUPPORTED` for kinds that cannot live in caller memory.
+ *
+ * # Safety
+ * `params` is NULL or readable; `bytes` and `align` are NULL or writable.
+ */
+lhmm_status lhmm_closure_bytes(const struct lhmm_closure_params *params,
+                               size_t n,
+                               size_t *bytes,
+                               size_t *align);
+
+/**
+ * Builds a handle of `n` points inside caller memory `mem` of `len` bytes (at least
+ * `lhmm_closure_bytes`' size, aligned to its alignment); never allocates. `*out`
+ * receives the handle (its address equals `mem`). The memory stays the caller's: it must
+ * outlive the handle and not be touched while the handle lives; `lhmm_closure_destroy`
+ * ends the handle without freeing it.
+ *
+ * Statuses: as `lhmm_closure_create`, plus `NULL_ARGUMENT` (`mem`), `INVALID_ARGUMENT`
+ * (misaligned `mem`), `BUFFER_TOO_SMALL` (`len`). Nothing is written on failure.
+ *
+ * # Safety
+ * `mem` is NULL or valid for writes of `len` bytes; `params` is NULL or readable; `out`
+ * is NULL or writable.
+ */
+lhmm_status lhmm_closure_init(void *mem,
+                              size_t len,
+                              const struct lhmm_closure_params *params,
+                              size_t n,
+                              uint64_t seed,
+                              struct lhmm_closure **out);
+
+/**
+ * Ends a handle: frees it if `lhmm_closure_create` made it; for a caller-memory handle
+ * the memory is left to the caller (and marked dead). NULL is a no-op.
+ *
+ * # Safety
+ * `c` is NULL or a live handle, not used again afterwards.
+ */
+void lhmm_closure_destroy(struct lhmm_closure *c);
+
+/**
+ * The number of material points of a handle.
+ *
+ * # Safety
+ * `c` is NULL or a live handle; `n` is NULL or writable.
+ */
+lhmm_status lhmm_closure_points(const struct lhmm_closure *c, size_t *n);
+
+/**
+ * Advances points `first .. first + n` of the handle by `dt` (> 0) under their velocity
+ * gradients `grad` (`n` × 9 doubles in `layout`) and writes their extra stresses to
+ * `stress` (`n` × 6 doubles, XX XY XZ YY YZ ZZ).
+ *
+ * Every argument and every gradient is checked before any point moves: `NULL_ARGUMENT`,
+ * `INVALID_ARGUMENT` (dead handle, unknown layout, `dt ≤ 0`), `NON_FINITE` (`dt` or any
+ * gradient entry), `CAPACITY` (`first + n` beyond the handle's points) leave everything
+ * untouched. `n = 0` is a no-op. A failure of the model itself (e.g. `UNSTABLE`) stops
+ * the batch at that point: the points before it have advanced and their stresses are
+ * written, that point and the rest are untouched; `lhmm_closure_failed_point` gives its
+ * index (save the state first if the whole batch must be undoable).
+ *
+ * # Safety
+ * `c` is NULL or a live handle; `grad` is NULL or readable for `9 n` doubles; `stress` is
+ * NULL or writable for `6 n` doubles and overlaps neither `grad` nor the handle.
+ */
+lhmm_status lhmm_closure_advance(struct lhmm_closure *c,
+                                 size_t first,
+                                 size_t n,
+                                 const double *grad,
+                                 lhmm_gradient_layout layout,
+                                 double dt,
+                                 double *stress);
+
+/**
+ * The index of the point at which the last failed `lhmm_closure_advance` stopped
+ * (0 if none failed yet).
+ *
+ * # Safety
+ * `c` is NULL or a live handle; `index` is NULL or writable.
+ */
+lhmm_status lhmm_closure_failed_point(const struct lhmm_closure *c, size_t *index);
+
+/**
+ * Saves the complete state of every point into `buf` (`len` bytes). With `buf = NULL`,
+ * only `*size` is written: the bytes needed. Otherwise `*size` receives the bytes
+ * written, or, with `BUFFER_TOO_SMALL`, the bytes needed (then `buf` is untouched).
+ * Restoring the state and continuing equals never having stopped, bitwise.
+ *
+ * # Safety
+ * `c` is NULL or a live handle; `buf` is NULL or writable for `len` bytes (not
+ * overlapping the handle); `size` is NULL or writable.
+ */
+lhmm_status lhmm_closure_save(const struct lhmm_closure *c, void *buf, size_t len, size_t *size);
+
+/**
+ * Restores a state written by `lhmm_closure_save` of a handle of the same kind and point
+ * count. The state is checked completely (header, checksum, every point) before anything
+ * changes: `INVALID_STATE` leaves the handle untouched.
+ *
+ * # Safety
+ * `c` is NULL or a live handle; `buf` is NULL or readable for `len` bytes (not
+ * overlapping the handle).
+ */
+lhmm_status lhmm_closure_restore(struct lhmm_closure *c, const void *buf, size_t len);
 
 #ifdef __cplusplus
 }  // extern "C"

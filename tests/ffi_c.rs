@@ -136,6 +136,8 @@ macro_rules! c_tests {
 c_tests! {
     c_status => "test_status.c",
     c_carreau_yasuda => "test_carreau_yasuda.c",
+    c_closure => "test_closure.c",
+    c_closure_caller_memory => "test_closure_caller_memory.c",
     cxx_header_and_link => "test_cxx.cpp",
 }
 

@@ -22,6 +22,7 @@
 //! obtained from this library).
 
 pub mod carreau_yasuda;
+pub mod closure;
 
 use crate::error::Error;
 
@@ -103,7 +104,6 @@ pub(crate) fn non_null<T>(p: *const T) -> FfiResult {
 
 /// `Err(CAPACITY)` if `a · b` overflows `usize`, else the product.
 #[inline]
-#[allow(dead_code)]
 pub(crate) fn checked_len(a: usize, b: usize) -> Result<usize, Failure> {
     a.checked_mul(b).ok_or(Failure(LHMM_STATUS_CAPACITY))
 }
