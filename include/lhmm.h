@@ -58,6 +58,45 @@ typedef struct lhmm_carreau_yasuda {
 } lhmm_carreau_yasuda;
 
 /**
+ * Result of `lhmm_carreau_yasuda_fit`: parameters, standard errors and covariance
+ * (order η₀, η∞, λ, a, n) and the goodness of fit.
+ */
+typedef struct lhmm_carreau_yasuda_fit_result {
+    /**
+     * Best-fit parameters (always valid).
+     */
+    struct lhmm_carreau_yasuda params;
+    /**
+     * Standard errors √C_kk (∞ where the data do not determine a parameter).
+     */
+    double std_err[5];
+    /**
+     * Covariance matrix C, row-major.
+     */
+    double covariance[5][5];
+    /**
+     * χ² = Σ [(ln η_i − ln η(γ̇_i)) η_i/σ_i]² at the optimum (σ_i/η_i = 1 unweighted).
+     */
+    double chi2;
+    /**
+     * χ²/(m − 5) for m points (0 when m = 5).
+     */
+    double reduced_chi2;
+    /**
+     * Weighted coefficient of determination of ln η.
+     */
+    double r2;
+    /**
+     * Levenberg–Marquardt iterations of the accepted start.
+     */
+    size_t iterations;
+    /**
+     * Number of data points m.
+     */
+    size_t points;
+} lhmm_carreau_yasuda_fit_result;
+
+/**
  * Which constitutive model a closure handle holds (an `int32_t`; unknown values give
  * `LHMM_STATUS_INVALID_ARGUMENT`).
  */
@@ -113,6 +152,47 @@ typedef struct lhmm_closure_params {
  * How a velocity gradient is stored, 9 doubles per point (an `int32_t`).
  */
 typedef int32_t lhmm_gradient_layout;
+
+/**
+ * Which SPH kernel (an `int32_t`; unknown values give `LHMM_STATUS_INVALID_ARGUMENT`).
+ */
+typedef int32_t lhmm_sph_kernel_kind;
+
+/**
+ * A 2D SPH kernel: its kind and smoothing length h (> 0).
+ */
+typedef struct lhmm_sph_kernel {
+    /**
+     * One of the `LHMM_SPH_*` kernel kinds.
+     */
+    lhmm_sph_kernel_kind kind;
+    /**
+     * Smoothing length h.
+     */
+    double h;
+} lhmm_sph_kernel;
+
+/**
+ * The 2D box `[lo, hi)`, periodic in x and/or y (minimum-image displacements).
+ */
+typedef struct lhmm_sph_domain {
+    /**
+     * Lower corner (x, y).
+     */
+    double lo[2];
+    /**
+     * Upper corner (x, y), > `lo` in both directions.
+     */
+    double hi[2];
+    /**
+     * Non-zero: periodic in x.
+     */
+    int32_t periodic_x;
+    /**
+     * Non-zero: periodic in y.
+     */
+    int32_t periodic_y;
+} lhmm_sph_domain;
 
 /**
  * Success.
@@ -214,6 +294,21 @@ typedef int32_t lhmm_gradient_layout;
  */
 #define LHMM_GRADIENT_OPENFOAM 1
 
+/**
+ * Wendland C2, support 2h.
+ */
+#define LHMM_SPH_WENDLAND_C2 1
+
+/**
+ * Wendland C4, support 2h.
+ */
+#define LHMM_SPH_WENDLAND_C4 2
+
+/**
+ * Quintic spline (Morris 1997), support 3h.
+ */
+#define LHMM_SPH_QUINTIC_SPLINE 3
+
 #ifdef __cplusplus
 extern "C" {
 #endif // __cplusplus
@@ -260,6 +355,27 @@ lhmm_status lhmm_carreau_yasuda_viscosity(const struct lhmm_carreau_yasuda *para
                                           const double *shear_rates,
                                           size_t n,
                                           double *eta_out);
+
+/**
+ * Weighted Levenberg–Marquardt fit of eq. 1 to `n` viscosities `eta[k]` measured at
+ * shear rates `rates[k]`, with absolute standard errors `sigma[k]` (or `sigma = NULL`:
+ * unweighted in ln η) and an optional starting point `initial` (NULL: automatic starts).
+ * See `rheology::carreau_yasuda::fit` for the method.
+ *
+ * Statuses: `NULL_ARGUMENT` (`rates`, `eta`, `out`), `NON_FINITE`/`INVALID_ARGUMENT` (a
+ * NaN/∞ or non-positive rate, viscosity or σ; an invalid `initial`), `CAPACITY` (absurd
+ * `n`), `FIT_FAILED` (`n < 5`, or no start converged). `*out` is written only on success.
+ *
+ * # Safety
+ * `rates`, `eta` (and `sigma` unless NULL) are NULL or readable for `n` doubles;
+ * `initial` is NULL or readable; `out` is NULL or writable.
+ */
+lhmm_status lhmm_carreau_yasuda_fit(const double *rates,
+                                    const double *eta,
+                                    const double *sigma,
+                                    size_t n,
+                                    const struct lhmm_carreau_yasuda *initial,
+                                    struct lhmm_carreau_yasuda_fit_result *out);
 
 /**
  * Creates a handle of `n` material points (`n ≥ 1`) of the kind and parameters in
@@ -386,6 +502,42 @@ lhmm_status lhmm_closure_save(const struct lhmm_closure *c, void *buf, size_t le
  * overlapping the handle).
  */
 lhmm_status lhmm_closure_restore(struct lhmm_closure *c, const void *buf, size_t len);
+
+/**
+ * Velocity gradients of the first `n_out` of `n` particles (eq. 4, Bonet–Lok corrected:
+ * ∇v_i = A_i M_i⁻¹, A_i = Σ_j V_j (v_j − v_i) ⊗ ∇_iW_ij, M_i = Σ_j V_j (x_j − x_i) ⊗ ∇_iW_ij;
+ * exact for linear velocity fields).
+ *
+ * Inputs: `positions` and `velocities` are `n` × 2 doubles (x, y), `volumes` `n`
+ * doubles (> 0); particle `i < n_out` has the neighbours
+ * `neighbours[start[i] .. start[i+1]]` (`start` has `n_out + 1` entries; indices into
+ * the particle arrays; `i` itself and pairs beyond the support are skipped).
+ * `domain = NULL` means the unbounded plane. Output: `grad_out` receives `n_out` × 9
+ * doubles, a 3×3 gradient per particle in `layout` (z row and column zero), ready for
+ * `lhmm_closure_advance`.
+ *
+ * Everything is validated before `grad_out` is written: `NULL_ARGUMENT`,
+ * `INVALID_ARGUMENT` (kernel, domain, layout, `n_out > n`, offsets not non-decreasing or
+ * beyond `n_neighbours`, neighbour index ≥ `n`, a volume ≤ 0, misaligned arrays),
+ * `NON_FINITE`, `CAPACITY` (absurd counts). `n_out = 0` is a no-op.
+ *
+ * # Safety
+ * `kernel` is NULL or readable; `domain` is NULL or readable; the arrays are NULL or
+ * readable for the stated lengths; `grad_out` is NULL or writable for `9 n_out` doubles
+ * and overlaps no input.
+ */
+lhmm_status lhmm_sph_velocity_gradients(const struct lhmm_sph_kernel *kernel,
+                                        const struct lhmm_sph_domain *domain,
+                                        const double *positions,
+                                        const double *velocities,
+                                        const double *volumes,
+                                        size_t n,
+                                        const uint32_t *start,
+                                        const uint32_t *neighbours,
+                                        size_t n_neighbours,
+                                        size_t n_out,
+                                        lhmm_gradient_layout layout,
+                                        double *grad_out);
 
 #ifdef __cplusplus
 }  // extern "C"

@@ -92,3 +92,89 @@ pub unsafe extern "C" fn lhmm_carreau_yasuda_viscosity(
         Ok(())
     })
 }
+
+/// Result of `lhmm_carreau_yasuda_fit`: parameters, standard errors and covariance
+/// (order η₀, η∞, λ, a, n) and the goodness of fit.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[allow(non_camel_case_types)]
+pub struct lhmm_carreau_yasuda_fit_result {
+    /// Best-fit parameters (always valid).
+    pub params: lhmm_carreau_yasuda,
+    /// Standard errors √C_kk (∞ where the data do not determine a parameter).
+    pub std_err: [f64; 5],
+    /// Covariance matrix C, row-major.
+    pub covariance: [[f64; 5]; 5],
+    /// χ² = Σ [(ln η_i − ln η(γ̇_i)) η_i/σ_i]² at the optimum (σ_i/η_i = 1 unweighted).
+    pub chi2: f64,
+    /// χ²/(m − 5) for m points (0 when m = 5).
+    pub reduced_chi2: f64,
+    /// Weighted coefficient of determination of ln η.
+    pub r2: f64,
+    /// Levenberg–Marquardt iterations of the accepted start.
+    pub iterations: usize,
+    /// Number of data points m.
+    pub points: usize,
+}
+
+/// Weighted Levenberg–Marquardt fit of eq. 1 to `n` viscosities `eta[k]` measured at
+/// shear rates `rates[k]`, with absolute standard errors `sigma[k]` (or `sigma = NULL`:
+/// unweighted in ln η) and an optional starting point `initial` (NULL: automatic starts).
+/// See `rheology::carreau_yasuda::fit` for the method.
+///
+/// Statuses: `NULL_ARGUMENT` (`rates`, `eta`, `out`), `NON_FINITE`/`INVALID_ARGUMENT` (a
+/// NaN/∞ or non-positive rate, viscosity or σ; an invalid `initial`), `CAPACITY` (absurd
+/// `n`), `FIT_FAILED` (`n < 5`, or no start converged). `*out` is written only on success.
+///
+/// # Safety
+/// `rates`, `eta` (and `sigma` unless NULL) are NULL or readable for `n` doubles;
+/// `initial` is NULL or readable; `out` is NULL or writable.
+#[no_mangle]
+pub unsafe extern "C" fn lhmm_carreau_yasuda_fit(
+    rates: *const f64,
+    eta: *const f64,
+    sigma: *const f64,
+    n: usize,
+    initial: *const lhmm_carreau_yasuda,
+    out: *mut lhmm_carreau_yasuda_fit_result,
+) -> lhmm_status {
+    guard(|| {
+        non_null(rates)?;
+        non_null(eta)?;
+        non_null(out)?;
+        check_elems(n)?;
+        // SAFETY: readable for n doubles by the contract, n·8 ≤ isize::MAX checked.
+        let (rates, eta) = unsafe {
+            (
+                core::slice::from_raw_parts(rates, n),
+                core::slice::from_raw_parts(eta, n),
+            )
+        };
+        let sigma = if sigma.is_null() {
+            None
+        } else {
+            // SAFETY: as above.
+            Some(unsafe { core::slice::from_raw_parts(sigma, n) })
+        };
+        let initial = if initial.is_null() {
+            None
+        } else {
+            // SAFETY: readable by the contract.
+            Some(unsafe { *initial }.to_model()?)
+        };
+        let f = crate::rheology::carreau_yasuda::fit(rates, eta, sigma, initial)?;
+        let result = lhmm_carreau_yasuda_fit_result {
+            params: f.params.into(),
+            std_err: f.std_err,
+            covariance: f.covariance,
+            chi2: f.chi2,
+            reduced_chi2: f.reduced_chi2,
+            r2: f.r2,
+            iterations: f.iterations,
+            points: f.points,
+        };
+        // SAFETY: writable by the contract.
+        unsafe { out.write(result) };
+        Ok(())
+    })
+}
