@@ -1,0 +1,52 @@
+# Builds the C channel-flow example against lhmm and writes a pkg-config file lhmm.pc.
+#
+#   make                 # cargo build --release --lib, then channel and lhmm.pc in $(BUILD)
+#   make run             # both modes
+#   make pkgconfig-check # builds the example again through `pkg-config --cflags --libs lhmm`
+#
+# LHMM_ROOT is the lhmm checkout (this directory's parent by default); the library is
+# linked statically from $(LHMM_ROOT)/target/release/liblhmm.a.
+
+LHMM_ROOT ?= $(abspath $(CURDIR)/..)
+BUILD     ?= $(LHMM_ROOT)/target/examples-c
+CARGO     ?= cargo
+CC        ?= cc
+CFLAGS    ?= -O2 -g -std=c11 -Wall -Wextra -pedantic
+LIBDIR     = $(LHMM_ROOT)/target/release
+# The native libraries the Rust static library needs (`cargo rustc -- --print
+# native-static-libs`).
+NATIVE     = -lgcc_s -lutil -lrt -lpthread -lm -ldl -lc
+VERSION   := $(shell sed -n 's/^version = "\(.*\)"/\1/p' $(LHMM_ROOT)/Cargo.toml | head -n 1)
+
+.PHONY: all lib run pkgconfig-check clean
+
+all: $(BUILD)/channel $(BUILD)/lhmm.pc
+
+# Always ask cargo (it knows whether the library is up to date).
+lib:
+	cd $(LHMM_ROOT) && $(CARGO) build --release --lib
+
+$(LIBDIR)/liblhmm.a: lib
+
+$(BUILD):
+	mkdir -p $@
+
+$(BUILD)/channel: channel.c $(LHMM_ROOT)/include/lhmm.h $(LIBDIR)/liblhmm.a | $(BUILD)
+	$(CC) $(CFLAGS) -I$(LHMM_ROOT)/include $< -o $@ $(LIBDIR)/liblhmm.a $(NATIVE)
+
+$(BUILD)/lhmm.pc: lhmm.pc.in $(LHMM_ROOT)/Cargo.toml | $(BUILD)
+	sed -e 's|@PREFIX@|$(LHMM_ROOT)|' -e 's|@VERSION@|$(VERSION)|' $< > $@
+
+run: $(BUILD)/channel
+	$(BUILD)/channel oldroyd-b
+	$(BUILD)/channel carreau-yasuda
+
+# The same program linked the way an outside project would: through pkg-config (shared
+# library, found at run time through the rpath in lhmm.pc).
+pkgconfig-check: $(BUILD)/lhmm.pc lib
+	$(CC) $(CFLAGS) channel.c -o $(BUILD)/channel-pc \
+	    $$(PKG_CONFIG_PATH=$(BUILD) pkg-config --cflags --libs lhmm) -lm
+	$(BUILD)/channel-pc oldroyd-b 50 2e-3 1 | tail -n 1
+
+clean:
+	rm -f $(BUILD)/channel $(BUILD)/channel-pc $(BUILD)/lhmm.pc
