@@ -27,6 +27,11 @@
 typedef struct lhmm_closure lhmm_closure;
 
 /**
+ * A DPD box of FENE chains (opaque to C).
+ */
+typedef struct lhmm_dpd_box lhmm_dpd_box;
+
+/**
  * Status code returned by every fallible function of the C ABI (`0` is success).
  */
 typedef int32_t lhmm_status;
@@ -152,6 +157,70 @@ typedef struct lhmm_closure_params {
  * How a velocity gradient is stored, 9 doubles per point (an `int32_t`).
  */
 typedef int32_t lhmm_gradient_layout;
+
+/**
+ * Parameters of a DPD melt box (DPD units: bead mass 1). `lhmm_dpd_params_default`
+ * fills the standard fluid (ρ = 3, a = 25, γ = 4.5, k_BT = 1, r_c = 1, Δt = 0.01, λ = 0.5,
+ * s = 2), FENE K = 30, R₀ = 1.5, a 6 × 6 × 6 box of chains of 8 beads.
+ */
+typedef struct lhmm_dpd_params {
+    /**
+     * Number density ρ (> 0); the box holds ⌊ρV/N⌋ chains of N beads.
+     */
+    double density;
+    /**
+     * Conservative repulsion a (≥ 0).
+     */
+    double a;
+    /**
+     * Dissipative friction γ (> 0); the noise amplitude is σ = √(2γk_BT).
+     */
+    double gamma;
+    /**
+     * Thermal energy k_BT (> 0).
+     */
+    double kbt;
+    /**
+     * Cut-off radius r_c (> 0).
+     */
+    double rc;
+    /**
+     * Time step Δt (> 0).
+     */
+    double dt;
+    /**
+     * Groot–Warren λ ∈ [0, 1] (0.5: velocity Verlet).
+     */
+    double lambda;
+    /**
+     * Exponent s of the dissipative weight w(r)^s (2 standard).
+     */
+    double s;
+    /**
+     * FENE spring constant K (≥ 0).
+     */
+    double fene_k;
+    /**
+     * FENE maximum bond extension R₀ (> 0).
+     */
+    double fene_r0;
+    /**
+     * Box edges L_x, L_y, L_z (each ≥ 3 r_c).
+     */
+    double lengths[3];
+    /**
+     * Beads per chain N (≥ 1; 1 is a simple DPD fluid).
+     */
+    size_t chain_length;
+    /**
+     * Bond length of the initial random walks (< R₀).
+     */
+    double bond_length;
+    /**
+     * DPD steps of equilibration after the chains are laid down.
+     */
+    uint64_t equilibration_steps;
+} lhmm_dpd_params;
 
 /**
  * Which SPH kernel (an `int32_t`; unknown values give `LHMM_STATUS_INVALID_ARGUMENT`).
@@ -502,6 +571,108 @@ lhmm_status lhmm_closure_save(const struct lhmm_closure *c, void *buf, size_t le
  * overlapping the handle).
  */
 lhmm_status lhmm_closure_restore(struct lhmm_closure *c, const void *buf, size_t len);
+
+/**
+ * Fills `*out` with the default parameters (the standard DPD fluid with FENE chains of
+ * 8 beads in a 6 × 6 × 6 box; see `lhmm_dpd_params`).
+ *
+ * # Safety
+ * `out` is NULL or writable.
+ */
+lhmm_status lhmm_dpd_params_default(struct lhmm_dpd_params *out);
+
+/**
+ * The size and alignment of the memory `lhmm_dpd_box_init` needs for `params` (which
+ * are validated; the block grows with the number of beads ⌊ρV/N⌋N).
+ *
+ * # Safety
+ * `params` is NULL or readable; `bytes`, `align` are NULL or writable.
+ */
+lhmm_status lhmm_dpd_box_bytes(const struct lhmm_dpd_params *params, size_t *bytes, size_t *align);
+
+/**
+ * Builds a melt box in caller memory `mem` (`len` bytes, at least `lhmm_dpd_box_bytes`'
+ * size, aligned to its alignment), never allocating: ⌊ρV/N⌋ random-walk chains with
+ * Maxwell velocities at k_BT, then `equilibration_steps` steps. `seed` keys the walks,
+ * the velocities and the pair noise. `*out` (= `mem`) receives the handle; end it with
+ * `lhmm_dpd_box_destroy`, which leaves the memory to the caller.
+ *
+ * # Safety
+ * `mem` is NULL or writable for `len` bytes and outlives the handle; `params` is NULL or
+ * readable; `out` is NULL or writable.
+ */
+lhmm_status lhmm_dpd_box_init(void *mem,
+                              size_t len,
+                              const struct lhmm_dpd_params *params,
+                              uint64_t seed,
+                              struct lhmm_dpd_box **out);
+
+/**
+ * As `lhmm_dpd_box_init`, in memory allocated by the library (`std` builds; freestanding
+ * builds return `UNSUPPORTED`). Release with `lhmm_dpd_box_destroy`.
+ *
+ * # Safety
+ * `params` is NULL or readable; `out` is NULL or writable.
+ */
+lhmm_status lhmm_dpd_box_create(const struct lhmm_dpd_params *params,
+                                uint64_t seed,
+                                struct lhmm_dpd_box **out);
+
+/**
+ * Ends a box: frees it if `lhmm_dpd_box_create` made it, else leaves the memory to the
+ * caller (marked dead). NULL is a no-op.
+ *
+ * # Safety
+ * `b` is NULL or a live handle, not used again afterwards.
+ */
+void lhmm_dpd_box_destroy(struct lhmm_dpd_box *b);
+
+/**
+ * Advances the box by `steps` DPD steps under the velocity gradient `grad` (9 doubles in
+ * `layout`): simple shear `L_xy = γ̇` under Lees–Edwards boundaries, zero under periodic
+ * ones; other gradients give `UNSUPPORTED`. `steps = 0` is a no-op.
+ *
+ * Arguments are checked first (`NULL_ARGUMENT`, `INVALID_ARGUMENT`, `NON_FINITE`,
+ * `UNSUPPORTED`: the box untouched). A failure during a step (`BOND_OVERSTRETCHED`,
+ * `UNSTABLE`) leaves the box mid-step: do not go on with it.
+ *
+ * # Safety
+ * `b` is NULL or a live handle; `grad` is NULL or readable for 9 doubles.
+ */
+lhmm_status lhmm_dpd_box_step(struct lhmm_dpd_box *b,
+                              const double *grad,
+                              lhmm_gradient_layout layout,
+                              uint64_t steps);
+
+/**
+ * The Irving–Kirkwood stress of the whole box after the last step,
+ * σ = −(1/V)[Σ m u⊗u + Σ r_ij⊗F_ij] (peculiar velocities), as 6 doubles XX XY XZ YY YZ ZZ.
+ *
+ * # Safety
+ * `b` is NULL or a live handle; `stress` is NULL or writable for 6 doubles.
+ */
+lhmm_status lhmm_dpd_box_stress(const struct lhmm_dpd_box *b, double *stress);
+
+/**
+ * The kinetic temperature k_BT = Σ m u² / (3N − 3) of the peculiar velocities.
+ *
+ * # Safety
+ * `b` is NULL or a live handle; `kbt` is NULL or writable.
+ */
+lhmm_status lhmm_dpd_box_temperature(const struct lhmm_dpd_box *b, double *kbt);
+
+/**
+ * Counts of the box: beads, chains, steps taken (each output may be NULL if unwanted),
+ * and the simulated time (`time` may be NULL).
+ *
+ * # Safety
+ * `b` is NULL or a live handle; each output is NULL or writable.
+ */
+lhmm_status lhmm_dpd_box_info(const struct lhmm_dpd_box *b,
+                              size_t *beads,
+                              size_t *chains,
+                              uint64_t *steps,
+                              double *time);
 
 /**
  * Velocity gradients of the first `n_out` of `n` particles (eq. 4, Bonet–Lok corrected:

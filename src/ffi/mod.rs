@@ -23,6 +23,7 @@
 
 pub mod carreau_yasuda;
 pub mod closure;
+pub mod dpd;
 pub mod sph;
 
 use crate::error::Error;

@@ -1,0 +1,517 @@
+//! C ABI of a DPD box of FENE chains ([`crate::dpd`]): a melt built from parameters, stepped
+//! under a velocity gradient, with its Irving–Kirkwood stress and temperature.
+//!
+//! Memory: one block — the [`lhmm_dpd_box`] header, then the box's structure-of-arrays
+//! storage (12 `f64` and 6 `u32` per bead) — allocated by the library
+//! (`lhmm_dpd_box_create`, `std` builds) or placed in caller memory
+//! (`lhmm_dpd_box_bytes`, then `lhmm_dpd_box_init`, which never allocates).
+//!
+//! Velocity gradients: simple shear (`L_xy = γ̇`, every other entry zero) runs under
+//! Lees–Edwards boundaries, a zero gradient under periodic ones. Other gradients
+//! (extension, mixed flows) need the arbitrary-boundary-condition box and give
+//! `LHMM_STATUS_UNSUPPORTED` for now.
+
+use core::alloc::Layout;
+use core::ffi::c_void;
+
+use super::closure::{lhmm_gradient_layout, LHMM_GRADIENT_OPENFOAM, LHMM_GRADIENT_ROW_MAJOR};
+use super::{
+    guard, lhmm_status, non_null, Failure, LHMM_STATUS_BUFFER_TOO_SMALL, LHMM_STATUS_CAPACITY,
+    LHMM_STATUS_INVALID_ARGUMENT, LHMM_STATUS_UNSUPPORTED,
+};
+use crate::dpd::soa::{ints_for, reals_for};
+use crate::dpd::{
+    build_melt, Boundary, BoundaryKind, DpdBox, DpdParams, FeneParams, MeltSpec, SliceStorage,
+};
+use crate::error::{finite, positive};
+
+/// Parameters of a DPD melt box (DPD units: bead mass 1). `lhmm_dpd_params_default`
+/// fills the standard fluid (ρ = 3, a = 25, γ = 4.5, k_BT = 1, r_c = 1, Δt = 0.01, λ = 0.5,
+/// s = 2), FENE K = 30, R₀ = 1.5, a 6 × 6 × 6 box of chains of 8 beads.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[allow(non_camel_case_types)]
+pub struct lhmm_dpd_params {
+    /// Number density ρ (> 0); the box holds ⌊ρV/N⌋ chains of N beads.
+    pub density: f64,
+    /// Conservative repulsion a (≥ 0).
+    pub a: f64,
+    /// Dissipative friction γ (> 0); the noise amplitude is σ = √(2γk_BT).
+    pub gamma: f64,
+    /// Thermal energy k_BT (> 0).
+    pub kbt: f64,
+    /// Cut-off radius r_c (> 0).
+    pub rc: f64,
+    /// Time step Δt (> 0).
+    pub dt: f64,
+    /// Groot–Warren λ ∈ [0, 1] (0.5: velocity Verlet).
+    pub lambda: f64,
+    /// Exponent s of the dissipative weight w(r)^s (2 standard).
+    pub s: f64,
+    /// FENE spring constant K (≥ 0).
+    pub fene_k: f64,
+    /// FENE maximum bond extension R₀ (> 0).
+    pub fene_r0: f64,
+    /// Box edges L_x, L_y, L_z (each ≥ 3 r_c).
+    pub lengths: [f64; 3],
+    /// Beads per chain N (≥ 1; 1 is a simple DPD fluid).
+    pub chain_length: usize,
+    /// Bond length of the initial random walks (< R₀).
+    pub bond_length: f64,
+    /// DPD steps of equilibration after the chains are laid down.
+    pub equilibration_steps: u64,
+}
+
+impl lhmm_dpd_params {
+    const DEFAULT: lhmm_dpd_params = lhmm_dpd_params {
+        density: DpdParams::STANDARD.density,
+        a: DpdParams::STANDARD.a,
+        gamma: DpdParams::STANDARD.gamma,
+        kbt: DpdParams::STANDARD.kbt,
+        rc: DpdParams::STANDARD.rc,
+        dt: DpdParams::STANDARD.dt,
+        lambda: DpdParams::STANDARD.lambda,
+        s: DpdParams::STANDARD.s,
+        fene_k: FeneParams::DEFAULT.k,
+        fene_r0: FeneParams::DEFAULT.r0,
+        lengths: [6.0; 3],
+        chain_length: 8,
+        bond_length: 0.7,
+        equilibration_steps: 0,
+    };
+}
+
+/// A validated melt recipe and its bead capacity.
+#[derive(Clone, Copy)]
+struct Recipe {
+    params: DpdParams,
+    fene: FeneParams,
+    boundary: Boundary,
+    spec: MeltSpec,
+    cap: usize,
+}
+
+/// Largest bead count a box accepts (its ids are `u32`).
+const MAX_BEADS: f64 = (u32::MAX - 2) as f64;
+
+impl Recipe {
+    fn new(p: &lhmm_dpd_params, seed: u64) -> Result<Self, Failure> {
+        let params = DpdParams {
+            density: p.density,
+            a: p.a,
+            gamma: p.gamma,
+            kbt: p.kbt,
+            rc: p.rc,
+            dt: p.dt,
+            lambda: p.lambda,
+            s: p.s,
+        };
+        params.validate()?;
+        let fene = FeneParams {
+            k: p.fene_k,
+            r0: p.fene_r0,
+        };
+        fene.validate()?;
+        let boundary = Boundary::new(p.lengths, BoundaryKind::Periodic)?;
+        positive(p.bond_length, "bond_length")?;
+        if p.chain_length == 0 {
+            return Err(Failure(LHMM_STATUS_INVALID_ARGUMENT));
+        }
+        let beads = libm::floor(p.density * boundary.volume());
+        if !(beads <= MAX_BEADS) {
+            return Err(Failure(LHMM_STATUS_CAPACITY));
+        }
+        let total = (beads as usize / p.chain_length) * p.chain_length;
+        let spec = MeltSpec {
+            chain_length: p.chain_length,
+            bond_length: p.bond_length,
+            seed,
+            equilibration_steps: p.equilibration_steps,
+        };
+        Ok(Recipe {
+            params,
+            fene,
+            boundary,
+            spec,
+            cap: total.max(28),
+        })
+    }
+
+    /// Header, then `reals_for(cap)` f64, then `ints_for(cap)` u32; with the two offsets.
+    fn layout(&self) -> Result<(Layout, usize, usize), Failure> {
+        let cap = Failure(LHMM_STATUS_CAPACITY);
+        let reals = Layout::array::<f64>(reals_for(self.cap)).map_err(|_| cap)?;
+        let ints = Layout::array::<u32>(ints_for(self.cap)).map_err(|_| cap)?;
+        let (l, off_reals) = Layout::new::<lhmm_dpd_box>()
+            .extend(reals)
+            .map_err(|_| cap)?;
+        let (l, off_ints) = l.extend(ints).map_err(|_| cap)?;
+        Ok((l.pad_to_align(), off_reals, off_ints))
+    }
+
+    /// Builds the melt inside `mem` and writes the header; on error nothing is left
+    /// behind that needs releasing.
+    ///
+    /// # Safety
+    /// `mem` is valid for writes of `self.layout()`'s size and aligned to it; it stays
+    /// valid and untouched by others while the returned handle lives.
+    unsafe fn place(self, mem: *mut u8, owned: bool) -> Result<*mut lhmm_dpd_box, Failure> {
+        let (layout, off_reals, off_ints) = self.layout()?;
+        let (nr, ni) = (reals_for(self.cap), ints_for(self.cap));
+        // SAFETY: both arrays lie inside the block at aligned offsets (Layout::extend);
+        // they are zero-filled before slices are made of them (0.0 and 0 are valid), and
+        // the slices live as long as the handle that owns the block (hence 'static within
+        // the handle's contract).
+        let (reals, ints) = unsafe {
+            let r = mem.add(off_reals).cast::<f64>();
+            let i = mem.add(off_ints).cast::<u32>();
+            core::ptr::write_bytes(r, 0, nr);
+            core::ptr::write_bytes(i, 0, ni);
+            (
+                core::slice::from_raw_parts_mut(r, nr),
+                core::slice::from_raw_parts_mut(i, ni),
+            )
+        };
+        let sim = build_melt(
+            SliceStorage::new(reals, ints),
+            self.params,
+            self.fene,
+            self.boundary,
+            &self.spec,
+        )?;
+        let handle: *mut lhmm_dpd_box = mem.cast();
+        // SAFETY: the block starts with an aligned slot for the header.
+        unsafe {
+            handle.write(lhmm_dpd_box {
+                magic: MAGIC,
+                owned,
+                layout,
+                sim,
+            })
+        };
+        Ok(handle)
+    }
+}
+
+/// Marks a live box handle.
+const MAGIC: u64 = u64::from_le_bytes(*b"lhmmDPDB");
+
+/// A DPD box of FENE chains (opaque to C).
+#[allow(non_camel_case_types)]
+pub struct lhmm_dpd_box {
+    magic: u64,
+    owned: bool,
+    layout: Layout,
+    sim: DpdBox<SliceStorage<'static>>,
+}
+
+/// The live box behind `b`.
+///
+/// # Safety
+/// `b` is NULL or a live handle with no other reference in use.
+unsafe fn live<'a>(b: *mut lhmm_dpd_box) -> Result<&'a mut lhmm_dpd_box, Failure> {
+    non_null(b)?;
+    // SAFETY: live by the contract.
+    let h = unsafe { &mut *b };
+    if h.magic != MAGIC {
+        return Err(Failure(LHMM_STATUS_INVALID_ARGUMENT));
+    }
+    Ok(h)
+}
+
+/// The live box behind `b`, shared.
+///
+/// # Safety
+/// `b` is NULL or a live handle not being mutated.
+unsafe fn live_ref<'a>(b: *const lhmm_dpd_box) -> Result<&'a lhmm_dpd_box, Failure> {
+    non_null(b)?;
+    // SAFETY: live by the contract.
+    let h = unsafe { &*b };
+    if h.magic != MAGIC {
+        return Err(Failure(LHMM_STATUS_INVALID_ARGUMENT));
+    }
+    Ok(h)
+}
+
+/// Fills `*out` with the default parameters (the standard DPD fluid with FENE chains of
+/// 8 beads in a 6 × 6 × 6 box; see `lhmm_dpd_params`).
+///
+/// # Safety
+/// `out` is NULL or writable.
+#[no_mangle]
+pub unsafe extern "C" fn lhmm_dpd_params_default(out: *mut lhmm_dpd_params) -> lhmm_status {
+    guard(|| {
+        non_null(out)?;
+        // SAFETY: writable by the contract.
+        unsafe { out.write(lhmm_dpd_params::DEFAULT) };
+        Ok(())
+    })
+}
+
+/// The size and alignment of the memory `lhmm_dpd_box_init` needs for `params` (which
+/// are validated; the block grows with the number of beads ⌊ρV/N⌋N).
+///
+/// # Safety
+/// `params` is NULL or readable; `bytes`, `align` are NULL or writable.
+#[no_mangle]
+pub unsafe extern "C" fn lhmm_dpd_box_bytes(
+    params: *const lhmm_dpd_params,
+    bytes: *mut usize,
+    align: *mut usize,
+) -> lhmm_status {
+    guard(|| {
+        non_null(params)?;
+        non_null(bytes)?;
+        non_null(align)?;
+        // SAFETY: readable by the contract.
+        let (layout, _, _) = Recipe::new(unsafe { &*params }, 0)?.layout()?;
+        // SAFETY: writable by the contract.
+        unsafe {
+            bytes.write(layout.size());
+            align.write(layout.align());
+        }
+        Ok(())
+    })
+}
+
+/// Builds a melt box in caller memory `mem` (`len` bytes, at least `lhmm_dpd_box_bytes`'
+/// size, aligned to its alignment), never allocating: ⌊ρV/N⌋ random-walk chains with
+/// Maxwell velocities at k_BT, then `equilibration_steps` steps. `seed` keys the walks,
+/// the velocities and the pair noise. `*out` (= `mem`) receives the handle; end it with
+/// `lhmm_dpd_box_destroy`, which leaves the memory to the caller.
+///
+/// # Safety
+/// `mem` is NULL or writable for `len` bytes and outlives the handle; `params` is NULL or
+/// readable; `out` is NULL or writable.
+#[no_mangle]
+pub unsafe extern "C" fn lhmm_dpd_box_init(
+    mem: *mut c_void,
+    len: usize,
+    params: *const lhmm_dpd_params,
+    seed: u64,
+    out: *mut *mut lhmm_dpd_box,
+) -> lhmm_status {
+    guard(|| {
+        non_null(mem)?;
+        non_null(params)?;
+        non_null(out)?;
+        // SAFETY: readable by the contract.
+        let recipe = Recipe::new(unsafe { &*params }, seed)?;
+        let (layout, _, _) = recipe.layout()?;
+        if (mem as usize) % layout.align() != 0 {
+            return Err(Failure(LHMM_STATUS_INVALID_ARGUMENT));
+        }
+        if len < layout.size() {
+            return Err(Failure(LHMM_STATUS_BUFFER_TOO_SMALL));
+        }
+        // SAFETY: aligned and writable for layout.size() ≤ len bytes, outliving the
+        // handle (contract); `out` writable.
+        unsafe { out.write(recipe.place(mem.cast(), false)?) };
+        Ok(())
+    })
+}
+
+/// As `lhmm_dpd_box_init`, in memory allocated by the library (`std` builds; freestanding
+/// builds return `UNSUPPORTED`). Release with `lhmm_dpd_box_destroy`.
+///
+/// # Safety
+/// `params` is NULL or readable; `out` is NULL or writable.
+#[no_mangle]
+pub unsafe extern "C" fn lhmm_dpd_box_create(
+    params: *const lhmm_dpd_params,
+    seed: u64,
+    out: *mut *mut lhmm_dpd_box,
+) -> lhmm_status {
+    guard(|| {
+        non_null(params)?;
+        non_null(out)?;
+        // SAFETY: readable by the contract.
+        let recipe = Recipe::new(unsafe { &*params }, seed)?;
+        let (layout, _, _) = recipe.layout()?;
+        #[cfg(feature = "std")]
+        {
+            // SAFETY: non-zero size (the header).
+            let mem = unsafe { std::alloc::alloc(layout) };
+            if mem.is_null() {
+                return Err(Failure(LHMM_STATUS_CAPACITY));
+            }
+            // SAFETY: a fresh block of `layout`, owned by the handle.
+            match unsafe { recipe.place(mem, true) } {
+                Ok(h) => {
+                    // SAFETY: writable by the contract.
+                    unsafe { out.write(h) };
+                    Ok(())
+                }
+                Err(e) => {
+                    // SAFETY: allocated above with this layout, not handed out.
+                    unsafe { std::alloc::dealloc(mem, layout) };
+                    Err(e)
+                }
+            }
+        }
+        #[cfg(not(feature = "std"))]
+        {
+            let _ = layout;
+            Err(Failure(LHMM_STATUS_UNSUPPORTED))
+        }
+    })
+}
+
+/// Ends a box: frees it if `lhmm_dpd_box_create` made it, else leaves the memory to the
+/// caller (marked dead). NULL is a no-op.
+///
+/// # Safety
+/// `b` is NULL or a live handle, not used again afterwards.
+#[no_mangle]
+pub unsafe extern "C" fn lhmm_dpd_box_destroy(b: *mut lhmm_dpd_box) {
+    let _ = guard(|| {
+        if b.is_null() {
+            return Ok(());
+        }
+        // SAFETY: live by the contract.
+        let h = unsafe { live(b)? };
+        h.magic = 0;
+        let (owned, layout) = (h.owned, h.layout);
+        // SAFETY: the header is live and not used again; the box holds only borrowed
+        // storage (no destructor frees anything), so dropping it in place is sound.
+        unsafe { core::ptr::drop_in_place(b) };
+        if owned {
+            #[cfg(feature = "std")]
+            // SAFETY: allocated by lhmm_dpd_box_create with this layout.
+            unsafe {
+                std::alloc::dealloc(b.cast(), layout)
+            };
+        }
+        let _ = layout;
+        Ok(())
+    });
+}
+
+/// Advances the box by `steps` DPD steps under the velocity gradient `grad` (9 doubles in
+/// `layout`): simple shear `L_xy = γ̇` under Lees–Edwards boundaries, zero under periodic
+/// ones; other gradients give `UNSUPPORTED`. `steps = 0` is a no-op.
+///
+/// Arguments are checked first (`NULL_ARGUMENT`, `INVALID_ARGUMENT`, `NON_FINITE`,
+/// `UNSUPPORTED`: the box untouched). A failure during a step (`BOND_OVERSTRETCHED`,
+/// `UNSTABLE`) leaves the box mid-step: do not go on with it.
+///
+/// # Safety
+/// `b` is NULL or a live handle; `grad` is NULL or readable for 9 doubles.
+#[no_mangle]
+pub unsafe extern "C" fn lhmm_dpd_box_step(
+    b: *mut lhmm_dpd_box,
+    grad: *const f64,
+    layout: lhmm_gradient_layout,
+    steps: u64,
+) -> lhmm_status {
+    guard(|| {
+        // SAFETY: NULL or live by the contract.
+        let h = unsafe { live(b)? };
+        non_null(grad)?;
+        if layout != LHMM_GRADIENT_ROW_MAJOR && layout != LHMM_GRADIENT_OPENFOAM {
+            return Err(Failure(LHMM_STATUS_INVALID_ARGUMENT));
+        }
+        // SAFETY: readable for 9 doubles by the contract.
+        let g = unsafe { core::slice::from_raw_parts(grad, 9) };
+        for &x in g {
+            finite(x, "velocity gradient")?;
+        }
+        // L_xy: row-major index 1; OpenFOAM's ∂_y u_x is at (i = y, j = x), index 3.
+        let xy = if layout == LHMM_GRADIENT_ROW_MAJOR {
+            1
+        } else {
+            3
+        };
+        if g.iter().enumerate().any(|(k, &x)| k != xy && x != 0.0) {
+            return Err(Failure(LHMM_STATUS_UNSUPPORTED));
+        }
+        let kind = if g[xy] == 0.0 {
+            BoundaryKind::Periodic
+        } else {
+            BoundaryKind::LeesEdwards { shear_rate: g[xy] }
+        };
+        if steps == 0 {
+            return Ok(());
+        }
+        if h.sim.boundary().kind() != kind {
+            h.sim.set_boundary_kind(kind)?;
+        }
+        h.sim.run(steps)?;
+        Ok(())
+    })
+}
+
+/// The Irving–Kirkwood stress of the whole box after the last step,
+/// σ = −(1/V)[Σ m u⊗u + Σ r_ij⊗F_ij] (peculiar velocities), as 6 doubles XX XY XZ YY YZ ZZ.
+///
+/// # Safety
+/// `b` is NULL or a live handle; `stress` is NULL or writable for 6 doubles.
+#[no_mangle]
+pub unsafe extern "C" fn lhmm_dpd_box_stress(
+    b: *const lhmm_dpd_box,
+    stress: *mut f64,
+) -> lhmm_status {
+    guard(|| {
+        // SAFETY: NULL or live by the contract.
+        let h = unsafe { live_ref(b)? };
+        non_null(stress)?;
+        let s = h.sim.stress().to_array();
+        // SAFETY: writable for 6 doubles by the contract.
+        unsafe { core::ptr::copy_nonoverlapping(s.as_ptr(), stress, 6) };
+        Ok(())
+    })
+}
+
+/// The kinetic temperature k_BT = Σ m u² / (3N − 3) of the peculiar velocities.
+///
+/// # Safety
+/// `b` is NULL or a live handle; `kbt` is NULL or writable.
+#[no_mangle]
+pub unsafe extern "C" fn lhmm_dpd_box_temperature(
+    b: *const lhmm_dpd_box,
+    kbt: *mut f64,
+) -> lhmm_status {
+    guard(|| {
+        // SAFETY: NULL or live by the contract.
+        let h = unsafe { live_ref(b)? };
+        non_null(kbt)?;
+        // SAFETY: writable by the contract.
+        unsafe { kbt.write(crate::dpd::temperature(&h.sim)) };
+        Ok(())
+    })
+}
+
+/// Counts of the box: beads, chains, steps taken (each output may be NULL if unwanted),
+/// and the simulated time (`time` may be NULL).
+///
+/// # Safety
+/// `b` is NULL or a live handle; each output is NULL or writable.
+#[no_mangle]
+pub unsafe extern "C" fn lhmm_dpd_box_info(
+    b: *const lhmm_dpd_box,
+    beads: *mut usize,
+    chains: *mut usize,
+    steps: *mut u64,
+    time: *mut f64,
+) -> lhmm_status {
+    guard(|| {
+        // SAFETY: NULL or live by the contract.
+        let h = unsafe { live_ref(b)? };
+        // SAFETY: each non-NULL output is writable by the contract.
+        unsafe {
+            if !beads.is_null() {
+                beads.write(h.sim.len());
+            }
+            if !chains.is_null() {
+                chains.write(h.sim.n_chains());
+            }
+            if !steps.is_null() {
+                steps.write(h.sim.step_count());
+            }
+            if !time.is_null() {
+                time.write(h.sim.time());
+            }
+        }
+        Ok(())
+    })
+}
