@@ -118,7 +118,7 @@ impl Recipe {
             return Err(Failure(LHMM_STATUS_INVALID_ARGUMENT));
         }
         let beads = libm::floor(p.density * boundary.volume());
-        if !(beads <= MAX_BEADS) {
+        if beads.is_nan() || beads > MAX_BEADS {
             return Err(Failure(LHMM_STATUS_CAPACITY));
         }
         let total = (beads as usize / p.chain_length) * p.chain_length;
