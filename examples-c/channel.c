@@ -21,7 +21,8 @@
  *                   η(γ̇)γ̇ = τ solved by bisection, integrated from the wall).
  *
  * Usage: channel [oldroyd-b|carreau-yasuda] [cells] [dt] [t_end]
- * Prints a table and a closing "error" line; exits non-zero on any lhmm error.
+ * Prints a table and a closing line with the error against the reference; exits non-zero
+ * on any lhmm error.
  */
 #include <math.h>
 #include <stdio.h>
@@ -163,7 +164,7 @@ static int oldroyd_b(int ncells, double dt, double t_end) {
     printf("peak: U_fd = %.5f at T = %.2f, U_wk = %.5f at T = %.2f (peak error %.3f %%)\n",
            ctx.peak_fd, ctx.t_peak_fd, ctx.peak_wk, ctx.t_peak_wk,
            100.0 * fabs(ctx.peak_fd - ctx.peak_wk) / ctx.peak_wk);
-    printf("error: max |U_fd - U_wk| over %d samples = %.5f = %.3f %% of the peak %.4f\n",
+    printf("waters-king: max |U_fd - U_wk| over %d samples = %.5f = %.3f %% of the peak %.4f\n",
            ctx.samples, ctx.max_err, 100.0 * ctx.max_err / ctx.peak_wk, ctx.peak_wk);
     return 0;
 }
@@ -232,7 +233,7 @@ static int carreau_yasuda(int ncells, double dt, double t_end) {
     printf("shear thinning: centreline u = %.4f, %.1f x the Newtonian (eta0) value %.4f\n",
            ctx.u[ncells / 2], ctx.u[ncells / 2] / (G * h * h / (2.0 * m.eta0)),
            G * h * h / (2.0 * m.eta0));
-    printf("error: max |u_fd - u_ref| = %.5f = %.3f %% of the centreline %.4f\n", max_err,
+    printf("profile: max |u_fd - u_ref| = %.5f = %.3f %% of the centreline %.4f\n", max_err,
            100.0 * max_err / uref[0], uref[0]);
     free(uref);
     free(ctx.u);

@@ -77,7 +77,7 @@ fn oldroyd_b_channel_reproduces_waters_king() {
     }
     assert!(rows >= 20, "too few table rows");
     let percent_of_peak: f64 = {
-        let line = out.lines().find(|l| l.starts_with("error:")).unwrap();
+        let line = out.lines().find(|l| l.starts_with("waters-king:")).unwrap();
         let i = line.find(" % of the peak").unwrap();
         line[..i].rsplit(' ').next().unwrap().parse().unwrap()
     };
@@ -101,7 +101,7 @@ fn oldroyd_b_channel_reproduces_waters_king() {
 #[test]
 fn carreau_yasuda_channel_is_shear_thinned_as_the_semi_analytic_profile() {
     let out = run_example(&["carreau-yasuda"]);
-    let line = out.lines().find(|l| l.starts_with("error:")).unwrap();
+    let line = out.lines().find(|l| l.starts_with("profile:")).unwrap();
     let i = line.find(" % of the centreline").unwrap();
     let percent: f64 = line[..i].rsplit(' ').next().unwrap().parse().unwrap();
     assert!(
