@@ -1,5 +1,5 @@
 /* The DPD box from C: lhmm_dpd_params_default, lhmm_dpd_box_bytes/_init/_create/_destroy,
- * _step, _stress, _temperature, _info.
+ * _step, _stress, _temperature, _info, _save, _restore.
  * References: the standard DPD fluid (ρ = 3, a = 25, γ = 4.5, k_BT = 1) has pressure
  * p = 23.64 (Allen–Tildesley measurements quoted in DESIGN §3; Δt = 0.01 within 1 %);
  * the thermostat holds k_BT = 1 (equipartition); in simple shear η = σ_xy/γ̇ > 0, near the
@@ -103,6 +103,55 @@ static void test_caller_memory_and_bad_input(void) {
     CHECK_STATUS(lhmm_dpd_box_stress(b, s1), LHMM_STATUS_OK);
     CHECK_STATUS(lhmm_dpd_box_stress(h, s2), LHMM_STATUS_OK);
     CHECK(memcmp(s1, s2, sizeof s1) == 0);
+
+    /* Save, go on, restore, go on again: bitwise the same (the DPD noise is keyed on the
+     * step, so the continuation is reproducible). */
+    size_t size = 0, reported = 0;
+    CHECK_STATUS(lhmm_dpd_box_save(b, NULL, 0, &size), LHMM_STATUS_OK);
+    CHECK(size > 192 * 13 * 8);
+    unsigned char *state = malloc(size + 8);
+    fill_bytes(state, size + 8, 0xEE);
+    CHECK_STATUS(lhmm_dpd_box_save(b, state, size - 1, &reported), LHMM_STATUS_BUFFER_TOO_SMALL);
+    CHECK(reported == size && all_bytes(state, size + 8, 0xEE));
+    CHECK_STATUS(lhmm_dpd_box_save(NULL, state, size, &reported), LHMM_STATUS_NULL_ARGUMENT);
+    CHECK_STATUS(lhmm_dpd_box_save(b, state, size, NULL), LHMM_STATUS_NULL_ARGUMENT);
+    CHECK(all_bytes(state, size + 8, 0xEE));
+    CHECK_STATUS(lhmm_dpd_box_save(b, state, size + 8, &reported), LHMM_STATUS_OK);
+    CHECK(reported == size && all_bytes(state + size, 8, 0xEE));
+    double sa[6], sb[6];
+    CHECK_STATUS(lhmm_dpd_box_step(b, shear, LHMM_GRADIENT_ROW_MAJOR, 30), LHMM_STATUS_OK);
+    CHECK_STATUS(lhmm_dpd_box_stress(b, sa), LHMM_STATUS_OK);
+    CHECK_STATUS(lhmm_dpd_box_restore(b, state, size), LHMM_STATUS_OK);
+    CHECK_STATUS(lhmm_dpd_box_step(b, shear, LHMM_GRADIENT_ROW_MAJOR, 30), LHMM_STATUS_OK);
+    CHECK_STATUS(lhmm_dpd_box_stress(b, sb), LHMM_STATUS_OK);
+    CHECK(memcmp(sa, sb, sizeof sa) == 0);
+    CHECK_STATUS(lhmm_dpd_box_restore(b, state, size), LHMM_STATUS_OK);
+    /* Rejected states leave the box untouched. */
+    CHECK_STATUS(lhmm_dpd_box_restore(b, state, size / 2), LHMM_STATUS_INVALID_STATE);
+    CHECK_STATUS(lhmm_dpd_box_restore(b, state, 0), LHMM_STATUS_INVALID_STATE);
+    CHECK_STATUS(lhmm_dpd_box_restore(b, state, SIZE_MAX), LHMM_STATUS_CAPACITY);
+    CHECK_STATUS(lhmm_dpd_box_restore(b, NULL, size), LHMM_STATUS_NULL_ARGUMENT);
+    CHECK_STATUS(lhmm_dpd_box_restore(NULL, state, size), LHMM_STATUS_NULL_ARGUMENT);
+    state[0] ^= 0xFF; /* not a DPD box state */
+    CHECK_STATUS(lhmm_dpd_box_restore(b, state, size), LHMM_STATUS_INVALID_STATE);
+    state[0] ^= 0xFF;
+    CHECK_STATUS(lhmm_dpd_box_step(b, shear, LHMM_GRADIENT_ROW_MAJOR, 30), LHMM_STATUS_OK);
+    CHECK_STATUS(lhmm_dpd_box_stress(b, sb), LHMM_STATUS_OK);
+    CHECK(memcmp(sa, sb, sizeof sa) == 0);
+    CHECK_STATUS(lhmm_dpd_box_restore(b, state, size), LHMM_STATUS_OK);
+    /* The state of a box with more beads does not fit this one. */
+    lhmm_dpd_params big;
+    CHECK_STATUS(lhmm_dpd_params_default(&big), LHMM_STATUS_OK);
+    lhmm_dpd_box *large = NULL;
+    CHECK_STATUS(lhmm_dpd_box_create(&big, 1, &large), LHMM_STATUS_OK);
+    size_t big_size = 0;
+    CHECK_STATUS(lhmm_dpd_box_save(large, NULL, 0, &big_size), LHMM_STATUS_OK);
+    unsigned char *big_state = malloc(big_size);
+    CHECK_STATUS(lhmm_dpd_box_save(large, big_state, big_size, &big_size), LHMM_STATUS_OK);
+    CHECK_STATUS(lhmm_dpd_box_restore(b, big_state, big_size), LHMM_STATUS_INVALID_STATE);
+    free(big_state);
+    free(state);
+    lhmm_dpd_box_destroy(large);
 
     /* Bad step arguments: statuses, and the box does not move. */
     uint64_t steps = 0;

@@ -634,7 +634,8 @@ void lhmm_dpd_box_destroy(struct lhmm_dpd_box *b);
  *
  * Arguments are checked first (`NULL_ARGUMENT`, `INVALID_ARGUMENT`, `NON_FINITE`,
  * `UNSUPPORTED`: the box untouched). A failure during a step (`BOND_OVERSTRETCHED`,
- * `UNSTABLE`) leaves the box mid-step: do not go on with it.
+ * `UNSTABLE`) leaves the box mid-step: restore a state saved with `lhmm_dpd_box_save`
+ * before going on.
  *
  * # Safety
  * `b` is NULL or a live handle; `grad` is NULL or readable for 9 doubles.
@@ -673,6 +674,30 @@ lhmm_status lhmm_dpd_box_info(const struct lhmm_dpd_box *b,
                               size_t *chains,
                               uint64_t *steps,
                               double *time);
+
+/**
+ * Saves the complete state of the box (every bead by storage slot, bonds, clock,
+ * boundary, parameters) into `buf` (`len` bytes). With `buf = NULL` only `*size` is
+ * written: the bytes needed. Otherwise `*size` receives the bytes written, or, with
+ * `BUFFER_TOO_SMALL`, the bytes needed (then `buf` is untouched). Restoring and going on
+ * equals never having stopped, bitwise — also the way back after a failed step.
+ *
+ * # Safety
+ * `b` is NULL or a live handle; `buf` is NULL or writable for `len` bytes (not
+ * overlapping the box); `size` is NULL or writable.
+ */
+lhmm_status lhmm_dpd_box_save(const struct lhmm_dpd_box *b, void *buf, size_t len, size_t *size);
+
+/**
+ * Restores a state written by `lhmm_dpd_box_save` of a box with no more beads than this
+ * one holds. The state is checked (parameters, boundary, bead tables) before anything
+ * changes: `INVALID_STATE` leaves the box untouched.
+ *
+ * # Safety
+ * `b` is NULL or a live handle; `buf` is NULL or readable for `len` bytes (not
+ * overlapping the box).
+ */
+lhmm_status lhmm_dpd_box_restore(struct lhmm_dpd_box *b, const void *buf, size_t len);
 
 /**
  * Velocity gradients of the first `n_out` of `n` particles (eq. 4, Bonet–Lok corrected:

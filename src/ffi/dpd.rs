@@ -393,7 +393,8 @@ pub unsafe extern "C" fn lhmm_dpd_box_destroy(b: *mut lhmm_dpd_box) {
 ///
 /// Arguments are checked first (`NULL_ARGUMENT`, `INVALID_ARGUMENT`, `NON_FINITE`,
 /// `UNSUPPORTED`: the box untouched). A failure during a step (`BOND_OVERSTRETCHED`,
-/// `UNSTABLE`) leaves the box mid-step: do not go on with it.
+/// `UNSTABLE`) leaves the box mid-step: restore a state saved with `lhmm_dpd_box_save`
+/// before going on.
 ///
 /// # Safety
 /// `b` is NULL or a live handle; `grad` is NULL or readable for 9 doubles.
@@ -512,6 +513,73 @@ pub unsafe extern "C" fn lhmm_dpd_box_info(
                 time.write(h.sim.time());
             }
         }
+        Ok(())
+    })
+}
+
+/// Saves the complete state of the box (every bead by storage slot, bonds, clock,
+/// boundary, parameters) into `buf` (`len` bytes). With `buf = NULL` only `*size` is
+/// written: the bytes needed. Otherwise `*size` receives the bytes written, or, with
+/// `BUFFER_TOO_SMALL`, the bytes needed (then `buf` is untouched). Restoring and going on
+/// equals never having stopped, bitwise — also the way back after a failed step.
+///
+/// # Safety
+/// `b` is NULL or a live handle; `buf` is NULL or writable for `len` bytes (not
+/// overlapping the box); `size` is NULL or writable.
+#[no_mangle]
+pub unsafe extern "C" fn lhmm_dpd_box_save(
+    b: *const lhmm_dpd_box,
+    buf: *mut c_void,
+    len: usize,
+    size: *mut usize,
+) -> lhmm_status {
+    guard(|| {
+        // SAFETY: NULL or live by the contract.
+        let h = unsafe { live_ref(b)? };
+        non_null(size)?;
+        let needed = h.sim.state_bytes();
+        if buf.is_null() {
+            // SAFETY: writable by the contract.
+            unsafe { size.write(needed) };
+            return Ok(());
+        }
+        if len < needed {
+            // SAFETY: writable by the contract.
+            unsafe { size.write(needed) };
+            return Err(Failure(LHMM_STATUS_BUFFER_TOO_SMALL));
+        }
+        // SAFETY: writable for len ≥ needed bytes, not overlapping the box.
+        let out = unsafe { core::slice::from_raw_parts_mut(buf.cast::<u8>(), needed) };
+        let written = h.sim.save_state(out)?;
+        // SAFETY: writable by the contract.
+        unsafe { size.write(written) };
+        Ok(())
+    })
+}
+
+/// Restores a state written by `lhmm_dpd_box_save` of a box with no more beads than this
+/// one holds. The state is checked (parameters, boundary, bead tables) before anything
+/// changes: `INVALID_STATE` leaves the box untouched.
+///
+/// # Safety
+/// `b` is NULL or a live handle; `buf` is NULL or readable for `len` bytes (not
+/// overlapping the box).
+#[no_mangle]
+pub unsafe extern "C" fn lhmm_dpd_box_restore(
+    b: *mut lhmm_dpd_box,
+    buf: *const c_void,
+    len: usize,
+) -> lhmm_status {
+    guard(|| {
+        // SAFETY: NULL or live by the contract.
+        let h = unsafe { live(b)? };
+        non_null(buf)?;
+        if len > isize::MAX as usize {
+            return Err(Failure(LHMM_STATUS_CAPACITY));
+        }
+        // SAFETY: readable for len ≤ isize::MAX bytes by the contract.
+        let bytes = unsafe { core::slice::from_raw_parts(buf.cast::<u8>(), len) };
+        h.sim.restore_state(bytes)?;
         Ok(())
     })
 }
