@@ -93,3 +93,37 @@ fn every_exported_function_has_a_c_test() {
         "exported functions without a C test: {untested:?}"
     );
 }
+
+/// The shared library works too: `test_status.c` linked against `liblhmm.so` (rpath).
+#[test]
+fn c_status_with_the_shared_library() {
+    let lib = lib_dir();
+    let so = lib.join("liblhmm.so");
+    assert!(so.is_file(), "{} missing", so.display());
+    let exe = bin_dir(&lib).join("shared_test_status");
+    let cc = std::env::var("CC").unwrap_or_else(|_| "cc".into());
+    let out = Command::new(&cc)
+        .args(["-std=c11", "-Wall", "-Wextra", "-Werror", "-pedantic", "-I"])
+        .arg(root().join("include"))
+        .arg("-I")
+        .arg(root().join("ffi-tests"))
+        .arg(root().join("ffi-tests/test_status.c"))
+        .arg("-o")
+        .arg(&exe)
+        .arg(format!("-L{}", lib.display()))
+        .arg(format!("-Wl,-rpath,{}", lib.display()))
+        .arg("-llhmm")
+        .output()
+        .expect("run the C compiler");
+    assert!(
+        out.status.success(),
+        "linking against liblhmm.so failed:\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let run = Command::new(&exe).output().expect("run");
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+}
