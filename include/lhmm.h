@@ -102,63 +102,6 @@ typedef struct lhmm_carreau_yasuda_fit_result {
 } lhmm_carreau_yasuda_fit_result;
 
 /**
- * Which constitutive model a closure handle holds (an `int32_t`; unknown values give
- * `LHMM_STATUS_INVALID_ARGUMENT`).
- */
-typedef int32_t lhmm_closure_kind;
-
-/**
- * Newtonian parameters.
- */
-typedef struct lhmm_newtonian_params {
-    /**
-     * Viscosity η (> 0).
-     */
-    double viscosity;
-} lhmm_newtonian_params;
-
-/**
- * Oldroyd-B parameters.
- */
-typedef struct lhmm_oldroyd_b_params {
-    /**
-     * Polymer viscosity η_p (> 0).
-     */
-    double polymer_viscosity;
-    /**
-     * Relaxation time λ (> 0).
-     */
-    double relaxation_time;
-} lhmm_oldroyd_b_params;
-
-/**
- * What to build: `kind` selects the model, and only that kind's member is read.
- */
-typedef struct lhmm_closure_params {
-    /**
-     * One of the `LHMM_CLOSURE_*` kinds.
-     */
-    lhmm_closure_kind kind;
-    /**
-     * For `LHMM_CLOSURE_NEWTONIAN`.
-     */
-    struct lhmm_newtonian_params newtonian;
-    /**
-     * For `LHMM_CLOSURE_CARREAU_YASUDA`.
-     */
-    struct lhmm_carreau_yasuda carreau_yasuda;
-    /**
-     * For `LHMM_CLOSURE_OLDROYD_B`.
-     */
-    struct lhmm_oldroyd_b_params oldroyd_b;
-} lhmm_closure_params;
-
-/**
- * How a velocity gradient is stored, 9 doubles per point (an `int32_t`).
- */
-typedef int32_t lhmm_gradient_layout;
-
-/**
  * Parameters of a DPD melt box (DPD units: bead mass 1). `lhmm_dpd_params_default`
  * fills the standard fluid (ρ = 3, a = 25, γ = 4.5, k_BT = 1, r_c = 1, Δt = 0.01, λ = 0.5,
  * s = 2), FENE K = 30, R₀ = 1.5, a 6 × 6 × 6 box of chains of 8 beads.
@@ -221,6 +164,122 @@ typedef struct lhmm_dpd_params {
      */
     uint64_t equilibration_steps;
 } lhmm_dpd_params;
+
+/**
+ * The arbitrary-boundary-condition treatment of a micro-DPD box (`dpd::abc`).
+ */
+typedef struct lhmm_abc_params {
+    /**
+     * Buffer thickness δ (≥ r_c) next to the faces of the buffered directions.
+     */
+    double buffer;
+    /**
+     * Free, unmeasured layer between the buffer and the core (≥ 0).
+     */
+    double margin;
+    /**
+     * Friction γ_b of the buffer beads toward the imposed velocity (> 0).
+     */
+    double friction;
+    /**
+     * Non-zero per buffered direction (x and y for flows in the x–y plane).
+     */
+    int32_t buffered[3];
+    /**
+     * Re-inserted chains are placed at a uniform depth below this inside an inflow face.
+     */
+    double insertion_depth;
+} lhmm_abc_params;
+
+/**
+ * Micro-DPD closure parameters: the melt of each box, its ABC treatment and the units
+ * mapping (L_micro = (λ_M/λ_m) L_macro, Δt_micro = (λ_m/λ_M) Δt_macro,
+ * τ_p = ε (λ_m/λ_M) dev σ_IK). `lhmm_micro_dpd_params_default` fills a usable set.
+ */
+typedef struct lhmm_micro_dpd_params {
+    /**
+     * The melt of every box (its edges must leave a core: L_d ≥ 2(δ + margin) + r_c in
+     * the buffered directions).
+     */
+    struct lhmm_dpd_params melt;
+    /**
+     * The ABC treatment.
+     */
+    struct lhmm_abc_params abc;
+    /**
+     * Stress scale ε (> 0): macro polymer viscosity η₀* = ε η₀ of the box.
+     */
+    double epsilon;
+    /**
+     * Micro relaxation time λ_m (DPD units, > 0).
+     */
+    double lambda_micro;
+    /**
+     * Macro relaxation time λ_M (macro units, > 0).
+     */
+    double lambda_macro;
+} lhmm_micro_dpd_params;
+
+/**
+ * Which constitutive model a closure handle holds (an `int32_t`; unknown values give
+ * `LHMM_STATUS_INVALID_ARGUMENT`).
+ */
+typedef int32_t lhmm_closure_kind;
+
+/**
+ * Newtonian parameters.
+ */
+typedef struct lhmm_newtonian_params {
+    /**
+     * Viscosity η (> 0).
+     */
+    double viscosity;
+} lhmm_newtonian_params;
+
+/**
+ * Oldroyd-B parameters.
+ */
+typedef struct lhmm_oldroyd_b_params {
+    /**
+     * Polymer viscosity η_p (> 0).
+     */
+    double polymer_viscosity;
+    /**
+     * Relaxation time λ (> 0).
+     */
+    double relaxation_time;
+} lhmm_oldroyd_b_params;
+
+/**
+ * What to build: `kind` selects the model, and only that kind's member is read.
+ */
+typedef struct lhmm_closure_params {
+    /**
+     * One of the `LHMM_CLOSURE_*` kinds.
+     */
+    lhmm_closure_kind kind;
+    /**
+     * For `LHMM_CLOSURE_NEWTONIAN`.
+     */
+    struct lhmm_newtonian_params newtonian;
+    /**
+     * For `LHMM_CLOSURE_CARREAU_YASUDA`.
+     */
+    struct lhmm_carreau_yasuda carreau_yasuda;
+    /**
+     * For `LHMM_CLOSURE_OLDROYD_B`.
+     */
+    struct lhmm_oldroyd_b_params oldroyd_b;
+    /**
+     * For `LHMM_CLOSURE_MICRO_DPD`.
+     */
+    struct lhmm_micro_dpd_params micro_dpd;
+} lhmm_closure_params;
+
+/**
+ * How a velocity gradient is stored, 9 doubles per point (an `int32_t`).
+ */
+typedef int32_t lhmm_gradient_layout;
 
 /**
  * Which SPH kernel (an `int32_t`; unknown values give `LHMM_STATUS_INVALID_ARGUMENT`).
@@ -354,6 +413,14 @@ typedef struct lhmm_sph_domain {
 #define LHMM_CLOSURE_OLDROYD_B 3
 
 /**
+ * The LHMM closure: a DPD box of FENE chains under arbitrary boundary conditions (ABC),
+ * driven by the mapped velocity gradient, returning the mapped deviatoric core stress
+ * τ_p = ε (λ_m/λ_M) dev σ_IK averaged over the micro interval (parameters: `micro_dpd`).
+ * Each point's box has its own noise, seeded from `seed` and the point's index.
+ */
+#define LHMM_CLOSURE_MICRO_DPD 4
+
+/**
  * Row-major `L_ij = ∂v_i/∂x_j` at index `3i + j` (the library's convention, v = L·r).
  */
 #define LHMM_GRADIENT_ROW_MAJOR 0
@@ -447,6 +514,17 @@ lhmm_status lhmm_carreau_yasuda_fit(const double *rates,
                                     struct lhmm_carreau_yasuda_fit_result *out);
 
 /**
+ * Fills `*out` with usable micro-DPD parameters: the default melt (standard DPD fluid,
+ * FENE chains of 8 beads) in an 8 × 8 × 3 box equilibrated for 500 steps, the default
+ * ABC treatment (δ = 1.5, margin 1, γ_b = 5, buffered x and y, insertion depth 0.1) and
+ * the identity units mapping (ε = λ_m = λ_M = 1: the box's own units).
+ *
+ * # Safety
+ * `out` is NULL or writable.
+ */
+lhmm_status lhmm_micro_dpd_params_default(struct lhmm_micro_dpd_params *out);
+
+/**
  * Creates a handle of `n` material points (`n ≥ 1`) of the kind and parameters in
  * `params`, allocated by the library; `*out` receives it (release it with
  * `lhmm_closure_destroy`). `seed` seeds the thermal noise of stochastic kinds and is
@@ -485,7 +563,9 @@ lhmm_status lhmm_closure_bytes(const struct lhmm_closure_params *params,
  * ends the handle without freeing it.
  *
  * Statuses: as `lhmm_closure_create`, plus `NULL_ARGUMENT` (`mem`), `INVALID_ARGUMENT`
- * (misaligned `mem`), `BUFFER_TOO_SMALL` (`len`). Nothing is written on failure.
+ * (misaligned `mem`), `BUFFER_TOO_SMALL` (`len`). Nothing is written on failure, except
+ * for the micro-DPD kind when building a box fails (e.g. `BOND_OVERSTRETCHED` during its
+ * equilibration): the memory's contents are then unspecified.
  *
  * # Safety
  * `mem` is NULL or valid for writes of `len` bytes; `params` is NULL or readable; `out`
@@ -564,7 +644,9 @@ lhmm_status lhmm_closure_save(const struct lhmm_closure *c, void *buf, size_t le
 /**
  * Restores a state written by `lhmm_closure_save` of a handle of the same kind and point
  * count. The state is checked completely (header, checksum, every point) before anything
- * changes: `INVALID_STATE` leaves the handle untouched.
+ * changes: `INVALID_STATE` leaves the handle untouched. (Micro-DPD boxes are checked one
+ * by one as they are restored: a state whose checksum is right but whose box `k` is
+ * rejected leaves boxes `0..k` restored — restore a good state before going on.)
  *
  * # Safety
  * `c` is NULL or a live handle; `buf` is NULL or readable for `len` bytes (not
@@ -630,7 +712,8 @@ void lhmm_dpd_box_destroy(struct lhmm_dpd_box *b);
 /**
  * Advances the box by `steps` DPD steps under the velocity gradient `grad` (9 doubles in
  * `layout`): simple shear `L_xy = γ̇` under Lees–Edwards boundaries, zero under periodic
- * ones; other gradients give `UNSUPPORTED`. `steps = 0` is a no-op.
+ * ones; other gradients give `UNSUPPORTED` (use a `LHMM_CLOSURE_MICRO_DPD` closure, an
+ * ABC box, for them). `steps = 0` is a no-op.
  *
  * Arguments are checked first (`NULL_ARGUMENT`, `INVALID_ARGUMENT`, `NON_FINITE`,
  * `UNSUPPORTED`: the box untouched). A failure during a step (`BOND_OVERSTRETCHED`,

@@ -4,8 +4,9 @@
 //! Memory: a handle is one block — the [`lhmm_closure`] header, then the `n` material
 //! points — either allocated by the library (`lhmm_closure_create`, `std` builds) or
 //! placed into memory the caller provides (`lhmm_closure_bytes`, then
-//! `lhmm_closure_init`), which never allocates. Only kinds whose state has a fixed size
-//! (Newtonian, Carreau–Yasuda, Oldroyd-B) can live in caller memory.
+//! `lhmm_closure_init`), which never allocates. Every kind can live in caller memory:
+//! the micro-DPD kind's boxes keep their particle storage in the same block, after the
+//! points.
 //!
 //! Saved states: a header of little-endian `u64` words (magic `"lhmmBTCH"`, version,
 //! kind, point count, FNV-1a checksum of the payload), then per point its byte count and
@@ -15,12 +16,16 @@ use core::alloc::Layout;
 use core::ffi::c_void;
 
 use super::carreau_yasuda::lhmm_carreau_yasuda;
+use super::dpd::{lhmm_dpd_params, Recipe};
 use super::{
     check_elems, checked_len, guard, lhmm_status, non_null, Failure, FfiResult,
     LHMM_STATUS_BUFFER_TOO_SMALL, LHMM_STATUS_CAPACITY, LHMM_STATUS_INVALID_ARGUMENT,
     LHMM_STATUS_INVALID_STATE, LHMM_STATUS_NON_FINITE,
 };
-use crate::closure::{self, Checkpoint, StressClosure};
+use crate::closure::{self, Checkpoint, StressClosure, UnitsMapping};
+use crate::dpd::abc::{AbcBox, AbcGeometry, AbcParams};
+use crate::dpd::soa::{ints_for, reals_for};
+use crate::dpd::SliceStorage;
 use crate::tensor::{mat3_from_rows, Mat3};
 
 /// Which constitutive model a closure handle holds (an `int32_t`; unknown values give
@@ -35,6 +40,11 @@ pub const LHMM_CLOSURE_CARREAU_YASUDA: lhmm_closure_kind = 2;
 /// Oldroyd-B conformation tensor, integrated exactly for a gradient held over the step;
 /// returns the polymer stress τ_p = (η_p/λ)(c − I) (parameters: `oldroyd_b`).
 pub const LHMM_CLOSURE_OLDROYD_B: lhmm_closure_kind = 3;
+/// The LHMM closure: a DPD box of FENE chains under arbitrary boundary conditions (ABC),
+/// driven by the mapped velocity gradient, returning the mapped deviatoric core stress
+/// τ_p = ε (λ_m/λ_M) dev σ_IK averaged over the micro interval (parameters: `micro_dpd`).
+/// Each point's box has its own noise, seeded from `seed` and the point's index.
+pub const LHMM_CLOSURE_MICRO_DPD: lhmm_closure_kind = 4;
 
 /// How a velocity gradient is stored, 9 doubles per point (an `int32_t`).
 #[allow(non_camel_case_types)]
@@ -64,6 +74,43 @@ pub struct lhmm_oldroyd_b_params {
     pub relaxation_time: f64,
 }
 
+/// The arbitrary-boundary-condition treatment of a micro-DPD box (`dpd::abc`).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[allow(non_camel_case_types)]
+pub struct lhmm_abc_params {
+    /// Buffer thickness δ (≥ r_c) next to the faces of the buffered directions.
+    pub buffer: f64,
+    /// Free, unmeasured layer between the buffer and the core (≥ 0).
+    pub margin: f64,
+    /// Friction γ_b of the buffer beads toward the imposed velocity (> 0).
+    pub friction: f64,
+    /// Non-zero per buffered direction (x and y for flows in the x–y plane).
+    pub buffered: [i32; 3],
+    /// Re-inserted chains are placed at a uniform depth below this inside an inflow face.
+    pub insertion_depth: f64,
+}
+
+/// Micro-DPD closure parameters: the melt of each box, its ABC treatment and the units
+/// mapping (L_micro = (λ_M/λ_m) L_macro, Δt_micro = (λ_m/λ_M) Δt_macro,
+/// τ_p = ε (λ_m/λ_M) dev σ_IK). `lhmm_micro_dpd_params_default` fills a usable set.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[allow(non_camel_case_types)]
+pub struct lhmm_micro_dpd_params {
+    /// The melt of every box (its edges must leave a core: L_d ≥ 2(δ + margin) + r_c in
+    /// the buffered directions).
+    pub melt: lhmm_dpd_params,
+    /// The ABC treatment.
+    pub abc: lhmm_abc_params,
+    /// Stress scale ε (> 0): macro polymer viscosity η₀* = ε η₀ of the box.
+    pub epsilon: f64,
+    /// Micro relaxation time λ_m (DPD units, > 0).
+    pub lambda_micro: f64,
+    /// Macro relaxation time λ_M (macro units, > 0).
+    pub lambda_macro: f64,
+}
+
 /// What to build: `kind` selects the model, and only that kind's member is read.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -77,7 +124,49 @@ pub struct lhmm_closure_params {
     pub carreau_yasuda: lhmm_carreau_yasuda,
     /// For `LHMM_CLOSURE_OLDROYD_B`.
     pub oldroyd_b: lhmm_oldroyd_b_params,
+    /// For `LHMM_CLOSURE_MICRO_DPD`.
+    pub micro_dpd: lhmm_micro_dpd_params,
 }
+
+/// Fills `*out` with usable micro-DPD parameters: the default melt (standard DPD fluid,
+/// FENE chains of 8 beads) in an 8 × 8 × 3 box equilibrated for 500 steps, the default
+/// ABC treatment (δ = 1.5, margin 1, γ_b = 5, buffered x and y, insertion depth 0.1) and
+/// the identity units mapping (ε = λ_m = λ_M = 1: the box's own units).
+///
+/// # Safety
+/// `out` is NULL or writable.
+#[no_mangle]
+pub unsafe extern "C" fn lhmm_micro_dpd_params_default(
+    out: *mut lhmm_micro_dpd_params,
+) -> lhmm_status {
+    guard(|| {
+        non_null(out)?;
+        let mut melt = lhmm_dpd_params::DEFAULT;
+        melt.lengths = [8.0, 8.0, 3.0];
+        melt.equilibration_steps = 500;
+        let a = AbcParams::DEFAULT;
+        let u = UnitsMapping::IDENTITY;
+        let p = lhmm_micro_dpd_params {
+            melt,
+            abc: lhmm_abc_params {
+                buffer: a.buffer,
+                margin: a.margin,
+                friction: a.friction,
+                buffered: a.buffered.map(i32::from),
+                insertion_depth: a.insertion_depth,
+            },
+            epsilon: u.epsilon,
+            lambda_micro: u.lambda_micro,
+            lambda_macro: u.lambda_macro,
+        };
+        // SAFETY: writable by the contract.
+        unsafe { out.write(p) };
+        Ok(())
+    })
+}
+
+/// One micro-DPD material point: its box works in storage inside the handle's block.
+type MicroPoint = closure::MicroDpd<SliceStorage<'static>>;
 
 /// Marks a live handle (best-effort detection of uninitialised or destroyed handles).
 const MAGIC: u64 = u64::from_le_bytes(*b"lhmmCLSR");
@@ -95,6 +184,7 @@ enum Points {
     Newtonian(*mut closure::Newtonian),
     CarreauYasuda(*mut closure::CarreauYasuda),
     OldroydB(*mut closure::OldroydB),
+    MicroDpd(*mut MicroPoint),
 }
 
 /// A batch of `n` material points of one closure kind (opaque to C).
@@ -103,6 +193,8 @@ pub struct lhmm_closure {
     magic: u64,
     /// Allocated by `lhmm_closure_create` (freed by destroy) or placed in caller memory.
     owned: bool,
+    /// The block's layout.
+    layout: Layout,
     kind: lhmm_closure_kind,
     n: usize,
     /// Index of the point whose advance failed in the last failed batch call.
@@ -110,12 +202,71 @@ pub struct lhmm_closure {
     points: Points,
 }
 
-/// A validated prototype material point, copied into every slot.
+/// A validated micro-DPD recipe: the melt, the ABC treatment, the units mapping.
 #[derive(Clone, Copy)]
+struct MicroRecipe {
+    melt: Recipe,
+    abc: AbcParams,
+    units: UnitsMapping,
+}
+
+impl MicroRecipe {
+    fn new(p: &lhmm_micro_dpd_params) -> Result<Self, Failure> {
+        let melt = Recipe::new(&p.melt, 0)?;
+        let abc = AbcParams {
+            buffer: p.abc.buffer,
+            margin: p.abc.margin,
+            friction: p.abc.friction,
+            buffered: p.abc.buffered.map(|b| b != 0),
+            insertion_depth: p.abc.insertion_depth,
+        };
+        abc.validate()?;
+        // The geometry's checks up front, so that a bad box fails before any memory is
+        // touched.
+        AbcGeometry::new(
+            melt.boundary.lengths(),
+            abc.buffered,
+            abc.buffer,
+            abc.margin,
+            melt.params.rc,
+        )?;
+        let units = UnitsMapping::new(p.epsilon, p.lambda_micro, p.lambda_macro)?;
+        Ok(MicroRecipe { melt, abc, units })
+    }
+}
+
+/// The seed of point `k`'s box: SplitMix64 of (seed, k), so that boxes are independent.
+fn point_seed(seed: u64, k: usize) -> u64 {
+    let mut z = seed
+        ^ (k as u64)
+            .wrapping_add(1)
+            .wrapping_mul(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// A validated prototype material point (copied into every slot), or the recipe of the
+/// micro-DPD boxes.
+#[derive(Clone, Copy)]
+// A short-lived stack value; boxing the large variant would need an allocator.
+#[allow(clippy::large_enum_variant)]
 enum Prototype {
     Newtonian(closure::Newtonian),
     CarreauYasuda(closure::CarreauYasuda),
     OldroydB(closure::OldroydB),
+    MicroDpd(MicroRecipe),
+}
+
+/// Where things lie in a handle's block.
+#[derive(Clone, Copy)]
+struct Block {
+    layout: Layout,
+    /// Offset of the points array.
+    points: usize,
+    /// Offsets of the boxes' `f64` and `u32` storage (micro-DPD only).
+    reals: usize,
+    ints: usize,
 }
 
 impl Prototype {
@@ -131,16 +282,18 @@ impl Prototype {
                 p.oldroyd_b.polymer_viscosity,
                 p.oldroyd_b.relaxation_time,
             )?),
+            LHMM_CLOSURE_MICRO_DPD => Prototype::MicroDpd(MicroRecipe::new(&p.micro_dpd)?),
             _ => return Err(Failure(LHMM_STATUS_INVALID_ARGUMENT)),
         })
     }
 
-    /// The block layout (header, then `n` points) and the offset of the points.
-    fn layout(&self, n: usize) -> Result<(Layout, usize), Failure> {
+    /// The block layout: header, `n` points, and for micro-DPD the boxes' storage.
+    fn layout(&self, n: usize) -> Result<Block, Failure> {
         match self {
-            Prototype::Newtonian(_) => block_layout::<closure::Newtonian>(n),
-            Prototype::CarreauYasuda(_) => block_layout::<closure::CarreauYasuda>(n),
-            Prototype::OldroydB(_) => block_layout::<closure::OldroydB>(n),
+            Prototype::Newtonian(_) => block_layout::<closure::Newtonian>(n, 0),
+            Prototype::CarreauYasuda(_) => block_layout::<closure::CarreauYasuda>(n, 0),
+            Prototype::OldroydB(_) => block_layout::<closure::OldroydB>(n, 0),
+            Prototype::MicroDpd(r) => block_layout::<MicroPoint>(n, r.melt.cap),
         }
     }
 
@@ -149,27 +302,43 @@ impl Prototype {
             Prototype::Newtonian(_) => LHMM_CLOSURE_NEWTONIAN,
             Prototype::CarreauYasuda(_) => LHMM_CLOSURE_CARREAU_YASUDA,
             Prototype::OldroydB(_) => LHMM_CLOSURE_OLDROYD_B,
+            Prototype::MicroDpd(_) => LHMM_CLOSURE_MICRO_DPD,
         }
     }
 
-    /// Writes the header and `n` copies of the prototype into `mem`.
+    /// Writes the header and the `n` points into `mem` (copies of the prototype, or
+    /// micro-DPD boxes built from the recipe with per-point seeds). On error nothing is
+    /// left that needs releasing (for micro-DPD the block's contents are then undefined).
     ///
     /// # Safety
-    /// `(layout, offset) = self.layout(n)`; `mem` is valid for writes of `layout.size()`
-    /// bytes and aligned to `layout.align()`.
-    unsafe fn place(self, mem: *mut u8, n: usize, offset: usize, owned: bool) -> *mut lhmm_closure {
-        // SAFETY: `offset` lies within the block (Layout::extend), aligned for the points.
-        let at = unsafe { mem.add(offset) };
+    /// `block = self.layout(n)`; `mem` is valid for writes of `block.layout.size()` bytes,
+    /// aligned to `block.layout.align()`, and outlives the handle.
+    unsafe fn place(
+        self,
+        mem: *mut u8,
+        n: usize,
+        block: Block,
+        owned: bool,
+        seed: u64,
+    ) -> Result<*mut lhmm_closure, Failure> {
+        // SAFETY: `block.points` lies within the block (Layout::extend), aligned for the
+        // points.
+        let at = unsafe { mem.add(block.points) };
         // SAFETY (each arm): the block holds `n` aligned, writable slots of the type.
         let points = match self {
             Prototype::Newtonian(p) => Points::Newtonian(unsafe { fill(at.cast(), n, p) }),
             Prototype::CarreauYasuda(p) => Points::CarreauYasuda(unsafe { fill(at.cast(), n, p) }),
             Prototype::OldroydB(p) => Points::OldroydB(unsafe { fill(at.cast(), n, p) }),
+            // SAFETY: the block's layout is that of `n` micro points with their storage.
+            Prototype::MicroDpd(r) => {
+                Points::MicroDpd(unsafe { build_micro(mem, n, block, &r, seed)? })
+            }
         };
         let handle: *mut lhmm_closure = mem.cast();
         let header = lhmm_closure {
             magic: MAGIC,
             owned,
+            layout: block.layout,
             kind: self.kind(),
             n,
             failed_point: 0,
@@ -177,8 +346,60 @@ impl Prototype {
         };
         // SAFETY: the block starts with an aligned slot for the header.
         unsafe { handle.write(header) };
-        handle
+        Ok(handle)
     }
+}
+
+/// Builds the `n` micro-DPD points of a block: box `k` works in its own slice of the
+/// block's storage and is seeded with `point_seed(seed, k)`. On an error at box `k` the
+/// boxes before it are dropped.
+///
+/// # Safety
+/// As for [`Prototype::place`], with `block = block_layout::<MicroPoint>(n, r.melt.cap)`.
+unsafe fn build_micro(
+    mem: *mut u8,
+    n: usize,
+    block: Block,
+    r: &MicroRecipe,
+    seed: u64,
+) -> Result<*mut MicroPoint, Failure> {
+    let (nr, ni) = (reals_for(r.melt.cap), ints_for(r.melt.cap));
+    // SAFETY: the offsets lie in the block, aligned for their types (Layout::extend);
+    // the storage is zero-filled (valid f64 and u32) before slices are made of it.
+    let (points, reals, ints) = unsafe {
+        let points = mem.add(block.points).cast::<MicroPoint>();
+        let reals = mem.add(block.reals).cast::<f64>();
+        let ints = mem.add(block.ints).cast::<u32>();
+        core::ptr::write_bytes(reals, 0, n * nr);
+        core::ptr::write_bytes(ints, 0, n * ni);
+        (points, reals, ints)
+    };
+    for k in 0..n {
+        // SAFETY: box k's storage is the k-th disjoint chunk of the zeroed arrays; it
+        // lives as long as the block, which outlives the handle ('static within it).
+        let (rk, ik) = unsafe {
+            (
+                core::slice::from_raw_parts_mut(reals.add(k * nr), nr),
+                core::slice::from_raw_parts_mut(ints.add(k * ni), ni),
+            )
+        };
+        let mut melt = r.melt;
+        melt.spec.seed = point_seed(seed, k);
+        let built = melt.build(rk, ik).and_then(|dpd| {
+            let abc = AbcBox::new(dpd, r.abc)?;
+            Ok(closure::MicroDpd::new(abc, r.units)?)
+        });
+        match built {
+            // SAFETY: slot k of the points array is aligned and writable.
+            Ok(m) => unsafe { points.add(k).write(m) },
+            Err(e) => {
+                // SAFETY: slots 0..k hold initialised points, dropped once here.
+                unsafe { core::ptr::drop_in_place(core::ptr::slice_from_raw_parts_mut(points, k)) };
+                return Err(e);
+            }
+        }
+    }
+    Ok(points)
 }
 
 /// Writes `n` copies of `value` from `at` on and returns `at`.
@@ -193,13 +414,24 @@ unsafe fn fill<T: Copy>(at: *mut T, n: usize, value: T) -> *mut T {
     at
 }
 
-/// Header followed by an array of `n` values of `T`, padded to its alignment.
-fn block_layout<T>(n: usize) -> Result<(Layout, usize), Failure> {
-    let points = Layout::array::<T>(n).map_err(|_| Failure(LHMM_STATUS_CAPACITY))?;
-    let (block, offset) = Layout::new::<lhmm_closure>()
+/// Header, then an array of `n` values of `T`, then (for `cap > 0`) `n` boxes' storage
+/// of `cap` beads each, padded to the block's alignment.
+fn block_layout<T>(n: usize, cap: usize) -> Result<Block, Failure> {
+    let err = Failure(LHMM_STATUS_CAPACITY);
+    let points = Layout::array::<T>(n).map_err(|_| err)?;
+    let (l, points_at) = Layout::new::<lhmm_closure>()
         .extend(points)
-        .map_err(|_| Failure(LHMM_STATUS_CAPACITY))?;
-    Ok((block.pad_to_align(), offset))
+        .map_err(|_| err)?;
+    let reals = Layout::array::<f64>(checked_len(n, reals_for(cap))?).map_err(|_| err)?;
+    let (l, reals_at) = l.extend(reals).map_err(|_| err)?;
+    let ints = Layout::array::<u32>(checked_len(n, ints_for(cap))?).map_err(|_| err)?;
+    let (l, ints_at) = l.extend(ints).map_err(|_| err)?;
+    Ok(Block {
+        layout: l.pad_to_align(),
+        points: points_at,
+        reals: reals_at,
+        ints: ints_at,
+    })
 }
 
 /// The validated prototype, block layout and offset of the points for `params` and `n`
@@ -210,7 +442,7 @@ fn block_layout<T>(n: usize) -> Result<(Layout, usize), Failure> {
 unsafe fn prepare(
     params: *const lhmm_closure_params,
     n: usize,
-) -> Result<(Prototype, Layout, usize), Failure> {
+) -> Result<(Prototype, Block), Failure> {
     non_null(params)?;
     // SAFETY: non-NULL and readable by the contract; plain old data.
     let p = unsafe { *params };
@@ -220,8 +452,8 @@ unsafe fn prepare(
     }
     // Gradients (9 doubles per point) of the whole batch must be describable.
     check_elems(checked_len(n, 9)?)?;
-    let (layout, offset) = proto.layout(n)?;
-    Ok((proto, layout, offset))
+    let block = proto.layout(n)?;
+    Ok((proto, block))
 }
 
 /// A live handle behind `c`.
@@ -257,25 +489,34 @@ pub unsafe extern "C" fn lhmm_closure_create(
     seed: u64,
     out: *mut *mut lhmm_closure,
 ) -> lhmm_status {
-    let _ = seed;
     guard(|| {
         non_null(out)?;
         // SAFETY: the contract of this function is that of `prepare`.
-        let (proto, layout, offset) = unsafe { prepare(params, n)? };
+        let (proto, block) = unsafe { prepare(params, n)? };
         #[cfg(feature = "std")]
         {
             // SAFETY: the layout has a non-zero size (it contains the header).
-            let mem = unsafe { std::alloc::alloc(layout) };
+            let mem = unsafe { std::alloc::alloc(block.layout) };
             if mem.is_null() {
                 return Err(Failure(LHMM_STATUS_CAPACITY));
             }
-            // SAFETY: `mem` is a fresh block of `layout`; `out` is writable.
-            unsafe { out.write(proto.place(mem, n, offset, true)) };
-            Ok(())
+            // SAFETY: `mem` is a fresh block of `block.layout`, owned by the handle.
+            match unsafe { proto.place(mem, n, block, true, seed) } {
+                Ok(h) => {
+                    // SAFETY: writable by the contract.
+                    unsafe { out.write(h) };
+                    Ok(())
+                }
+                Err(e) => {
+                    // SAFETY: allocated above with this layout, not handed out.
+                    unsafe { std::alloc::dealloc(mem, block.layout) };
+                    Err(e)
+                }
+            }
         }
         #[cfg(not(feature = "std"))]
         {
-            let _ = (proto, layout, offset);
+            let _ = (proto, block, seed);
             Err(Failure(super::LHMM_STATUS_UNSUPPORTED))
         }
     })
@@ -298,11 +539,11 @@ pub unsafe extern "C" fn lhmm_closure_bytes(
         non_null(bytes)?;
         non_null(align)?;
         // SAFETY: the contract of this function is that of `prepare`.
-        let (_, layout, _) = unsafe { prepare(params, n)? };
+        let (_, block) = unsafe { prepare(params, n)? };
         // SAFETY: writable by the contract.
         unsafe {
-            bytes.write(layout.size());
-            align.write(layout.align());
+            bytes.write(block.layout.size());
+            align.write(block.layout.align());
         }
         Ok(())
     })
@@ -315,7 +556,9 @@ pub unsafe extern "C" fn lhmm_closure_bytes(
 /// ends the handle without freeing it.
 ///
 /// Statuses: as `lhmm_closure_create`, plus `NULL_ARGUMENT` (`mem`), `INVALID_ARGUMENT`
-/// (misaligned `mem`), `BUFFER_TOO_SMALL` (`len`). Nothing is written on failure.
+/// (misaligned `mem`), `BUFFER_TOO_SMALL` (`len`). Nothing is written on failure, except
+/// for the micro-DPD kind when building a box fails (e.g. `BOND_OVERSTRETCHED` during its
+/// equilibration): the memory's contents are then unspecified.
 ///
 /// # Safety
 /// `mem` is NULL or valid for writes of `len` bytes; `params` is NULL or readable; `out`
@@ -329,21 +572,22 @@ pub unsafe extern "C" fn lhmm_closure_init(
     seed: u64,
     out: *mut *mut lhmm_closure,
 ) -> lhmm_status {
-    let _ = seed;
     guard(|| {
         non_null(mem)?;
         non_null(out)?;
         // SAFETY: the contract of this function is that of `prepare`.
-        let (proto, layout, offset) = unsafe { prepare(params, n)? };
-        if (mem as usize) % layout.align() != 0 {
+        let (proto, block) = unsafe { prepare(params, n)? };
+        if (mem as usize) % block.layout.align() != 0 {
             return Err(Failure(LHMM_STATUS_INVALID_ARGUMENT));
         }
-        if len < layout.size() {
+        if len < block.layout.size() {
             return Err(Failure(LHMM_STATUS_BUFFER_TOO_SMALL));
         }
-        // SAFETY: `mem` is aligned and valid for `layout.size()` ≤ `len` bytes; `out` is
-        // writable.
-        unsafe { out.write(proto.place(mem.cast(), n, offset, false)) };
+        // SAFETY: `mem` is aligned, valid for `block.layout.size()` ≤ `len` bytes and
+        // outlives the handle; `out` is writable.
+        let h = unsafe { proto.place(mem.cast(), n, block, false, seed)? };
+        // SAFETY: writable by the contract.
+        unsafe { out.write(h) };
         Ok(())
     })
 }
@@ -361,23 +605,22 @@ pub unsafe extern "C" fn lhmm_closure_destroy(c: *mut lhmm_closure) {
         }
         // SAFETY: a live handle by the contract.
         let h = unsafe { handle(c)? };
-        let (owned, n, kind) = (h.owned, h.n, h.kind);
-        // The points are Copy (no destructors); mark the header dead first.
-        // SAFETY: live handle, no other reference in use.
+        let (owned, n, layout, points) = (h.owned, h.n, h.layout, h.points);
+        // SAFETY: live handle, no other reference in use: mark it dead first.
         unsafe { (*c).magic = 0 };
+        if let Points::MicroDpd(p) = points {
+            // SAFETY: the handle owned `n` initialised micro points, dropped once here
+            // (their storage is borrowed from the block: nothing is freed by them).
+            unsafe { core::ptr::drop_in_place(core::ptr::slice_from_raw_parts_mut(p, n)) };
+        }
         if owned {
             #[cfg(feature = "std")]
-            {
-                let (layout, _) = match kind {
-                    LHMM_CLOSURE_NEWTONIAN => block_layout::<closure::Newtonian>(n)?,
-                    LHMM_CLOSURE_CARREAU_YASUDA => block_layout::<closure::CarreauYasuda>(n)?,
-                    _ => block_layout::<closure::OldroydB>(n)?,
-                };
-                // SAFETY: the block was allocated by `lhmm_closure_create` with this layout.
-                unsafe { std::alloc::dealloc(c.cast(), layout) };
-            }
+            // SAFETY: the block was allocated by `lhmm_closure_create` with this layout.
+            unsafe {
+                std::alloc::dealloc(c.cast(), layout)
+            };
         }
-        let _ = (n, kind);
+        let _ = layout;
         Ok(())
     });
 }
@@ -504,6 +747,10 @@ pub unsafe extern "C" fn lhmm_closure_advance(
                 let pts = unsafe { core::slice::from_raw_parts_mut(p.add(first), n) };
                 advance_points(pts, g, layout, dt, s, &mut failed)
             }
+            Points::MicroDpd(p) => {
+                let pts = unsafe { core::slice::from_raw_parts_mut(p.add(first), n) };
+                advance_points(pts, g, layout, dt, s, &mut failed)
+            }
         };
         if r.is_err() {
             // SAFETY: live handle, no other reference in use.
@@ -592,13 +839,46 @@ fn walk_payload<T: Checkpoint>(
     Ok(())
 }
 
-/// Restores every point from the payload, atomically: first into copies (rejecting the
-/// whole state on any error), then for real.
-fn restore_points<T: Checkpoint + Clone>(points: &mut [T], payload: &[u8]) -> FfiResult {
+/// Whether a point would accept a state, checked without changing it.
+trait TrialRestore: Checkpoint {
+    fn accepts(&self, state: &[u8]) -> bool;
+}
+
+macro_rules! trial_by_copy {
+    ($($t:ty),*) => {$(
+        impl TrialRestore for $t {
+            fn accepts(&self, state: &[u8]) -> bool {
+                let mut trial = *self;
+                trial.restore_state(state).is_ok()
+            }
+        }
+    )*};
+}
+trial_by_copy!(
+    closure::Newtonian,
+    closure::CarreauYasuda,
+    closure::OldroydB
+);
+
+impl TrialRestore for MicroPoint {
+    /// A box cannot be copied without storage: its state is checked by the real restore
+    /// (the batch header, lengths and checksum have been checked before).
+    fn accepts(&self, _: &[u8]) -> bool {
+        true
+    }
+}
+
+/// Restores every point from the payload: first each state is tried on a copy of its
+/// point (rejecting the whole state on any error; micro-DPD boxes skip this), then for
+/// real.
+fn restore_points<T: TrialRestore>(points: &mut [T], payload: &[u8]) -> FfiResult {
     let invalid = Failure(LHMM_STATUS_INVALID_STATE);
     walk_payload(points, payload, |k, state| {
-        let mut trial = points[k].clone();
-        trial.restore_state(state).map_err(|_| invalid)
+        if points[k].accepts(state) {
+            Ok(())
+        } else {
+            Err(invalid)
+        }
     })?;
     let mut restored = Ok(());
     for (k, state) in PayloadIter::new(payload).enumerate() {
@@ -648,6 +928,10 @@ macro_rules! with_points {
                 $body
             }
             Points::OldroydB(p) => {
+                let $pts = unsafe { core::slice::$slice(p, h.n) };
+                $body
+            }
+            Points::MicroDpd(p) => {
                 let $pts = unsafe { core::slice::$slice(p, h.n) };
                 $body
             }
@@ -708,7 +992,9 @@ pub unsafe extern "C" fn lhmm_closure_save(
 
 /// Restores a state written by `lhmm_closure_save` of a handle of the same kind and point
 /// count. The state is checked completely (header, checksum, every point) before anything
-/// changes: `INVALID_STATE` leaves the handle untouched.
+/// changes: `INVALID_STATE` leaves the handle untouched. (Micro-DPD boxes are checked one
+/// by one as they are restored: a state whose checksum is right but whose box `k` is
+/// rejected leaves boxes `0..k` restored — restore a good state before going on.)
 ///
 /// # Safety
 /// `c` is NULL or a live handle; `buf` is NULL or readable for `len` bytes (not

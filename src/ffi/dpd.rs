@@ -8,8 +8,9 @@
 //!
 //! Velocity gradients: simple shear (`L_xy = γ̇`, every other entry zero) runs under
 //! Lees–Edwards boundaries, a zero gradient under periodic ones. Other gradients
-//! (extension, mixed flows) need the arbitrary-boundary-condition box and give
-//! `LHMM_STATUS_UNSUPPORTED` for now.
+//! (extension, mixed flows) give `LHMM_STATUS_UNSUPPORTED` here: they need the
+//! arbitrary-boundary-condition box, which the C ABI offers as the
+//! `LHMM_CLOSURE_MICRO_DPD` closure kind.
 
 use core::alloc::Layout;
 use core::ffi::c_void;
@@ -63,7 +64,7 @@ pub struct lhmm_dpd_params {
 }
 
 impl lhmm_dpd_params {
-    const DEFAULT: lhmm_dpd_params = lhmm_dpd_params {
+    pub(crate) const DEFAULT: lhmm_dpd_params = lhmm_dpd_params {
         density: DpdParams::STANDARD.density,
         a: DpdParams::STANDARD.a,
         gamma: DpdParams::STANDARD.gamma,
@@ -81,21 +82,21 @@ impl lhmm_dpd_params {
     };
 }
 
-/// A validated melt recipe and its bead capacity.
+/// A validated melt recipe and its bead capacity (also used by the micro-DPD closure).
 #[derive(Clone, Copy)]
-struct Recipe {
-    params: DpdParams,
-    fene: FeneParams,
-    boundary: Boundary,
-    spec: MeltSpec,
-    cap: usize,
+pub(crate) struct Recipe {
+    pub(crate) params: DpdParams,
+    pub(crate) fene: FeneParams,
+    pub(crate) boundary: Boundary,
+    pub(crate) spec: MeltSpec,
+    pub(crate) cap: usize,
 }
 
 /// Largest bead count a box accepts (its ids are `u32`).
 const MAX_BEADS: f64 = (u32::MAX - 2) as f64;
 
 impl Recipe {
-    fn new(p: &lhmm_dpd_params, seed: u64) -> Result<Self, Failure> {
+    pub(crate) fn new(p: &lhmm_dpd_params, seed: u64) -> Result<Self, Failure> {
         let params = DpdParams {
             density: p.density,
             a: p.a,
@@ -172,13 +173,7 @@ impl Recipe {
                 core::slice::from_raw_parts_mut(i, ni),
             )
         };
-        let sim = build_melt(
-            SliceStorage::new(reals, ints),
-            self.params,
-            self.fene,
-            self.boundary,
-            &self.spec,
-        )?;
+        let sim = self.build(reals, ints)?;
         let handle: *mut lhmm_dpd_box = mem.cast();
         // SAFETY: the block starts with an aligned slot for the header.
         unsafe {
@@ -190,6 +185,23 @@ impl Recipe {
             })
         };
         Ok(handle)
+    }
+}
+
+impl Recipe {
+    /// Builds the melt in the given storage (`reals_for(cap)` and `ints_for(cap)` long).
+    pub(crate) fn build<'a>(
+        &self,
+        reals: &'a mut [f64],
+        ints: &'a mut [u32],
+    ) -> Result<DpdBox<SliceStorage<'a>>, Failure> {
+        Ok(build_melt(
+            SliceStorage::new(reals, ints),
+            self.params,
+            self.fene,
+            self.boundary,
+            &self.spec,
+        )?)
     }
 }
 
@@ -389,7 +401,8 @@ pub unsafe extern "C" fn lhmm_dpd_box_destroy(b: *mut lhmm_dpd_box) {
 
 /// Advances the box by `steps` DPD steps under the velocity gradient `grad` (9 doubles in
 /// `layout`): simple shear `L_xy = γ̇` under Lees–Edwards boundaries, zero under periodic
-/// ones; other gradients give `UNSUPPORTED`. `steps = 0` is a no-op.
+/// ones; other gradients give `UNSUPPORTED` (use a `LHMM_CLOSURE_MICRO_DPD` closure, an
+/// ABC box, for them). `steps = 0` is a no-op.
 ///
 /// Arguments are checked first (`NULL_ARGUMENT`, `INVALID_ARGUMENT`, `NON_FINITE`,
 /// `UNSUPPORTED`: the box untouched). A failure during a step (`BOND_OVERSTRETCHED`,
