@@ -1,7 +1,7 @@
 # Builds the C channel-flow example against lhmm and writes a pkg-config file lhmm.pc.
 #
 #   make                 # cargo build --release --lib, then channel and lhmm.pc in $(BUILD)
-#   make run             # both modes
+#   make run             # all three modes (micro-dpd takes ~20 s)
 #   make pkgconfig-check # builds the example again through `pkg-config --cflags --libs lhmm`
 #
 # LHMM_ROOT is the lhmm checkout (this directory's parent by default); the library is
@@ -40,6 +40,7 @@ $(BUILD)/lhmm.pc: lhmm.pc.in $(LHMM_ROOT)/Cargo.toml | $(BUILD)
 run: $(BUILD)/channel
 	$(BUILD)/channel oldroyd-b
 	$(BUILD)/channel carreau-yasuda
+	$(BUILD)/channel micro-dpd
 
 # The same program linked the way an outside project would: through pkg-config (shared
 # library, found at run time through the rpath in lhmm.pc).

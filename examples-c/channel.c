@@ -18,9 +18,12 @@
  *                   evaluated here in C (DESIGN §6), overshoot included;
  *   carreau-yasuda  generalised Newtonian closure, run to steady state and compared with
  *                   the semi-analytic shear-thinned profile (force balance τ = G|y|,
- *                   η(γ̇)γ̇ = τ solved by bisection, integrated from the wall).
+ *                   η(γ̇)γ̇ = τ solved by bisection, integrated from the wall);
+ *   micro-dpd       the LHMM closure: one ABC DPD box of FENE chains per cell; prints the
+ *                   time-averaged profile and the cells' apparent polymer viscosity
+ *                   τ_p/γ̇, which falls toward the walls where the rate is high.
  *
- * Usage: channel [oldroyd-b|carreau-yasuda] [cells] [dt] [t_end]
+ * Usage: channel [oldroyd-b|carreau-yasuda|micro-dpd] [cells] [dt] [t_end]
  * Prints a table and a closing line with the error against the reference; exits non-zero
  * on any lhmm error.
  */
@@ -77,14 +80,17 @@ static double waters_king(double Y, double T, double beta, double E, int terms) 
 }
 
 /* The explicit channel solver. Nodes u[0..ncells] (u[0] = u[ncells] = 0); the closure
- * handle holds one point per cell. Calls `sample(t, u)` at t = 0, every `every` steps and
- * after the last step. */
+ * handle holds one point per cell, advanced every `interval` steps over interval·dt with
+ * the latest gradients (the stress held in between: intermittent stepping, DESIGN §6).
+ * Calls `sample` at t = 0, every `every` steps and after the last step. */
 typedef struct {
     int ncells;
     double h, rho, eta_s, G, dt, t_end;
+    int interval;
 } channel;
 
-typedef void (*sampler)(void *ctx, double t, const double *u, int ncells);
+typedef void (*sampler)(void *ctx, double t, const double *u, const double *grad,
+                        const double *stress, int ncells);
 
 static void run(const channel *ch, const lhmm_closure_params *params, int every,
                 sampler sample, void *ctx) {
@@ -100,11 +106,14 @@ static void run(const channel *ch, const lhmm_closure_params *params, int every,
         exit(2);
     }
     const long steps = lround(ch->t_end / ch->dt);
-    sample(ctx, 0.0, u, nc);
+    const int interval = ch->interval > 0 ? ch->interval : 1;
+    sample(ctx, 0.0, u, grad, stress, nc);
     for (long step = 1; step <= steps; step++) {
-        for (int c = 0; c < nc; c++) grad[9 * c + 1] = (u[c + 1] - u[c]) / dy;
-        CHECK_LHMM(lhmm_closure_advance(closure, 0, (size_t)nc, grad, LHMM_GRADIENT_ROW_MAJOR,
-                                        ch->dt, stress));
+        if ((step - 1) % interval == 0) {
+            for (int c = 0; c < nc; c++) grad[9 * c + 1] = (u[c + 1] - u[c]) / dy;
+            CHECK_LHMM(lhmm_closure_advance(closure, 0, (size_t)nc, grad,
+                                            LHMM_GRADIENT_ROW_MAJOR, interval * ch->dt, stress));
+        }
         /* Interior nodes: ρ du/dt = G + η_s u_yy + (τ_xy,c − τ_xy,c−1)/Δy. */
         double prev = u[0];
         for (int i = 1; i < nc; i++) {
@@ -114,7 +123,7 @@ static void run(const channel *ch, const lhmm_closure_params *params, int every,
             u[i] = cur + ch->dt * (ch->G + visc + poly) / ch->rho;
             prev = cur;
         }
-        if (step % every == 0 || step == steps) sample(ctx, step * ch->dt, u, nc);
+        if (step % every == 0 || step == steps) sample(ctx, step * ch->dt, u, grad, stress, nc);
     }
     lhmm_closure_destroy(closure);
     free(u);
@@ -129,8 +138,10 @@ typedef struct {
     int print_every, samples;
 } wk_ctx;
 
-static void wk_sample(void *vctx, double t, const double *u, int nc) {
+static void wk_sample(void *vctx, double t, const double *u, const double *grad,
+                      const double *stress, int nc) {
     wk_ctx *c = vctx;
+    (void)grad, (void)stress;
     double T = t / c->lambda;
     double U = u[nc / 2] / c->ubar;
     double ref = waters_king(0.0, T, c->beta, c->E, 4000);
@@ -146,7 +157,7 @@ static int oldroyd_b(int ncells, double dt, double t_end) {
      * η_p = 8/9; G = 3 so that the steady mean velocity ū∞ = G h²/(3μ₀) = 1. */
     const double beta = 1.0 / 9.0, E = 1.0, h = 1.0, rho = 1.0, mu0 = 1.0;
     const double lambda = E * rho * h * h / mu0;
-    channel ch = {ncells, h, rho, beta * mu0, 3.0, dt, t_end};
+    channel ch = {ncells, h, rho, beta * mu0, 3.0, dt, t_end, 1};
     lhmm_closure_params p;
     memset(&p, 0, sizeof p);
     p.kind = LHMM_CLOSURE_OLDROYD_B;
@@ -191,15 +202,17 @@ typedef struct {
     double *u;
 } cy_ctx;
 
-static void cy_sample(void *vctx, double t, const double *u, int nc) {
+static void cy_sample(void *vctx, double t, const double *u, const double *grad,
+                      const double *stress, int nc) {
     cy_ctx *c = vctx;
+    (void)grad, (void)stress;
     c->last_t = t;
     memcpy(c->u, u, ((size_t)nc + 1) * sizeof *u);
 }
 
 static int carreau_yasuda(int ncells, double dt, double t_end) {
     const double h = 1.0, rho = 1.0, G = 0.5;
-    channel ch = {ncells, h, rho, 0.0, G, dt, t_end};
+    channel ch = {ncells, h, rho, 0.0, G, dt, t_end, 1};
     lhmm_closure_params p;
     memset(&p, 0, sizeof p);
     p.kind = LHMM_CLOSURE_CARREAU_YASUDA;
@@ -240,6 +253,74 @@ static int carreau_yasuda(int ncells, double dt, double t_end) {
     return 0;
 }
 
+/* --- The LHMM closure: a micro-DPD box of FENE chains per cell ------------------------- */
+
+typedef struct {
+    double t_avg; /* averages over t ≥ t_avg */
+    int samples, nc;
+    double *u, *rate, *tau; /* time averages: node velocity, cell γ̇ and τ_xy */
+} md_ctx;
+
+static void md_sample(void *vctx, double t, const double *u, const double *grad,
+                      const double *stress, int nc) {
+    md_ctx *c = vctx;
+    if (t < c->t_avg) return;
+    c->samples++;
+    for (int i = 0; i <= nc; i++) c->u[i] += u[i];
+    for (int k = 0; k < nc; k++) c->rate[k] += grad[9 * k + 1], c->tau[k] += stress[6 * k + 1];
+}
+
+static int micro_dpd(int ncells, double dt, double t_end) {
+    /* Macro: h = 1, ρ = 100, solvent η_s = 0.2, G = 3; the closure in the box's own units
+     * (ε = λ_m = λ_M = 1), so that the wall shear rate (≈ 1) lies well above the melt's
+     * onset of shear thinning (the N = 8 FENE melt thins between γ̇ = 0.1 and 1). The boxes
+     * are advanced every 10 steps over 10 Δt (intermittent stepping): their stress,
+     * averaged over 10 DPD steps, is noisy, and the heavy macro fluid (ρ = 100) keeps the
+     * explicit coupling of that noisy, elastic stress stable. */
+    const double h = 1.0, rho = 100.0, eta_s = 0.2, G = 3.0;
+    channel ch = {ncells, h, rho, eta_s, G, dt, t_end, 10};
+    lhmm_closure_params p;
+    memset(&p, 0, sizeof p);
+    p.kind = LHMM_CLOSURE_MICRO_DPD;
+    CHECK_LHMM(lhmm_micro_dpd_params_default(&p.micro_dpd));
+    md_ctx ctx = {0.5 * t_end, 0, ncells, calloc((size_t)ncells + 1, sizeof(double)),
+                  calloc((size_t)ncells, sizeof(double)), calloc((size_t)ncells, sizeof(double))};
+    printf("# micro-DPD closure (FENE N = 8 melt, ABC box 8x8x3 per cell), plane Poiseuille: "
+           "%d cells, dt = %g, t = %g, averages over t >= %g\n",
+           ncells, dt, t_end, ctx.t_avg);
+    run(&ch, &p, 1, md_sample, &ctx);
+    const int nc = ncells;
+    const double dy = 2.0 * h / nc;
+    printf("#       y      u(y)   u_parabola   |rate|   tau_p   eta_p = tau_p/rate\n");
+    double flux = 0.0, umax = 0.0;
+    for (int i = 0; i <= nc; i++) {
+        ctx.u[i] /= ctx.samples;
+        if (ctx.u[i] > umax) umax = ctx.u[i];
+    }
+    for (int i = 0; i < nc; i++) flux += 0.5 * (ctx.u[i] + ctx.u[i + 1]) * dy;
+    double umean = flux / (2.0 * h);
+    double eta_wall = 0.0, eta_mid = 0.0;
+    for (int i = 0; i <= nc; i++) {
+        double y = -h + i * dy;
+        printf("%8.3f %9.4f %9.4f", y, ctx.u[i], umax * (1.0 - y * y / (h * h)));
+        if (i < nc) {
+            double rate = ctx.rate[i] / ctx.samples, tau = ctx.tau[i] / ctx.samples;
+            printf("   (cell %6.3f) %7.4f %8.4f %8.4f", y + 0.5 * dy, fabs(rate), tau,
+                   tau / rate);
+            if (i == 0 || i == nc - 1) eta_wall += 0.5 * tau / rate;
+            if (i == nc / 2 - 2 || i == nc / 2 + 1) eta_mid += 0.5 * tau / rate;
+        }
+        printf("\n");
+    }
+    printf("shear thinning: eta_p at the walls %.3f vs %.3f at |y| = %.2f; bluntness "
+           "u_mean/u_max = %.4f (Newtonian parabola 2/3)\n",
+           eta_wall, eta_mid, 1.5 * dy, umean / umax);
+    free(ctx.u);
+    free(ctx.rate);
+    free(ctx.tau);
+    return 0;
+}
+
 int main(int argc, char **argv) {
     const char *mode = argc > 1 ? argv[1] : "oldroyd-b";
     int cells = argc > 2 ? atoi(argv[2]) : 0;
@@ -251,6 +332,9 @@ int main(int argc, char **argv) {
     if (strcmp(mode, "carreau-yasuda") == 0)
         return carreau_yasuda(cells > 0 ? cells : 60, dt > 0 ? dt : 2e-4,
                               t_end > 0 ? t_end : 20.0);
-    fprintf(stderr, "usage: %s [oldroyd-b|carreau-yasuda] [cells] [dt] [t_end]\n", argv[0]);
+    if (strcmp(mode, "micro-dpd") == 0)
+        return micro_dpd(cells > 0 ? cells : 10, dt > 0 ? dt : 0.01, t_end > 0 ? t_end : 60.0);
+    fprintf(stderr, "usage: %s [oldroyd-b|carreau-yasuda|micro-dpd] [cells] [dt] [t_end]\n",
+            argv[0]);
     return 1;
 }

@@ -114,3 +114,21 @@ fn carreau_yasuda_channel_is_shear_thinned_as_the_semi_analytic_profile() {
         "centreline only {thinning} x the Newtonian one"
     );
 }
+
+/// A short run of the example's micro-DPD mode (4 cells, 1 time unit): the LHMM closure
+/// driven from C runs without error and gives finite viscosities. (The full run,
+/// `channel micro-dpd`, takes ~20 s and is run by hand; see the README.)
+#[test]
+fn micro_dpd_channel_runs_from_c() {
+    let out = run_example(&["micro-dpd", "4", "0.01", "1"]);
+    let line = out
+        .lines()
+        .find(|l| l.starts_with("shear thinning:"))
+        .expect("closing line");
+    let numbers: Vec<f64> = line
+        .split(|c: char| !(c.is_ascii_digit() || c == '.' || c == '-'))
+        .filter_map(|w| w.parse().ok())
+        .collect();
+    assert!(numbers.len() >= 4, "{line}");
+    assert!(numbers.iter().all(|x| x.is_finite()), "{line}");
+}
