@@ -111,8 +111,8 @@ fn units_mapping_is_exact() {
         plain.abc().dpd().step_count()
     );
     // ε from the paper's eq. 3: β/(1−β) η_s/η₀.
-    let u = UnitsMapping::from_solvent_fraction(0.5, 2.0, 4.0, 1.0, 1.0).unwrap();
-    assert!((u.epsilon - 0.5).abs() < 1e-15);
+    let eps = UnitsMapping::epsilon_from_beta(0.5, 2.0, 4.0).unwrap();
+    assert!((eps - 0.5).abs() < 1e-15);
 }
 
 fn state<C: Checkpoint>(c: &C) -> Vec<u8> {
@@ -216,7 +216,22 @@ fn micro_dpd_bad_input_gives_typed_errors_and_leaves_state_unchanged() {
     // Invalid parameters.
     assert!(UnitsMapping::new(0.0, 1.0, 1.0).is_err());
     assert!(UnitsMapping::new(1.0, f64::NAN, 1.0).is_err());
-    assert!(UnitsMapping::from_solvent_fraction(1.0, 1.0, 1.0, 1.0, 1.0).is_err());
+    assert!(UnitsMapping::epsilon_from_beta(1.0, 1.0, 1.0).is_err());
+    let bad_units = UnitsMapping {
+        epsilon: -1.0,
+        ..UnitsMapping::IDENTITY
+    };
+    let p = DpdParams::STANDARD;
+    let b = Boundary::new([8.0, 8.0, 3.0], BoundaryKind::Periodic).unwrap();
+    let dpd = build_melt(
+        HeapStorage::new(600),
+        p,
+        FeneParams::DEFAULT,
+        b,
+        &MeltSpec::new(8, 1),
+    )
+    .unwrap();
+    assert!(MicroDpd::new(AbcBox::new(dpd, AbcParams::DEFAULT).unwrap(), bad_units).is_err());
     let p = DpdParams::STANDARD;
     let le = Boundary::new(
         [8.0, 8.0, 3.0],
@@ -235,6 +250,35 @@ fn micro_dpd_bad_input_gives_typed_errors_and_leaves_state_unchanged() {
         AbcBox::new(dpd, AbcParams::DEFAULT).is_err(),
         "the ABC needs a periodic box"
     );
+    // The ABC box itself: a non-finite or compressible gradient is refused, unchanged.
+    let b = Boundary::new([8.0, 8.0, 3.0], BoundaryKind::Periodic).unwrap();
+    let dpd = build_melt(
+        HeapStorage::new(600),
+        p,
+        FeneParams::DEFAULT,
+        b,
+        &MeltSpec::new(8, 2),
+    )
+    .unwrap();
+    let mut abc = AbcBox::new(dpd, AbcParams::DEFAULT).unwrap();
+    abc.set_gradient(&shear(0.2)).unwrap();
+    let mut before = vec![0u8; abc.state_bytes()];
+    abc.save_state(&mut before).unwrap();
+    let mut nan = shear(0.2);
+    nan.x_axis.x = f64::NAN;
+    assert!(matches!(
+        abc.set_gradient(&nan),
+        Err(Error::NonFinite { .. })
+    ));
+    let compressible = mat3_from_rows([[0.1, 0.0, 0.0], [0.0; 3], [0.0; 3]]);
+    assert!(matches!(
+        abc.set_gradient(&compressible),
+        Err(Error::InvalidParameter { .. })
+    ));
+    let mut after = vec![0u8; abc.state_bytes()];
+    abc.save_state(&mut after).unwrap();
+    assert_eq!(before, after);
+    assert_eq!(mat3_to_rows(&abc.gradient()), mat3_to_rows(&shear(0.2)));
     let b = Boundary::new([5.0, 5.0, 3.0], BoundaryKind::Periodic).unwrap();
     let dpd = build_melt(
         HeapStorage::new(300),
