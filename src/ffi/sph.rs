@@ -155,7 +155,8 @@ pub unsafe extern "C" fn lhmm_sph_velocity_gradients(
         // SAFETY: writable for 9·n_out ≥ 4·n_out doubles, f64-aligned (checked), not
         // overlapping the inputs (contract); DMat2 is four f64 with f64 alignment.
         let out2 = unsafe { core::slice::from_raw_parts_mut(grad_out.cast::<DMat2>(), n_out) };
-        crate::sph::velocity_gradients(&kernel, &domain, x, v, vol, start, nb, out2)?;
+        let lists = crate::sph::gradient::NeighbourLists { start, indices: nb };
+        crate::sph::velocity_gradients(&kernel, &domain, x, v, vol, lists, out2)?;
         // SAFETY: the same memory, now as the 9·n_out doubles of the output; `out2` is
         // no longer used.
         let out = unsafe { core::slice::from_raw_parts_mut(grad_out, 9 * n_out) };

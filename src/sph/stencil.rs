@@ -1,9 +1,9 @@
 //! Fixed-capacity neighbour stencils, built once per step from a cell list and reused by
 //! the density, gradient and force loops.
 //!
-//! The cell list is a counting sort of the particles into square-ish cells of side ≥ the
-//! kernel support, so that all neighbours of a particle lie in its 3×3 block of cells
-//! (periodic directions wrap; they need ≥ 3 cells so no pair is seen twice). Each
+//! The cell list is a counting sort of the particles into square-ish cells of side ≥ half
+//! the kernel support, so that all neighbours of a particle lie in its 5×5 block of
+//! cells (periodic directions wrap; they need ≥ 3 supports so no pair is seen twice). Each
 //! particle's stencil holds, for every neighbour j within the support, the index j, the
 //! minimum-image r_ij = xᵢ − xⱼ, W(r_ij) and F(r_ij) = −W′/r (so ∇ᵢWᵢⱼ = −F r_ij). Fluid
 //! particles list all neighbours, wall particles only their fluid neighbours (all their
@@ -13,6 +13,9 @@ use super::domain::Domain;
 use super::particles::{Sph, FLUID, WALL};
 use crate::error::Error;
 use glam::DVec2;
+
+/// Neighbour cells searched in each direction (cells are support/REACH wide).
+pub const REACH: isize = 2;
 
 /// The cell grid over a bounded domain.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -25,10 +28,19 @@ pub struct CellGrid {
 }
 
 impl CellGrid {
-    /// Cells of side ≥ `support` covering `domain`; a periodic direction needs at
-    /// least 3 cells (a box length ≥ 3 supports).
+    /// Cells of side ≥ `support`/[`REACH`] covering `domain`, so that every neighbour lies
+    /// within ±[`REACH`] cells; a periodic direction must be at least 3 supports long (so
+    /// that no pair is seen twice).
     pub fn new(domain: &Domain, support: f64) -> Result<Self, Error> {
+        let p = domain.periodic();
         let l = domain.length();
+        if (p[0] && l.x < 3.0 * support) || (p[1] && l.y < 3.0 * support) {
+            return Err(Error::InvalidParameter {
+                name: "domain",
+                reason: "a periodic direction must be at least 3 kernel supports long",
+            });
+        }
+        let support = support / REACH as f64;
         if !(l.is_finite() && support > 0.0 && support.is_finite()) {
             return Err(Error::InvalidParameter {
                 name: "domain",
@@ -47,13 +59,6 @@ impl CellGrid {
             Ok((n as usize).max(1))
         };
         let (nx, ny) = (cells(l.x)?, cells(l.y)?);
-        let p = domain.periodic();
-        if (p[0] && nx < 3) || (p[1] && ny < 3) {
-            return Err(Error::InvalidParameter {
-                name: "domain",
-                reason: "a periodic direction must be at least 3 kernel supports long",
-            });
-        }
         Ok(CellGrid {
             lo: domain.lo(),
             inv_size: DVec2::new(nx as f64 / l.x, ny as f64 / l.y),
@@ -96,10 +101,39 @@ impl CellGrid {
         let y = wrap(cy, dy, self.ny, self.periodic[1])?;
         Some(y * self.nx + x)
     }
+
+    /// Like [`CellGrid::offset`], also returning the periodic image shift `s` such that
+    /// the neighbour's displacement is r_ij = (xᵢ − xⱼ) + s (±L across a periodic edge).
+    #[inline]
+    pub fn offset_with_shift(
+        &self,
+        cx: usize,
+        cy: usize,
+        dx: isize,
+        dy: isize,
+        length: DVec2,
+    ) -> Option<(usize, DVec2)> {
+        let wrap = |c: usize, d: isize, n: usize, periodic: bool, l: f64| {
+            let c = c as isize + d;
+            if c >= 0 && (c as usize) < n {
+                Some((c as usize, 0.0))
+            } else if !periodic {
+                None
+            } else if c < 0 {
+                Some(((c + n as isize) as usize, l))
+            } else {
+                Some((c as usize - n, -l))
+            }
+        };
+        let (x, sx) = wrap(cx, dx, self.nx, self.periodic[0], length.x)?;
+        let (y, sy) = wrap(cy, dy, self.ny, self.periodic[1], length.y)?;
+        Some((y * self.nx + x, DVec2::new(sx, sy)))
+    }
 }
 
 impl<'a> Sph<'a> {
     /// Sorts the particles into cells (counting sort; no allocation).
+    #[inline(never)]
     pub(crate) fn build_cell_list(&mut self) {
         let n = self.n;
         let nc = self.grid.n_cells();
@@ -129,22 +163,24 @@ impl<'a> Sph<'a> {
 
     /// Builds every particle's stencil. Error [`Error::Capacity`] if a particle has more
     /// neighbours than the stencil capacity (the system is then left unprepared).
+    #[inline(never)]
     pub(crate) fn build_stencils(&mut self) -> Result<(), Error> {
         self.build_cell_list();
         let k = self.stencil_capacity;
         let support = self.params.kernel.support();
         let support2 = support * support;
         let kernel = self.params.kernel;
-        let domain = self.params.domain;
+        let length = self.params.domain.length();
         for i in 0..self.n {
             let xi = self.pos[i];
             let wall_i = self.kind[i] == WALL;
             let (cx, cy) = self.grid.cell(xi);
             let base = i * k;
             let mut cnt = 0usize;
-            for dy in -1..=1 {
-                for dx in -1..=1 {
-                    let Some(c) = self.grid.offset(cx, cy, dx, dy) else {
+            for dy in -REACH..=REACH {
+                for dx in -REACH..=REACH {
+                    let Some((c, shift)) = self.grid.offset_with_shift(cx, cy, dx, dy, length)
+                    else {
                         continue;
                     };
                     let (s, e) = (self.cell_start[c] as usize, self.cell_start[c + 1] as usize);
@@ -153,7 +189,8 @@ impl<'a> Sph<'a> {
                         if j == i || (wall_i && self.kind[j] != FLUID) {
                             continue;
                         }
-                        let r = domain.min_image(xi - self.pos[j]);
+                        // The image shift of the cell: exactly antisymmetric in (i, j).
+                        let r = (xi - self.pos[j]) + shift;
                         let r2 = r.length_squared();
                         if r2 >= support2 {
                             continue;
@@ -169,8 +206,9 @@ impl<'a> Sph<'a> {
                         let rr = libm::sqrt(r2);
                         self.nbr[base + cnt] = j as u32;
                         self.r_ij[base + cnt] = r;
-                        self.w_ij[base + cnt] = kernel.w(rr);
-                        self.f_ij[base + cnt] = kernel.f(rr);
+                        let (w, f) = kernel.w_and_f(rr);
+                        self.w_ij[base + cnt] = w;
+                        self.f_ij[base + cnt] = f;
                         cnt += 1;
                     }
                 }
