@@ -9,7 +9,7 @@
 
 use lhmm::dpd::{DpdParams, FeneParams};
 use lhmm::rheology::rheometer::{
-    relaxation, sweep, Melt, Progress, RelaxationProtocol, ShearProtocol,
+    relaxation, replicate, sweep, Estimate, Melt, Progress, RelaxationProtocol, ShearProtocol,
 };
 
 /// N = 8 chains in a 5³ box at ρ = 3 (46 chains, 368 beads), standard DPD, FENE K = 30,
@@ -109,4 +109,66 @@ fn sweep_is_independent_of_the_thread_count_and_rejects_bad_rates() {
         ..protocol
     };
     assert!(sweep(&m, &[0.5], &bad, 1, &quiet).is_err());
+}
+
+#[test]
+fn replica_holds_the_same_beads_and_continues_the_trajectory() {
+    // A replica rebuilt bead by bead holds the same positions (up to periodic images),
+    // velocities and bonds; with the original noise seed its next step matches the
+    // original's up to the restart of the integrator (the replica's first forces use
+    // ṽ = v instead of the predicted ṽ of the previous step: an O(Δt²) difference in
+    // the positions after one step).
+    let m = Melt {
+        equilibration_steps: 200,
+        ..melt()
+    };
+    let mut a = m.build().unwrap();
+    let mut b = replicate(&a, a.seed()).unwrap();
+    assert_eq!(a.len(), b.len());
+    assert_eq!(a.n_bonds(), b.n_bonds());
+    let l = 5.0;
+    for id in 0..a.len() as u32 {
+        let ((ra, va), (rb, vb)) = (a.bead(id).unwrap(), b.bead(id).unwrap());
+        assert_eq!(va, vb);
+        for d in 0..3 {
+            let dr = ra[d] - rb[d];
+            assert!((dr - l * (dr / l).round()).abs() < 1e-12, "bead {id}");
+        }
+    }
+    a.step().unwrap();
+    b.step().unwrap();
+    let (sa, sb) = (a.stress().to_array(), b.stress().to_array());
+    eprintln!("stress after one step: {sa:?} vs {sb:?}");
+    for k in 0..6 {
+        assert!(
+            (sa[k] - sb[k]).abs() < 1e-3 * (1.0 + sa[k].abs()),
+            "{sa:?} vs {sb:?}"
+        );
+    }
+}
+
+#[test]
+fn block_estimates_and_phase_lengths() {
+    // Mean and standard error of 1, 2, 3, 4: 2.5 and √((5/3)/4).
+    let e = Estimate::from_blocks(&[1.0, 2.0, 3.0, 4.0]);
+    assert!((e.mean - 2.5).abs() < 1e-15);
+    assert!((e.std_err - (5.0f64 / 12.0).sqrt()).abs() < 1e-15);
+    // γ̇ = 0.1: start-up max(10, 2/0.1) = 20 → 2000 steps; production max(40, 4/0.1)
+    // = 40 → 4000 steps, a whole number of 10 blocks of 3-step samples → 4020.
+    let p = ShearProtocol {
+        startup_time: 10.0,
+        startup_strain: 2.0,
+        production_time: 40.0,
+        production_strain: 4.0,
+        max_phase_time: 1000.0,
+        blocks: 10,
+        sample_every: 3,
+    };
+    assert_eq!(p.steps(0.1, 0.01), (2000, 4020));
+    // Capped at max_phase_time: γ̇ = 1e-4 would need 2·10⁴ time units.
+    let capped = ShearProtocol {
+        max_phase_time: 100.0,
+        ..p
+    };
+    assert_eq!(capped.steps(1e-4, 0.01).0, 10_000);
 }
