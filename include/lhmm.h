@@ -603,10 +603,17 @@ lhmm_status lhmm_closure_points(const struct lhmm_closure *c, size_t *n);
  * Every argument and every gradient is checked before any point moves: `NULL_ARGUMENT`,
  * `INVALID_ARGUMENT` (dead handle, unknown layout, `dt ≤ 0`), `NON_FINITE` (`dt` or any
  * gradient entry), `CAPACITY` (`first + n` beyond the handle's points) leave everything
- * untouched. `n = 0` is a no-op. A failure of the model itself (e.g. `UNSTABLE`) stops
- * the batch at that point: the points before it have advanced and their stresses are
- * written, that point and the rest are untouched; `lhmm_closure_failed_point` gives its
- * index (save the state first if the whole batch must be undoable).
+ * untouched. `n = 0` is a no-op. A failure of the model itself (e.g. `UNSTABLE`, or a
+ * gradient a micro-DPD box cannot impose) stops the batch at that point: the points
+ * before it have advanced and their stresses are written, that point and the rest are
+ * untouched — except a micro-DPD box that failed inside its DPD run
+ * (`BOND_OVERSTRETCHED`), which is left mid-run; `lhmm_closure_failed_point` gives the
+ * index. Save the state first if the whole batch must be undoable.
+ *
+ * Micro-DPD points run the whole DPD steps that `dt` maps to (Δt_micro = (λ_m/λ_M) dt),
+ * carrying a fraction of a step over to the next call, and return their mapped
+ * deviatoric core stress averaged over those steps (a call shorter than one DPD step
+ * returns the previous interval's stress).
  *
  * # Safety
  * `c` is NULL or a live handle; `grad` is NULL or readable for `9 n` doubles; `stress` is
