@@ -134,6 +134,9 @@ static void test_bad_create(void) {
     CHECK_STATUS(lhmm_closure_create(&p, SIZE_MAX, 0, &c), LHMM_STATUS_CAPACITY);
     CHECK_STATUS(lhmm_closure_create(&p, SIZE_MAX / 9 + 1, 0, &c), LHMM_STATUS_CAPACITY);
     CHECK_STATUS(lhmm_closure_create(&p, SIZE_MAX / 72, 0, &c), LHMM_STATUS_CAPACITY);
+    /* Describable but not allocatable: 2^46 points of 8 bytes = 512 TiB, beyond the 47-bit
+     * user address space of x86_64, whatever the overcommit policy. */
+    CHECK_STATUS(lhmm_closure_create(&p, (size_t)1 << 46, 0, &c), LHMM_STATUS_CAPACITY);
     p.kind = 0;
     CHECK_STATUS(lhmm_closure_create(&p, 1, 0, &c), LHMM_STATUS_INVALID_ARGUMENT);
     p.kind = 99;
