@@ -121,7 +121,12 @@ fn c_status_with_the_shared_library() {
         "linking against liblhmm.so failed:\n{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let run = Command::new(&exe).output().expect("run");
+    // The rpath, not cargo's LD_LIBRARY_PATH (which lists target/release, where a
+    // library of another build may lie), must find the library.
+    let run = Command::new(&exe)
+        .env_remove("LD_LIBRARY_PATH")
+        .output()
+        .expect("run");
     assert!(
         run.status.success(),
         "{}",

@@ -21,39 +21,38 @@ pub fn root() -> &'static Path {
     Path::new(env!("CARGO_MANIFEST_DIR"))
 }
 
-/// The directory holding `liblhmm.a`: the profile directory of this test executable
-/// (`target/release/deps/ffi_c-*` → `target/release`), where cargo writes the library's
-/// `staticlib` artefact before it builds the integration tests. If it is missing (another
-/// build tool), the library is built into `target/ffi` first.
+/// The directory holding `liblhmm.a`: always (re)built by `cargo build --release --lib`
+/// into its own target directory `target/ffi`, so the C tests never link a stale
+/// library left in `target/release` by a build with other sources or features (cargo
+/// test itself does not promise to refresh that artefact). Incremental: a no-op when
+/// the library is up to date.
 pub fn lib_dir() -> PathBuf {
-    let exe = std::env::current_exe().expect("test executable path");
-    let profile_dir = exe
-        .parent()
-        .and_then(Path::parent)
-        .expect("target/<profile>");
-    if profile_dir.join("liblhmm.a").is_file() {
-        return profile_dir.to_path_buf();
-    }
-    let target = root().join("target/ffi");
-    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-    let out = Command::new(cargo)
-        .args(["build", "--release", "--lib", "--manifest-path"])
-        .arg(root().join("Cargo.toml"))
-        .arg("--target-dir")
-        .arg(&target)
-        .output()
-        .expect("run cargo");
-    assert!(
-        out.status.success(),
-        "building liblhmm.a failed:\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    target.join("release")
+    static BUILT: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
+    BUILT
+        .get_or_init(|| {
+            let target = root().join("target/ffi");
+            let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+            let out = Command::new(cargo)
+                .args(["build", "--release", "--lib", "--manifest-path"])
+                .arg(root().join("Cargo.toml"))
+                .arg("--target-dir")
+                .arg(&target)
+                .env_remove("RUSTFLAGS")
+                .output()
+                .expect("run cargo");
+            assert!(
+                out.status.success(),
+                "building liblhmm.a failed:\n{}",
+                String::from_utf8_lossy(&out.stderr)
+            );
+            target.join("release")
+        })
+        .clone()
 }
 
-/// `target/ffi-tests/bin`, next to the profile directories.
-pub fn bin_dir(lib: &Path) -> PathBuf {
-    let dir = lib.parent().expect("target/").join("ffi-tests/bin");
+/// `target/ffi-tests/bin`, where `.ci/run` finds the C test programs for valgrind.
+pub fn bin_dir(_lib: &Path) -> PathBuf {
+    let dir = root().join("target/ffi-tests/bin");
     std::fs::create_dir_all(&dir).expect("create target/ffi-tests/bin");
     dir
 }
