@@ -133,7 +133,7 @@ fn gap_profile(sph: &Sph<'_>, dx: f64) -> Vec<(f64, f64)> {
         }
         // Height above the cylinder centre, in [0, L).
         let s = (x.y - 0.5 * L).rem_euclid(L);
-        if s < R || s >= L - R {
+        if !(R..L - R).contains(&s) {
             continue;
         }
         let k = (((s - R) / dx) as usize).min(nbins - 1);

@@ -74,19 +74,18 @@ pub fn write_vtk(path: &Path, sph: &Sph<'_>, title: &str) -> io::Result<()> {
     for v in sph.velocities() {
         let _ = writeln!(s, "{:.9e} {:.9e} 0", v.x, v.y);
     }
-    let scalars: [(&str, Box<dyn Fn(usize) -> f64 + '_>); 4] = [
-        ("density", Box::new(|i| sph.densities()[i])),
-        ("pressure", Box::new(|i| sph.pressures()[i])),
-        (
-            "shear_rate",
-            Box::new(|i| shear_rate(&sph.velocity_gradients()[i])),
-        ),
-        ("tau_p_xy", Box::new(|i| sph.extra_stress(i).xy)),
+    let shear: Vec<f64> = sph.velocity_gradients().iter().map(shear_rate).collect();
+    let tau_xy: Vec<f64> = (0..n).map(|i| sph.extra_stress(i).xy).collect();
+    let scalars: [(&str, &[f64]); 4] = [
+        ("density", sph.densities()),
+        ("pressure", sph.pressures()),
+        ("shear_rate", &shear),
+        ("tau_p_xy", &tau_xy),
     ];
-    for (name, f) in scalars.iter() {
+    for (name, values) in scalars {
         let _ = writeln!(s, "SCALARS {name} double 1\nLOOKUP_TABLE default");
-        for i in 0..n {
-            let _ = writeln!(s, "{:.9e}", f(i));
+        for x in values {
+            let _ = writeln!(s, "{x:.9e}");
         }
     }
     fs::write(path, s)
@@ -130,10 +129,10 @@ pub fn plot_panels(
                 y1 = y1.max(y);
             }
         }
-        if !(x0 < x1) {
+        if x0.partial_cmp(&x1) != Some(std::cmp::Ordering::Less) {
             x1 = x0 + 1.0;
         }
-        if !(y0 < y1) {
+        if y0.partial_cmp(&y1) != Some(std::cmp::Ordering::Less) {
             y1 = y0 + 1.0;
         }
         let pad = 0.05 * (y1 - y0);
