@@ -57,7 +57,8 @@ pub fn mix64(mut z: u64) -> u64 {
 /// A uniform number in [0, 1) from the top 53 bits of `h`.
 #[inline(always)]
 pub fn unit_f64(h: u64) -> f64 {
-    (h >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+    // Through i64: a single signed conversion instruction (the value fits in 53 bits).
+    ((h >> 11) as i64) as f64 * (1.0 / (1u64 << 53) as f64)
 }
 
 /// The 64-bit key of one time step of one stream: Philox4x32-10 of the counter

@@ -37,10 +37,12 @@ fn fene_melt_runs_ten_thousand_steps_below_r0() {
 /// repulsion, which makes ⟨R_ee²⟩/(N−1) grow towards its long-chain value; Wittmer et
 /// al., PRL 93, 147801 (2004)). Longer runs by hand (2×10⁴ steps of equilibration, 2×10⁴
 /// of sampling) gave ⟨R_ee²⟩ = 3.59, 9.20, 19.9 for N = 8, 16, 32: a log-log slope of
-/// 1.15 against N − 1 (1.07 between 16 and 32); this shorter run gives 1.195. The test asks for a slope in
-/// [0.9, 1.3] — "about linear" — which the random-walk start (slope exactly 1 at
-/// t = 0 by construction, and ⟨R_ee²⟩/(N−1) = 0.25 there) must have relaxed from:
-/// ⟨R_ee²⟩/(N−1) must have grown well above 0.25.
+/// 1.15 against N − 1 (1.07 between 16 and 32); this shorter run (48 chains of N = 32,
+/// about one Rouse time of sampling) has a standard error of ≈ 0.06 on the slope (runs
+/// differing only in accumulation order gave 1.08 and 1.195). The test asks for a slope
+/// in [0.85, 1.4] — "about linear", ≥ 4 s.e. from 1.15 either way, while rods (2) or
+/// collapsed globules (2/3) fail — and for ⟨R_ee²⟩/(N−1) well above its random-walk
+/// start 0.25 (slope exactly 1 at t = 0 by construction), i.e. relaxed.
 #[test]
 fn end_to_end_distance_grows_about_linearly_with_chain_length() {
     let results: Vec<(usize, f64, f64, f64)> = std::thread::scope(|s| {
@@ -96,5 +98,5 @@ fn end_to_end_distance_grows_about_linearly_with_chain_length() {
         .sum::<f64>()
         / xs.iter().map(|x| (x - xm).powi(2)).sum::<f64>();
     eprintln!("log-log slope of <R_ee^2> vs N-1: {slope:.3}");
-    assert!((0.9..1.3).contains(&slope), "slope {slope}");
+    assert!((0.85..1.4).contains(&slope), "slope {slope}");
 }

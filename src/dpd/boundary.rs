@@ -148,18 +148,53 @@ impl Boundary {
         let mut d = d;
         let mut ny = 0.0;
         if !self.open[1] {
-            ny = libm::floor(d[1] / ly + 0.5);
+            ny = nearest_integer(d[1] / ly);
             d[1] -= ny * ly;
             // j's image at r_j + ny L_y ŷ is shifted by ny δ in x.
             d[0] -= ny * self.offset;
         }
         if !self.open[0] {
-            d[0] -= libm::floor(d[0] / lx + 0.5) * lx;
+            d[0] -= nearest_integer(d[0] / lx) * lx;
         }
         if !self.open[2] {
-            d[2] -= libm::floor(d[2] / lz + 0.5) * lz;
+            d[2] -= nearest_integer(d[2] / lz) * lz;
         }
         (d, ny)
+    }
+
+    /// [`Self::minimum_image`] for two beads inside the box (|d_k| < L_k along periodic
+    /// directions, as after every wrap): compare-and-shift instead of divisions.
+    #[inline(always)]
+    pub fn minimum_image_inside(&self, d: [f64; 3]) -> [f64; 3] {
+        let [lx, ly, lz] = self.lengths;
+        let [mut dx, mut dy, mut dz] = d;
+        if !self.open[1] {
+            if dy > 0.5 * ly {
+                dy -= ly;
+                dx -= self.offset;
+            } else if dy < -0.5 * ly {
+                dy += ly;
+                dx += self.offset;
+            }
+        }
+        if !self.open[0] {
+            // |dx| < L_x + δ < 2 L_x: at most two shifts.
+            for _ in 0..2 {
+                if dx > 0.5 * lx {
+                    dx -= lx;
+                } else if dx < -0.5 * lx {
+                    dx += lx;
+                }
+            }
+        }
+        if !self.open[2] {
+            if dz > 0.5 * lz {
+                dz -= lz;
+            } else if dz < -0.5 * lz {
+                dz += lz;
+            }
+        }
+        [dx, dy, dz]
     }
 
     /// Minimum-image relative velocity v_i − v_j given the `ny` of [`Self::minimum_image`].
@@ -201,6 +236,14 @@ impl Boundary {
         }
         ny
     }
+}
+
+/// The integer nearest to x (halves away from zero), for |x| < 2⁶³; 0 for NaN. A cast
+/// instead of `libm::floor`, which is a function call in the hot bond loop.
+#[inline(always)]
+pub fn nearest_integer(x: f64) -> f64 {
+    let h = if x >= 0.0 { 0.5 } else { -0.5 };
+    ((x + h) as i64) as f64
 }
 
 /// x wrapped into [0, l).

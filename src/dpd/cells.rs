@@ -13,6 +13,7 @@ use super::boundary::Boundary;
 use super::forces::PairKernel;
 use super::soa::Arrays;
 use crate::error::Error;
+use crate::tensor::SymMat3;
 
 /// Where virial contributions r_ij ⊗ F_ij go (total, per region, or nowhere).
 pub trait VirialSink {
@@ -188,8 +189,11 @@ impl CellGrid {
         }
     }
 
-    /// The half-shell neighbours of cell (cx, cy, cz): (cell, position shift of j's
-    /// image, x-velocity shift of j's image). Returns how many were written.
+    /// The half-shell neighbours of cell (cx, cy, cz) other than the cell itself and
+    /// its (+1, 0, 0) neighbour, as *runs* of cells consecutive in memory (a row of the
+    /// stencil along x is one run unless it wraps): (first cell, number of cells,
+    /// position shift of the image, x-velocity shift of the image). Returns how many
+    /// runs were written.
     #[inline]
     fn half_shell(
         &self,
@@ -197,22 +201,39 @@ impl CellGrid {
         cx: usize,
         cy: usize,
         cz: usize,
-        out: &mut [(usize, [f64; 3], f64); 16],
+        out: &mut [Run; MAX_RUNS],
     ) -> usize {
         let [nx, ny, nz] = self.n;
         let [lx, ly, lz] = b.lengths();
         let open = b.open();
         let mut k = 0;
-        // Wraps a 1-D cell index: Some((wrapped, image count)) or None across an open face.
-        let wrap = |i: isize, n: usize, open: bool| -> Option<(usize, f64)> {
-            let n_i = n as isize;
-            if (0..n_i).contains(&i) {
-                Some((i as usize, 0.0))
-            } else if open {
-                None
-            } else {
-                let m = i.div_euclid(n_i);
-                Some(((i - m * n_i) as usize, m as f64))
+        // Appends the x-cells x_lo..x_lo+count (unwrapped) of row (jy, jz) as runs.
+        let mut row = |k: &mut usize,
+                       x_lo: isize,
+                       count: isize,
+                       jy: usize,
+                       jz: usize,
+                       shift: [f64; 3],
+                       vs: f64| {
+            let mut t = 0;
+            while t < count {
+                let Some((jx, mx)) = wrap(x_lo + t, nx, open[0]) else {
+                    t += 1;
+                    continue;
+                };
+                // Extend the run while the wrapped index stays consecutive.
+                let mut len = 1;
+                while t + len < count && jx + (len as usize) < nx {
+                    len += 1;
+                }
+                out[*k] = Run {
+                    cell: jx + nx * (jy + ny * jz),
+                    cells: len as usize,
+                    shift: [shift[0] + mx * lx, shift[1], shift[2]],
+                    vshift: vs,
+                };
+                *k += 1;
+                t += len;
             }
         };
         // (·, +1, ·): the next layer in y, possibly across the (Lees–Edwards) y face.
@@ -236,50 +257,50 @@ impl CellGrid {
                 let Some((jz, mz)) = wrap(cz as isize + dz, nz, open[2]) else {
                     continue;
                 };
-                for t in 0..x_count {
-                    let Some((jx, mx)) = wrap(x_lo + t, nx, open[0]) else {
-                        continue;
-                    };
-                    out[k] = (
-                        jx + nx * (jy + ny * jz),
-                        [my * x_shift + mx * lx, my * ly, mz * lz],
-                        vshift,
-                    );
-                    k += 1;
-                }
+                row(
+                    &mut k,
+                    x_lo,
+                    x_count,
+                    jy,
+                    jz,
+                    [my * x_shift, my * ly, mz * lz],
+                    vshift,
+                );
             }
         }
         // (·, 0, +1).
         if let Some((jz, mz)) = wrap(cz as isize + 1, nz, open[2]) {
-            for dx in -1..=1isize {
-                let Some((jx, mx)) = wrap(cx as isize + dx, nx, open[0]) else {
-                    continue;
-                };
-                out[k] = (jx + nx * (cy + ny * jz), [mx * lx, 0.0, mz * lz], 0.0);
-                k += 1;
-            }
-        }
-        // (+1, 0, 0).
-        if let Some((jx, mx)) = wrap(cx as isize + 1, nx, open[0]) {
-            out[k] = (jx + nx * (cy + ny * cz), [mx * lx, 0.0, 0.0], 0.0);
-            k += 1;
+            row(&mut k, cx as isize - 1, 3, cy, jz, [0.0, 0.0, mz * lz], 0.0);
         }
         k
     }
 
     /// Accumulates the pair forces of `kernel` over all pairs within the cut-off into
-    /// `f` (which the caller has zeroed), using the velocities ṽ (the `w` arrays), and
-    /// reports each pair to `virial`. Needs `sort` first.
+    /// `f` (which the caller has zeroed), using the velocities ṽ (the `w` arrays);
+    /// reports each pair to `virial` and returns the total pair virial Σ r_ij ⊗ F_ij.
+    /// Needs `sort` first.
+    ///
+    /// Two passes per bead i: a branch-free pass over all candidates of the stencil that
+    /// compacts those within the cut-off into a small buffer (the cut-off test is taken
+    /// by ~15 % of candidates, which a branch would mispredict), then the force pass
+    /// over the hits. The order of accumulation is fixed, so results are deterministic.
     pub(crate) fn pair_forces<K: PairKernel, V: VirialSink>(
         &self,
         a: &mut Arrays<'_>,
         b: &Boundary,
         kernel: &K,
         virial: &mut V,
-    ) {
+    ) -> SymMat3 {
         let rc2 = kernel.cutoff2();
         let [nx, ny, nz] = self.n;
-        let mut nb = [(0usize, [0.0f64; 3], 0.0f64); 16];
+        let open_x = b.open()[0];
+        let lx = b.lengths()[0];
+        let mut nb = [Run::default(); MAX_RUNS];
+        // Image shifts by tag: 0 the cell itself (and its +x neighbour when it does not
+        // wrap), 1 the wrapped +x neighbour, 2.. the runs.
+        let mut shifts = [([0.0f64; 3], 0.0f64); MAX_RUNS + 2];
+        let mut buf = [0u32; HIT_BUFFER];
+        let mut total = [0.0f64; 6];
         let cs = &*a.cell_start;
         let p = &mut PairView {
             x: &*a.x,
@@ -302,41 +323,110 @@ impl CellGrid {
                         continue;
                     }
                     let m = self.half_shell(b, cx, cy, cz, &mut nb);
+                    for (k, r) in nb[..m].iter().enumerate() {
+                        shifts[k + 2] = (r.shift, r.vshift);
+                    }
+                    // The (+1, 0, 0) neighbour: contiguous with the cell unless it wraps.
+                    let (own_end, plus_x) = if cx + 1 < nx {
+                        (cs[c + 2] as usize, None)
+                    } else if open_x {
+                        (c1, None)
+                    } else {
+                        shifts[1] = ([lx, 0.0, 0.0], 0.0);
+                        let c2 = nx * (cy + ny * cz);
+                        (c1, Some((cs[c2] as usize, cs[c2 + 1] as usize)))
+                    };
                     for i in c0..c1 {
-                        let ri = [p.x[i], p.y[i], p.z[i]];
-                        let vi = [p.wx[i], p.wy[i], p.wz[i]];
-                        let idi = p.id[i];
-                        let mut fi = [0.0f64; 3];
-                        // Same cell, j > i.
-                        pair_range(
+                        let bead = Bead {
+                            r: [p.x[i], p.y[i], p.z[i]],
+                            v: [p.wx[i], p.wy[i], p.wz[i]],
+                            id: p.id[i],
+                            f: [0.0; 3],
+                            w: [0.0; 6],
+                        };
+                        let mut bead = bead;
+                        let mut cnt = 0usize;
+                        cnt = collect(
                             p,
+                            &mut bead,
                             i + 1,
-                            c1,
-                            ri,
-                            vi,
-                            idi,
-                            [0.0; 3],
-                            0.0,
+                            own_end,
+                            0,
+                            &shifts,
                             rc2,
+                            &mut buf,
+                            cnt,
                             kernel,
                             virial,
-                            &mut fi,
                         );
-                        for &(cj, shift, vshift) in &nb[..m] {
-                            let (j0, j1) = (cs[cj] as usize, cs[cj + 1] as usize);
-                            pair_range(
-                                p, j0, j1, ri, vi, idi, shift, vshift, rc2, kernel, virial, &mut fi,
+                        if let Some((j0, j1)) = plus_x {
+                            cnt = collect(
+                                p, &mut bead, j0, j1, 1, &shifts, rc2, &mut buf, cnt, kernel,
+                                virial,
                             );
                         }
-                        p.fx[i] += fi[0];
-                        p.fy[i] += fi[1];
-                        p.fz[i] += fi[2];
+                        for (k, r) in nb[..m].iter().enumerate() {
+                            let (j0, j1) = (cs[r.cell] as usize, cs[r.cell + r.cells] as usize);
+                            cnt = collect(
+                                p,
+                                &mut bead,
+                                j0,
+                                j1,
+                                k + 2,
+                                &shifts,
+                                rc2,
+                                &mut buf,
+                                cnt,
+                                kernel,
+                                virial,
+                            );
+                        }
+                        hits(p, &mut bead, &buf[..cnt], &shifts, kernel, virial);
+                        p.fx[i] += bead.f[0];
+                        p.fy[i] += bead.f[1];
+                        p.fz[i] += bead.f[2];
+                        for (t, w) in total.iter_mut().zip(bead.w) {
+                            *t += w;
+                        }
                     }
                 }
             }
         }
+        SymMat3::from_array(total)
     }
 }
+
+/// Wraps a 1-D cell index: `Some((wrapped, image count))`, or `None` across an open face.
+#[inline(always)]
+fn wrap(i: isize, n: usize, open: bool) -> Option<(usize, f64)> {
+    let n_i = n as isize;
+    if (0..n_i).contains(&i) {
+        Some((i as usize, 0.0))
+    } else if open {
+        None
+    } else {
+        let m = i.div_euclid(n_i);
+        Some(((i - m * n_i) as usize, m as f64))
+    }
+}
+
+/// A run of cells consecutive in memory, with the image shift of its beads.
+#[derive(Debug, Clone, Copy, Default)]
+struct Run {
+    cell: usize,
+    cells: usize,
+    shift: [f64; 3],
+    vshift: f64,
+}
+
+/// At most 3 rows × 2 runs (a row split by wrapping) + 2 runs for (·, 0, +1).
+const MAX_RUNS: usize = 8;
+
+/// Capacity of the per-bead hit buffer (flushed when full).
+const HIT_BUFFER: usize = 256;
+/// Hit buffer entries: slot j in the low bits, stencil entry in the top 5 bits.
+const TAG_SHIFT: u32 = 27;
+const SLOT_MASK: u32 = (1 << TAG_SHIFT) - 1;
 
 /// What the pair loop reads (positions, ṽ, ids) and writes (forces).
 struct PairView<'a> {
@@ -352,48 +442,95 @@ struct PairView<'a> {
     fz: &'a mut [f64],
 }
 
-/// Bead i (at `ri`, velocity `vi`) against slots j0..j1 whose images are at r_j + shift
-/// with velocities ṽ_j + vshift x̂.
+/// Bead i of the pair loop: position, ṽ, id, and its force and virial accumulators.
+struct Bead {
+    r: [f64; 3],
+    v: [f64; 3],
+    id: u32,
+    f: [f64; 3],
+    w: [f64; 6],
+}
+
+/// Pass 1: appends to `buf` (from `cnt`) the slots j in j0..j1 whose image (stencil
+/// entry `tag`) lies within the cut-off of bead i, without branching on the test.
+/// Flushes the buffer through [`hits`] when it could overflow. Returns the new count.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn pair_range<K: PairKernel, V: VirialSink>(
-    a: &mut PairView<'_>,
+fn collect<K: PairKernel, V: VirialSink>(
+    p: &mut PairView<'_>,
+    bead: &mut Bead,
     j0: usize,
     j1: usize,
-    ri: [f64; 3],
-    vi: [f64; 3],
-    idi: u32,
-    shift: [f64; 3],
-    vshift: f64,
+    tag: usize,
+    shifts: &[([f64; 3], f64); MAX_RUNS + 2],
     rc2: f64,
+    buf: &mut [u32; HIT_BUFFER],
+    mut cnt: usize,
     kernel: &K,
     virial: &mut V,
-    fi: &mut [f64; 3],
-) {
-    if j0 >= j1 {
-        return;
-    }
-    let len = j1 - j0;
-    let (xs, ys, zs) = (&a.x[j0..j1], &a.y[j0..j1], &a.z[j0..j1]);
-    let (vxs, vys, vzs) = (&a.wx[j0..j1], &a.wy[j0..j1], &a.wz[j0..j1]);
-    let ids = &a.id[j0..j1];
-    let (fxs, fys, fzs) = (&mut a.fx[j0..j1], &mut a.fy[j0..j1], &mut a.fz[j0..j1]);
-    let (ox, oy, oz) = (ri[0] - shift[0], ri[1] - shift[1], ri[2] - shift[2]);
-    let ux = vi[0] - vshift;
-    for k in 0..len {
-        let d = [ox - xs[k], oy - ys[k], oz - zs[k]];
-        let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-        if r2 < rc2 && r2 > 0.0 {
-            let dv = [ux - vxs[k], vi[1] - vys[k], vi[2] - vzs[k]];
-            let s = kernel.scale(r2, d, dv, idi, ids[k]);
-            let f = [s * d[0], s * d[1], s * d[2]];
-            fi[0] += f[0];
-            fi[1] += f[1];
-            fi[2] += f[2];
-            fxs[k] -= f[0];
-            fys[k] -= f[1];
-            fzs[k] -= f[2];
-            virial.pair(ri, d, f);
+) -> usize {
+    let sh = shifts[tag].0;
+    let (ox, oy, oz) = (bead.r[0] - sh[0], bead.r[1] - sh[1], bead.r[2] - sh[2]);
+    let tag = (tag as u32) << TAG_SHIFT;
+    let mut j = j0;
+    while j < j1 {
+        if cnt + (j1 - j).min(HIT_BUFFER / 2) > HIT_BUFFER {
+            hits(p, bead, &buf[..cnt], shifts, kernel, virial);
+            cnt = 0;
         }
+        let end = j1.min(j + HIT_BUFFER / 2);
+        let (xs, ys, zs) = (&p.x[j..end], &p.y[j..end], &p.z[j..end]);
+        for (k, ((&x, &y), &z)) in xs.iter().zip(ys).zip(zs).enumerate() {
+            let (dx, dy, dz) = (ox - x, oy - y, oz - z);
+            let r2 = dx * dx + dy * dy + dz * dz;
+            buf[cnt] = (j + k) as u32 | tag;
+            cnt += (r2 < rc2) as usize;
+        }
+        j = end;
+    }
+    cnt
+}
+
+/// Pass 2: the forces of bead i with the buffered hits.
+#[inline(always)]
+fn hits<K: PairKernel, V: VirialSink>(
+    p: &mut PairView<'_>,
+    bead: &mut Bead,
+    buf: &[u32],
+    shifts: &[([f64; 3], f64); MAX_RUNS + 2],
+    kernel: &K,
+    virial: &mut V,
+) {
+    let ri = bead.r;
+    let vi = bead.v;
+    for &e in buf {
+        let j = (e & SLOT_MASK) as usize;
+        let (sh, vs) = shifts[(e >> TAG_SHIFT) as usize];
+        let d = [
+            ri[0] - sh[0] - p.x[j],
+            ri[1] - sh[1] - p.y[j],
+            ri[2] - sh[2] - p.z[j],
+        ];
+        let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+        if r2 <= 0.0 {
+            // Coincident beads: no direction, no force.
+            continue;
+        }
+        let dv = [vi[0] - vs - p.wx[j], vi[1] - p.wy[j], vi[2] - p.wz[j]];
+        let s = kernel.scale(r2, d, dv, bead.id, p.id[j]);
+        let f = [s * d[0], s * d[1], s * d[2]];
+        bead.f[0] += f[0];
+        bead.f[1] += f[1];
+        bead.f[2] += f[2];
+        p.fx[j] -= f[0];
+        p.fy[j] -= f[1];
+        p.fz[j] -= f[2];
+        bead.w[0] += d[0] * f[0];
+        bead.w[1] += d[0] * f[1];
+        bead.w[2] += d[0] * f[2];
+        bead.w[3] += d[1] * f[1];
+        bead.w[4] += d[1] * f[2];
+        bead.w[5] += d[2] * f[2];
+        virial.pair(ri, d, f);
     }
 }

@@ -17,6 +17,10 @@ use crate::tensor::SymMat3;
 pub trait ExternalForce {
     /// The force on bead `id` at position `r` with predicted velocity `v`.
     fn force(&mut self, id: u32, r: [f64; 3], v: [f64; 3]) -> [f64; 3];
+    /// `false` if the force is identically zero (the loop over beads is skipped).
+    fn is_active(&self) -> bool {
+        true
+    }
 }
 
 impl<F: FnMut(u32, [f64; 3], [f64; 3]) -> [f64; 3]> ExternalForce for F {
@@ -34,6 +38,9 @@ impl ExternalForce for NoExternal {
     #[inline(always)]
     fn force(&mut self, _: u32, _: [f64; 3], _: [f64; 3]) -> [f64; 3] {
         [0.0; 3]
+    }
+    fn is_active(&self) -> bool {
+        false
     }
 }
 
@@ -561,19 +568,18 @@ impl<S: Storage> DpdBox<S> {
         a.fx[..n].fill(0.0);
         a.fy[..n].fill(0.0);
         a.fz[..n].fill(0.0);
-        {
-            let mut sink = (&mut total, &mut *virial);
-            grid.pair_forces(a, &b, &kernel, &mut sink);
-        }
-        for id in 0..n {
+        total.pair = grid.pair_forces(a, &b, &kernel, virial);
+        // Bonds in slot (cell) order: bead i streams through memory and its bonded
+        // successor j lies in a nearby cell, so the loop stays in cache.
+        for i in 0..n {
+            let id = a.id[i] as usize;
             let j_id = a.next[id];
             if j_id == NONE {
                 continue;
             }
-            let i = a.slot[id] as usize;
             let j = a.slot[j_id as usize] as usize;
             let ri = [a.x[i], a.y[i], a.z[i]];
-            let (d, _) = b.minimum_image([ri[0] - a.x[j], ri[1] - a.y[j], ri[2] - a.z[j]]);
+            let d = b.minimum_image_inside([ri[0] - a.x[j], ri[1] - a.y[j], ri[2] - a.z[j]]);
             let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
             let s = bond.scale(r2, id as u32, j_id)?;
             let f = [s * d[0], s * d[1], s * d[2]];
@@ -586,7 +592,7 @@ impl<S: Storage> DpdBox<S> {
             total.bond(ri, d, f);
             virial.bond(ri, d, f);
         }
-        for k in 0..n {
+        for k in 0..if ext.is_active() { n } else { 0 } {
             let f = ext.force(
                 a.id[k],
                 [a.x[k], a.y[k], a.z[k]],
