@@ -192,8 +192,9 @@ impl CellGrid {
     /// The half-shell neighbours of cell (cx, cy, cz) other than the cell itself and
     /// its (+1, 0, 0) neighbour, as *runs* of cells consecutive in memory (a row of the
     /// stencil along x is one run unless it wraps): (first cell, number of cells,
-    /// position shift of the image, x-velocity shift of the image). Returns how many
-    /// runs were written.
+    /// position shift s of the image, velocity shift of the image — γ̇L_y x̂ across the
+    /// Lees–Edwards y face plus G·s, [`Boundary::image_velocity_shift`]). Returns how
+    /// many runs were written.
     #[inline]
     fn half_shell(
         &self,
@@ -214,7 +215,7 @@ impl CellGrid {
                        jy: usize,
                        jz: usize,
                        shift: [f64; 3],
-                       vs: f64| {
+                       my: f64| {
             let mut t = 0;
             while t < count {
                 let Some((jx, mx)) = wrap(x_lo + t, nx, open[0]) else {
@@ -226,11 +227,12 @@ impl CellGrid {
                 while t + len < count && jx + (len as usize) < nx {
                     len += 1;
                 }
+                let shift = [shift[0] + mx * lx, shift[1], shift[2]];
                 out[*k] = Run {
                     cell: jx + nx * (jy + ny * jz),
                     cells: len as usize,
-                    shift: [shift[0] + mx * lx, shift[1], shift[2]],
-                    vshift: vs,
+                    shift,
+                    vshift: b.image_velocity_shift(shift, my),
                 };
                 *k += 1;
                 t += len;
@@ -252,7 +254,6 @@ impl CellGrid {
             } else {
                 (cx as isize - 1, 3, 0.0)
             };
-            let vshift = my * b.image_velocity();
             for dz in -1..=1isize {
                 let Some((jz, mz)) = wrap(cz as isize + dz, nz, open[2]) else {
                     continue;
@@ -264,7 +265,7 @@ impl CellGrid {
                     jy,
                     jz,
                     [my * x_shift, my * ly, mz * lz],
-                    vshift,
+                    my,
                 );
             }
         }
@@ -298,7 +299,7 @@ impl CellGrid {
         let mut nb = [Run::default(); MAX_RUNS];
         // Image shifts by tag: 0 the cell itself (and its +x neighbour when it does not
         // wrap), 1 the wrapped +x neighbour, 2.. the runs.
-        let mut shifts = [([0.0f64; 3], 0.0f64); MAX_RUNS + 2];
+        let mut shifts = [([0.0f64; 3], [0.0f64; 3]); MAX_RUNS + 2];
         let mut buf = [0u32; HIT_BUFFER];
         let mut total = [0.0f64; 6];
         let cs = &*a.cell_start;
@@ -332,7 +333,8 @@ impl CellGrid {
                     } else if open_x {
                         (c1, None)
                     } else {
-                        shifts[1] = ([lx, 0.0, 0.0], 0.0);
+                        let s = [lx, 0.0, 0.0];
+                        shifts[1] = (s, b.image_velocity_shift(s, 0.0));
                         let c2 = nx * (cy + ny * cz);
                         (c1, Some((cs[c2] as usize, cs[c2 + 1] as usize)))
                     };
@@ -416,7 +418,7 @@ struct Run {
     cell: usize,
     cells: usize,
     shift: [f64; 3],
-    vshift: f64,
+    vshift: [f64; 3],
 }
 
 /// At most 3 rows × 2 runs (a row split by wrapping) + 2 runs for (·, 0, +1).
@@ -462,7 +464,7 @@ fn collect<K: PairKernel, V: VirialSink>(
     j0: usize,
     j1: usize,
     tag: usize,
-    shifts: &[([f64; 3], f64); MAX_RUNS + 2],
+    shifts: &[([f64; 3], [f64; 3]); MAX_RUNS + 2],
     rc2: f64,
     buf: &mut [u32; HIT_BUFFER],
     mut cnt: usize,
@@ -497,7 +499,7 @@ fn hits<K: PairKernel, V: VirialSink>(
     p: &mut PairView<'_>,
     bead: &mut Bead,
     buf: &[u32],
-    shifts: &[([f64; 3], f64); MAX_RUNS + 2],
+    shifts: &[([f64; 3], [f64; 3]); MAX_RUNS + 2],
     kernel: &K,
     virial: &mut V,
 ) {
@@ -516,7 +518,11 @@ fn hits<K: PairKernel, V: VirialSink>(
             // Coincident beads: no direction, no force.
             continue;
         }
-        let dv = [vi[0] - vs - p.wx[j], vi[1] - p.wy[j], vi[2] - p.wz[j]];
+        let dv = [
+            vi[0] - vs[0] - p.wx[j],
+            vi[1] - vs[1] - p.wy[j],
+            vi[2] - vs[2] - p.wz[j],
+        ];
         let s = kernel.scale(r2, d, dv, bead.id, p.id[j]);
         let f = [s * d[0], s * d[1], s * d[2]];
         bead.f[0] += f[0];
