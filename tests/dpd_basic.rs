@@ -244,3 +244,27 @@ fn bad_input_gives_typed_errors() {
         Err(Error::BondOverstretched { .. })
     ));
 }
+
+/// Construction of large boxes must not overflow the stack: a 24 000-bead melt (the
+/// benchmark system, 2.9 MB of state) is built and stepped on a thread with a 256 KiB
+/// stack.
+#[test]
+fn large_box_on_a_small_stack() {
+    let h = std::thread::Builder::new()
+        .stack_size(256 * 1024)
+        .spawn(|| {
+            let b = Boundary::new([20.0; 3], BoundaryKind::Periodic).unwrap();
+            let mut bx = build_melt(
+                HeapStorage::new(24_000),
+                DpdParams::STANDARD,
+                FeneParams::DEFAULT,
+                b,
+                &MeltSpec::new(16, 1),
+            )
+            .unwrap();
+            bx.run(2).unwrap();
+            bx.len()
+        })
+        .unwrap();
+    assert_eq!(h.join().unwrap(), 24_000);
+}

@@ -3,10 +3,12 @@
 //! A box never allocates: it works in a [`Storage`] — two flat buffers, one of `f64` and
 //! one of `u32` — that the caller provides, sized by [`reals_for`] and [`ints_for`]:
 //!
-//! - [`InlineStorage<CAP>`]: plain arrays, `const`-constructible, for a `static` or a
-//!   `Box` (never build a large one on the stack);
+//! - [`InlineStorage<CAP>`]: plain arrays, `const`-constructible, for a `static` (no_std
+//!   programs) or small boxes — it is `CAP × 120` bytes, so do not build a large one on
+//!   the stack;
 //! - [`SliceStorage`]: two borrowed slices (caller-provided memory, e.g. from C);
-//! - `HeapStorage` (feature `std`): two `Vec`s of the right size.
+//! - `HeapStorage` (feature `std`): two `Vec`s of the right size, allocated directly
+//!   on the heap — the way to build large boxes (the box itself is a few hundred bytes).
 //!
 //! Layout, each block `cap` long (bead *slots* are in cell order and are re-sorted every
 //! step; bead *ids* are stable): reals `x y z | vx vy vz | ṽx ṽy ṽz | fx fy fz` (position,
@@ -51,8 +53,9 @@ pub trait Storage {
     }
 }
 
-/// Inline storage for `CAP` beads (plain arrays). Place it in a `static` or a `Box`;
-/// `InlineStorage::new()` is `const`.
+/// Inline storage for `CAP` beads (plain arrays, `CAP × 120` bytes). Place it in a
+/// `static` (`InlineStorage::new()` is `const`); for large boxes under `std` prefer
+/// `HeapStorage`, which never passes through the stack.
 pub struct InlineStorage<const CAP: usize> {
     reals: [[f64; CAP]; REALS_PER_BEAD],
     ints: [[u32; CAP]; INTS_PER_BEAD],
