@@ -268,3 +268,45 @@ fn large_box_on_a_small_stack() {
         .unwrap();
     assert_eq!(h.join().unwrap(), 24_000);
 }
+
+/// The region stress over the whole box, with the affine field of the Lees–Edwards
+/// shear (L_xy = γ̇, c = box centre), is the whole-box IK stress (the same definition,
+/// DESIGN §3, accumulated two ways); a half-box region of a homogeneous fluid gives about
+/// the same pressure.
+#[test]
+fn region_stress_matches_box_stress() {
+    use lhmm::dpd::stress::irving_kirkwood_stress_in_region;
+    use lhmm::dpd::{NoExternal, Region, RegionVirial};
+    use lhmm::tensor::{mat3_from_rows, Vec3};
+    let rate = 0.4;
+    let mut bx = fluid(6.0, BoundaryKind::LeesEdwards { shear_rate: rate }, 21);
+    let whole = Region {
+        lo: [0.0; 3],
+        hi: [6.0; 3],
+    };
+    let l = mat3_from_rows([[0.0, rate, 0.0], [0.0; 3], [0.0; 3]]);
+    let c = Vec3::new(3.0, 3.0, 3.0);
+    let (mut p_half, mut p_box) = (0.0, 0.0);
+    for _ in 0..200 {
+        let mut rv = RegionVirial::new(whole);
+        bx.step_with(&mut NoExternal, &mut rv).unwrap();
+        let s_region = irving_kirkwood_stress_in_region(&bx, &rv, &l, c);
+        let s_box = bx.stress();
+        for (a, b) in s_region.to_array().iter().zip(s_box.to_array()) {
+            assert!(
+                (a - b).abs() < 1e-9 * (1.0 + b.abs()),
+                "{s_region:?} vs {s_box:?}"
+            );
+        }
+        let mut half = RegionVirial::new(Region {
+            lo: [0.0; 3],
+            hi: [6.0, 3.0, 6.0],
+        });
+        bx.step_with(&mut NoExternal, &mut half).unwrap();
+        let s = irving_kirkwood_stress_in_region(&bx, &half, &l, c);
+        p_half -= (s.xx + s.yy + s.zz) / 3.0;
+        p_box += lhmm::dpd::pressure(&bx);
+    }
+    // Same fluid, half the volume: pressures agree to the statistical error (~0.5 %).
+    assert!((p_half / p_box - 1.0).abs() < 0.02, "{p_half} vs {p_box}");
+}

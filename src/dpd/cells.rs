@@ -17,10 +17,11 @@ use crate::tensor::SymMat3;
 
 /// Where virial contributions r_ij ⊗ F_ij go (total, per region, or nowhere).
 pub trait VirialSink {
-    /// One pair: i at `ri`, separation d = r_i − r_j (minimum image), force `f` on i.
-    fn pair(&mut self, ri: [f64; 3], d: [f64; 3], f: [f64; 3]);
+    /// One pair: i at `ri` and j at `rj` (their positions in the box), separation
+    /// d = r_i − r_j (minimum image), force `f` on i from j.
+    fn pair(&mut self, ri: [f64; 3], rj: [f64; 3], d: [f64; 3], f: [f64; 3]);
     /// One bond, same convention.
-    fn bond(&mut self, ri: [f64; 3], d: [f64; 3], f: [f64; 3]);
+    fn bond(&mut self, ri: [f64; 3], rj: [f64; 3], d: [f64; 3], f: [f64; 3]);
 }
 
 /// A sink that discards everything.
@@ -29,32 +30,32 @@ pub struct NoVirial;
 
 impl VirialSink for NoVirial {
     #[inline(always)]
-    fn pair(&mut self, _: [f64; 3], _: [f64; 3], _: [f64; 3]) {}
+    fn pair(&mut self, _: [f64; 3], _: [f64; 3], _: [f64; 3], _: [f64; 3]) {}
     #[inline(always)]
-    fn bond(&mut self, _: [f64; 3], _: [f64; 3], _: [f64; 3]) {}
+    fn bond(&mut self, _: [f64; 3], _: [f64; 3], _: [f64; 3], _: [f64; 3]) {}
 }
 
 impl<A: VirialSink, B: VirialSink> VirialSink for (A, B) {
     #[inline(always)]
-    fn pair(&mut self, ri: [f64; 3], d: [f64; 3], f: [f64; 3]) {
-        self.0.pair(ri, d, f);
-        self.1.pair(ri, d, f);
+    fn pair(&mut self, ri: [f64; 3], rj: [f64; 3], d: [f64; 3], f: [f64; 3]) {
+        self.0.pair(ri, rj, d, f);
+        self.1.pair(ri, rj, d, f);
     }
     #[inline(always)]
-    fn bond(&mut self, ri: [f64; 3], d: [f64; 3], f: [f64; 3]) {
-        self.0.bond(ri, d, f);
-        self.1.bond(ri, d, f);
+    fn bond(&mut self, ri: [f64; 3], rj: [f64; 3], d: [f64; 3], f: [f64; 3]) {
+        self.0.bond(ri, rj, d, f);
+        self.1.bond(ri, rj, d, f);
     }
 }
 
 impl<T: VirialSink + ?Sized> VirialSink for &mut T {
     #[inline(always)]
-    fn pair(&mut self, ri: [f64; 3], d: [f64; 3], f: [f64; 3]) {
-        (**self).pair(ri, d, f)
+    fn pair(&mut self, ri: [f64; 3], rj: [f64; 3], d: [f64; 3], f: [f64; 3]) {
+        (**self).pair(ri, rj, d, f)
     }
     #[inline(always)]
-    fn bond(&mut self, ri: [f64; 3], d: [f64; 3], f: [f64; 3]) {
-        (**self).bond(ri, d, f)
+    fn bond(&mut self, ri: [f64; 3], rj: [f64; 3], d: [f64; 3], f: [f64; 3]) {
+        (**self).bond(ri, rj, d, f)
     }
 }
 
@@ -537,6 +538,6 @@ fn hits<K: PairKernel, V: VirialSink>(
         bead.w[3] += d[1] * f[1];
         bead.w[4] += d[1] * f[2];
         bead.w[5] += d[2] * f[2];
-        virial.pair(ri, d, f);
+        virial.pair(ri, [p.x[j], p.y[j], p.z[j]], d, f);
     }
 }

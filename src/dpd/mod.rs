@@ -13,6 +13,41 @@
 //! The step allocates nothing and returns [`crate::Error`] on failure (a bond reaching
 //! R₀, a non-finite state). Random numbers are keyed on (seed, step, min id, max id),
 //! so a trajectory is a pure function of its inputs and its seed.
+//!
+//! ```
+//! use lhmm::dpd::{build_melt, Boundary, BoundaryKind, DpdParams, FeneParams, HeapStorage, MeltSpec};
+//! // A Lees–Edwards box of N = 8 chains at the standard DPD fluid parameters.
+//! let b = Boundary::new([6.0; 3], BoundaryKind::LeesEdwards { shear_rate: 0.1 })?;
+//! let mut spec = MeltSpec::new(8, 42);
+//! spec.equilibration_steps = 10;
+//! let mut bx = build_melt(HeapStorage::new(648), DpdParams::STANDARD, FeneParams::DEFAULT, b, &spec)?;
+//! bx.run(10)?;
+//! let sigma = bx.stress(); // Irving–Kirkwood, σ_xy/γ̇ = η
+//! let stats = bx.chain_stats(); // ⟨b⟩, ⟨R_ee²⟩, ⟨R_g²⟩
+//! # let _ = (sigma, stats);
+//! # Ok::<(), lhmm::Error>(())
+//! ```
+//!
+//! **Memory.** [`BYTES_PER_BEAD`] = 120 bytes of state per bead (12 `f64` + 6 `u32`
+//! arrays, see [`soa`]); storage is caller-provided ([`InlineStorage`] in a `static`,
+//! [`SliceStorage`] over any buffer, `HeapStorage` under `std`), so large boxes never pass
+//! through the stack and a C host can size the memory with [`soa::reals_for`] /
+//! [`soa::ints_for`].
+//!
+//! **Hooks for boundary treatments** (the ABC of `dpd::abc`): read access to positions,
+//! velocities, forces, ids, slots, bonds and chains ([`DpdBox::positions`],
+//! [`DpdBox::bead`], [`DpdBox::bond_partner`], [`DpdBox::chain_head`]); mutable access
+//! ([`DpdBox::with_beads_mut`], [`DpdBox::invalidate_forces`]); whole-chain moves
+//! ([`DpdBox::translate_chain`]); an extra force per bead each step ([`ExternalForce`]
+//! in [`DpdBox::step_with`]: buffer friction and noise, body forces); open faces
+//! ([`Boundary::set_open`]); the IK stress of a region relative to an affine field
+//! v₀ = L·(r − c) ([`RegionVirial`], [`stress::irving_kirkwood_stress_in_region`]).
+//!
+//! **Speed.** Beads are re-sorted into cell order every step (a counting sort), the pair
+//! loop visits a half-shell stencil whose rows are contiguous runs of cells, compacts the
+//! candidates within the cut-off without branching, and evaluates each pair once
+//! (Newton's third law); the pair noise is one keyed 64-bit hash per pair. See
+//! `benches/dpd_step.rs` and `benches/peers/run.sh` for the comparison with LAMMPS.
 
 pub mod boundary;
 pub mod cells;

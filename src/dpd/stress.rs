@@ -47,7 +47,7 @@ pub struct TotalVirial {
 
 impl VirialSink for TotalVirial {
     #[inline(always)]
-    fn pair(&mut self, _ri: [f64; 3], d: [f64; 3], f: [f64; 3]) {
+    fn pair(&mut self, _ri: [f64; 3], _rj: [f64; 3], d: [f64; 3], f: [f64; 3]) {
         let p = &mut self.pair;
         p.xx += d[0] * f[0];
         p.xy += d[0] * f[1];
@@ -57,7 +57,7 @@ impl VirialSink for TotalVirial {
         p.zz += d[2] * f[2];
     }
     #[inline(always)]
-    fn bond(&mut self, _ri: [f64; 3], d: [f64; 3], f: [f64; 3]) {
+    fn bond(&mut self, _ri: [f64; 3], _rj: [f64; 3], d: [f64; 3], f: [f64; 3]) {
         add(&mut self.bond, outer(d, f), 1.0);
     }
 }
@@ -85,8 +85,8 @@ impl Region {
     }
 }
 
-/// The virial of a region: each pair or bond counts half for each of its two beads that
-/// lies in the region (the usual two-point approximation of the IK line integral, exact
+/// The virial of a region: each pair or bond counts half for each of its two beads whose
+/// position in the box lies in the region (the usual two-point approximation of the IK line integral, exact
 /// for a region large compared with r_c up to surface terms). Pass it to
 /// [`DpdBox::step_with`].
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -110,23 +110,22 @@ impl RegionVirial {
     }
 
     #[inline(always)]
-    fn weight(&self, ri: [f64; 3], d: [f64; 3]) -> f64 {
-        let rj = [ri[0] - d[0], ri[1] - d[1], ri[2] - d[2]];
+    fn weight(&self, ri: [f64; 3], rj: [f64; 3]) -> f64 {
         0.5 * (self.region.contains(ri) as u8 as f64 + self.region.contains(rj) as u8 as f64)
     }
 }
 
 impl VirialSink for RegionVirial {
     #[inline(always)]
-    fn pair(&mut self, ri: [f64; 3], d: [f64; 3], f: [f64; 3]) {
-        let w = self.weight(ri, d);
+    fn pair(&mut self, ri: [f64; 3], rj: [f64; 3], d: [f64; 3], f: [f64; 3]) {
+        let w = self.weight(ri, rj);
         if w > 0.0 {
             add(&mut self.pair, outer(d, f), w);
         }
     }
     #[inline(always)]
-    fn bond(&mut self, ri: [f64; 3], d: [f64; 3], f: [f64; 3]) {
-        let w = self.weight(ri, d);
+    fn bond(&mut self, ri: [f64; 3], rj: [f64; 3], d: [f64; 3], f: [f64; 3]) {
+        let w = self.weight(ri, rj);
         if w > 0.0 {
             add(&mut self.bond, outer(d, f), w);
         }

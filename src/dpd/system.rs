@@ -595,8 +595,9 @@ impl<S: Storage> DpdBox<S> {
             a.fx[j] -= f[0];
             a.fy[j] -= f[1];
             a.fz[j] -= f[2];
-            total.bond(ri, d, f);
-            virial.bond(ri, d, f);
+            let rj = [a.x[j], a.y[j], a.z[j]];
+            total.bond(ri, rj, d, f);
+            virial.bond(ri, rj, d, f);
         }
         for k in 0..if ext.is_active() { n } else { 0 } {
             let f = ext.force(
