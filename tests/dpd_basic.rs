@@ -310,3 +310,24 @@ fn region_stress_matches_box_stress() {
     // Same fluid, half the volume: pressures agree to the statistical error (~0.5 %).
     assert!((p_half / p_box - 1.0).abs() < 0.02, "{p_half} vs {p_box}");
 }
+
+/// A clone continues bitwise identically (determinism); a re-seeded clone diverges.
+#[test]
+fn clone_and_reseed() {
+    let mut a = fluid(4.0, BoundaryKind::Periodic, 8);
+    a.run(5).unwrap();
+    let mut b = a.clone();
+    let mut c = a.clone();
+    c.set_seed(a.seed() + 1);
+    for bx in [&mut a, &mut b, &mut c] {
+        bx.run(30).unwrap();
+    }
+    let bits = |bx: &DpdBox<HeapStorage>| -> Vec<u64> {
+        (0..bx.len() as u32)
+            .flat_map(|id| bx.bead(id).unwrap().1)
+            .map(f64::to_bits)
+            .collect()
+    };
+    assert_eq!(bits(&a), bits(&b));
+    assert_ne!(bits(&a), bits(&c));
+}

@@ -60,6 +60,10 @@ impl ExternalForce for NoExternal {
 /// bx.step()?;
 /// # Ok::<(), lhmm::Error>(())
 /// ```
+///
+/// A box with clonable storage (e.g. `HeapStorage`) clones into an identical box that
+/// continues bitwise identically; [`Self::set_seed`] then makes it an independent replica.
+#[derive(Clone)]
 pub struct DpdBox<S: Storage> {
     storage: S,
     cap: usize,
@@ -194,6 +198,12 @@ impl<S: Storage> DpdBox<S> {
     #[inline]
     pub fn seed(&self) -> u64 {
         self.seed
+    }
+
+    /// Re-keys the pair noise of the following steps on `seed` (e.g. for independent
+    /// replicas of one equilibrated box).
+    pub fn set_seed(&mut self, seed: u64) {
+        self.seed = seed;
     }
 
     /// Steps taken.
