@@ -427,7 +427,8 @@ const MAX_RUNS: usize = 8;
 
 /// Capacity of the per-bead hit buffer (flushed when full).
 const HIT_BUFFER: usize = 256;
-/// Hit buffer entries: slot j in the low bits, stencil entry in the top 5 bits.
+/// Hit buffer entries: slot j in the low bits, stencil entry in the top 5 bits (so at
+/// most 2²⁷ − 1 slots, `system::MAX_BEADS`).
 const TAG_SHIFT: u32 = 27;
 const SLOT_MASK: u32 = (1 << TAG_SHIFT) - 1;
 

@@ -70,4 +70,4 @@ pub use soa::{InlineStorage, SliceStorage, Storage, BYTES_PER_BEAD};
 pub use stress::{
     irving_kirkwood_stress, pressure, temperature, Region, RegionVirial, TotalVirial,
 };
-pub use system::{DpdBox, ExternalForce, NoExternal};
+pub use system::{DpdBox, ExternalForce, NoExternal, MAX_BEADS};

@@ -30,6 +30,10 @@ impl<F: FnMut(u32, [f64; 3], [f64; 3]) -> [f64; 3]> ExternalForce for F {
     }
 }
 
+/// The largest bead capacity of a box, 2²⁷ − 1 (the pair loop tags slots with 27 bits);
+/// larger storages are used up to this many beads.
+pub const MAX_BEADS: usize = (1 << 27) - 1;
+
 /// No external force.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct NoExternal;
@@ -82,9 +86,9 @@ pub struct DpdBox<S: Storage> {
 }
 
 impl<S: Storage> DpdBox<S> {
-    /// An empty box working in `storage` (capacity = what the storage holds, ≥ 28 so that
-    /// 3×3×3 cells fit). Errors on invalid parameters, an edge below 3 r_c, or too little
-    /// storage for the cells.
+    /// An empty box working in `storage` (capacity = what the storage holds, at most
+    /// [`MAX_BEADS`], and ≥ 28 so that 3×3×3 cells fit). Errors on invalid parameters, an
+    /// edge below 3 r_c, or too little storage for the cells.
     pub fn new(
         storage: S,
         params: DpdParams,
@@ -94,7 +98,7 @@ impl<S: Storage> DpdBox<S> {
     ) -> Result<Self, Error> {
         params.validate()?;
         fene.validate()?;
-        let cap = storage.capacity().min(u32::MAX as usize - 1);
+        let cap = storage.capacity().min(MAX_BEADS);
         if cap < 28 {
             return Err(Error::Capacity {
                 what: "bead storage (at least 28 beads)",
