@@ -85,9 +85,22 @@ fn lees_edwards_viscosity(rate: f64, steps: usize) -> (f64, f64) {
     let sxy_fit: f64 = ys.iter().zip(&vs).map(|(y, v)| (y - ym) * (v - vm)).sum();
     let sxx: f64 = ys.iter().map(|y| (y - ym).powi(2)).sum();
     let slope = sxy_fit / sxx;
-    eprintln!("Lees–Edwards γ̇ = {rate}: profile slope {slope:.5} (γ̇ = {rate})");
-    // Reference: the imposed shear rate (Lees & Edwards 1972): linear profile, slope γ̇.
+    let max_residual = ys
+        .iter()
+        .zip(&vs)
+        .map(|(y, v)| (v - (vm + slope * (y - ym))).abs())
+        .fold(0.0, f64::max);
+    eprintln!(
+        "Lees–Edwards γ̇ = {rate}: profile slope {slope:.5}, largest bin residual {max_residual:.4} (velocity range {:.1})",
+        rate * l
+    );
+    // Reference: the imposed shear rate (Lees & Edwards 1972): a linear profile of slope
+    // γ̇ — slope within 2 %, and no bin off the line by more than 2 % of γ̇ L_y.
     assert!((slope / rate - 1.0).abs() < 0.02, "slope {slope} vs {rate}");
+    assert!(
+        max_residual < 0.02 * rate * l,
+        "profile not linear: {max_residual}"
+    );
     let (s, se) = block_mean(&sxy, 20);
     (s / rate, se / rate)
 }
