@@ -823,24 +823,24 @@ impl CoreVirial {
         acc.zz += w * d[2] * f[2];
     }
 
+    /// Half of the pair to each end inside the core (positions in the box).
     #[inline(always)]
-    fn weight(&self, ri: [f64; 3], d: [f64; 3]) -> f64 {
-        let rj = [ri[0] - d[0], ri[1] - d[1], ri[2] - d[2]];
+    fn weight(&self, ri: [f64; 3], rj: [f64; 3]) -> f64 {
         0.5 * (self.geometry.in_core(ri) as u8 as f64 + self.geometry.in_core(rj) as u8 as f64)
     }
 }
 
 impl VirialSink for CoreVirial {
     #[inline(always)]
-    fn pair(&mut self, ri: [f64; 3], d: [f64; 3], f: [f64; 3]) {
-        let w = self.weight(ri, d);
+    fn pair(&mut self, ri: [f64; 3], rj: [f64; 3], d: [f64; 3], f: [f64; 3]) {
+        let w = self.weight(ri, rj);
         if w > 0.0 {
             Self::add(&mut self.pair, w, d, f);
         }
     }
     #[inline(always)]
-    fn bond(&mut self, ri: [f64; 3], d: [f64; 3], f: [f64; 3]) {
-        let w = self.weight(ri, d);
+    fn bond(&mut self, ri: [f64; 3], rj: [f64; 3], d: [f64; 3], f: [f64; 3]) {
+        let w = self.weight(ri, rj);
         if w > 0.0 {
             Self::add(&mut self.bond, w, d, f);
         }
