@@ -26,6 +26,7 @@ const BLOCKS: usize = 16;
 const BLOCK_STEPS: u64 = 500;
 const WARM_STEPS: u64 = 500;
 const SHEAR_RATE: f64 = 1.0;
+const UNIAXIAL_BLOCKS: usize = 16;
 
 fn fluid(lengths: [f64; 3], kind: BoundaryKind, seed: u64) -> DpdBox<HeapStorage> {
     let p = DpdParams::STANDARD;
@@ -54,7 +55,7 @@ fn lees_edwards_viscosity() -> (f64, f64) {
             BoundaryKind::LeesEdwards {
                 shear_rate: SHEAR_RATE,
             },
-            5,
+            seed(5),
         );
         b.run(WARM_STEPS).unwrap();
         let blocks: Vec<f64> = (0..BLOCKS)
@@ -73,25 +74,43 @@ fn lees_edwards_viscosity() -> (f64, f64) {
     })
 }
 
-/// Block averages of an ABC run under `l`: per block the core stress and the measured
-/// gradient; and the box.
+/// Offset added to every seed (environment variable `ABC_SEED_OFFSET`, default 0): the
+/// tests use fixed seeds; a run by hand with other offsets checks that their outcome
+/// does not depend on the trajectory.
+fn seed(s: u64) -> u64 {
+    s + std::env::var("ABC_SEED_OFFSET")
+        .ok()
+        .and_then(|v| v.parse::<u64>().ok())
+        .unwrap_or(0)
+}
+
+/// Block averages of an ABC run under `l` (`general`: the general scheme even for
+/// simple shear, [`AbcBox::set_gradient_general`]): per block the core stress and the
+/// measured gradient; the core temperature; and the box.
 fn abc_run(
     lengths: [f64; 3],
     l: [[f64; 3]; 3],
     seed: u64,
     blocks: usize,
-) -> (Vec<(SymMat3, Mat3)>, AbcBox<HeapStorage>) {
+    general: bool,
+) -> (Vec<(SymMat3, Mat3)>, f64, AbcBox<HeapStorage>) {
     let dpd = fluid(lengths, BoundaryKind::Periodic, seed);
     let mut abc = AbcBox::new(dpd, AbcParams::DEFAULT).unwrap();
-    abc.set_gradient(&mat3_from_rows(l)).unwrap();
+    if general {
+        abc.set_gradient_general(&mat3_from_rows(l)).unwrap();
+    } else {
+        abc.set_gradient(&mat3_from_rows(l)).unwrap();
+    }
     abc.run(WARM_STEPS, &mut AbcAverages::default()).unwrap();
     let mut out = Vec::new();
+    let mut all = AbcAverages::default();
     for _ in 0..blocks {
         let mut a = AbcAverages::default();
         abc.run(BLOCK_STEPS, &mut a).unwrap();
         out.push((a.stress(), a.measured_gradient().unwrap()));
+        all.merge(&a);
     }
-    (out, abc)
+    (out, all.temperature(), abc)
 }
 
 fn rows(m: &Mat3) -> [[f64; 3]; 3] {
@@ -115,16 +134,21 @@ fn fmt_rows(g: &[[f64; 3]; 3]) -> String {
     format!("{:?}", g.map(|r| r.map(|x| (x * 1e4).round() / 1e4)))
 }
 
+/// Core viscosities η = σ_xy / G_xy per block.
+fn shear_etas(blocks: &[(SymMat3, Mat3)]) -> Vec<f64> {
+    blocks.iter().map(|(s, g)| s.xy / rows(g)[0][1]).collect()
+}
+
 #[test]
-fn simple_shear_viscosity_matches_lees_edwards_and_is_objective() {
+fn simple_shear_viscosity_matches_lees_edwards() {
+    // Reference: the Lees–Edwards viscosity of the same fluid (an independent method).
     let l = [[0.0, SHEAR_RATE, 0.0], [0.0; 3], [0.0; 3]];
     let lengths = [14.0, 14.0, 3.0];
-    let (blocks, abc) = abc_run(lengths, l, 21, BLOCKS);
-    let etas: Vec<f64> = blocks.iter().map(|(s, g)| s.xy / rows(g)[0][1]).collect();
-    let (eta, se) = mean_se(&etas);
+    let (blocks, kbt, abc) = abc_run(lengths, l, seed(21), BLOCKS, false);
+    let (eta, se) = mean_se(&shear_etas(&blocks));
     let (eta_le, se_le) = lees_edwards_viscosity();
     let g = mean_gradient(&blocks);
-    println!("ABC simple shear: eta = {eta:.4} +- {se:.4} (Lees-Edwards {eta_le:.4} +- {se_le:.4}), ratio {:.4}", eta / eta_le);
+    println!("ABC simple shear (Lees-Edwards images): eta = {eta:.4} +- {se:.4} (Lees-Edwards {eta_le:.4} +- {se_le:.4}), ratio {:.4}, core kT {kbt:.3}", eta / eta_le);
     println!(
         "  imposed L = {}\n  measured G = {}",
         fmt_rows(&l),
@@ -143,15 +167,37 @@ fn simple_shear_viscosity_matches_lees_edwards_and_is_objective() {
     let rho = n_core / core.volume();
     println!("  core density {rho:.3}");
     assert!((rho / 3.0 - 1.0).abs() < 0.03);
+}
 
-    // Objectivity: L' = Q L Qᵀ, Q = rotation by 30° about z — a mixed flow with
-    // L'_xx = −L'_yy ≠ 0, imposed through the general (re-insertion) scheme.
+#[test]
+fn general_scheme_matches_lees_edwards_and_is_objective() {
+    // The general scheme (periodic images with the velocity shift, re-insertion) for
+    // simple shear L and for the rotated gradient L' = Q L Qᵀ, Q = rotation by 30° about
+    // z — a mixed flow with L'_xx = −L'_yy ≠ 0, so chains are re-inserted. Objectivity
+    // is a property of one scheme: σ' is compared with Q σ Qᵀ of the same scheme.
+    let l = [[0.0, SHEAR_RATE, 0.0], [0.0; 3], [0.0; 3]];
+    let lengths = [14.0, 14.0, 3.0];
+    let (blocks, kbt, _) = abc_run(lengths, l, seed(23), BLOCKS, true);
+    let (eta, se) = mean_se(&shear_etas(&blocks));
+    let (eta_le, se_le) = lees_edwards_viscosity();
+    let g = mean_gradient(&blocks);
+    println!("ABC simple shear (general scheme): eta = {eta:.4} +- {se:.4} (Lees-Edwards {eta_le:.4} +- {se_le:.4}), ratio {:.4}, core kT {kbt:.3}", eta / eta_le);
+    println!(
+        "  imposed L = {}\n  measured G = {}",
+        fmt_rows(&l),
+        fmt_rows(&g)
+    );
+    assert!(
+        (eta / eta_le - 1.0).abs() < 0.05,
+        "general-scheme eta {eta} vs LE {eta_le}"
+    );
+
     let q = Mat3::from_rotation_z(30f64.to_radians());
     let lq = rows(&(q * mat3_from_rows(l) * q.transpose()));
-    let (rblocks, rabc) = abc_run(lengths, lq, 22, BLOCKS);
+    let (rblocks, rkbt, rabc) = abc_run(lengths, lq, seed(22), BLOCKS, false);
     let gq = mean_gradient(&rblocks);
     println!(
-        "ABC rotated shear: imposed QLQ^T = {}\n  measured G = {}; chains re-inserted {}",
+        "ABC rotated shear: imposed QLQ^T = {}\n  measured G = {}; chains re-inserted {}, core kT {rkbt:.3}",
         fmt_rows(&lq),
         fmt_rows(&gq),
         rabc.reinsertions()
@@ -179,7 +225,7 @@ fn simple_shear_viscosity_matches_lees_edwards_and_is_objective() {
         let (ma, sa) = mean_se(&a.iter().map(|v| v[c]).collect::<Vec<_>>());
         let (mb, sb) = mean_se(&b.iter().map(|v| v[c]).collect::<Vec<_>>());
         let se = (sa * sa + sb * sb).sqrt();
-        println!("  component {c}: sigma' {ma:.4} +- {sa:.4}, predicted from Q sigma Q^T {mb:.4} +- {sb:.4}");
+        println!("  component {c}: sigma' {ma:.4} +- {sa:.4}, predicted from Q sigma Q^T {mb:.4} +- {sb:.4} ({:.1} se)", (ma - mb) / se);
         assert!(
             (ma - mb).abs() < 4.0 * se,
             "objectivity component {c}: {ma} vs {mb}"
@@ -187,13 +233,49 @@ fn simple_shear_viscosity_matches_lees_edwards_and_is_objective() {
     }
 }
 
+/// The Groot–Warren (1997) equation of state p = ρk_BT + αaρ², α = 0.101, gives the
+/// compressibility dp/dρ = k_BT + 2αaρ of the standard fluid (an approximation, used
+/// only for the small inertial correction of the density profile below).
+const DP_DRHO: f64 = 1.0 + 2.0 * 0.101 * 25.0 * 3.0;
+
 #[test]
 fn planar_extension_gives_four_eta_epsilon_dot() {
     // ε̇R ≈ 0.9 for the core half-width R = 3.5: the inertial (Bernoulli) pressure
     // difference across the core stays at a few per cent of the pressure.
     let ed = 0.25;
     let l = [[ed, 0.0, 0.0], [0.0, -ed, 0.0], [0.0; 3]];
-    let (blocks, abc) = abc_run([12.0, 12.0, 3.0], l, 31, BLOCKS);
+    let lengths = [12.0, 12.0, 3.0];
+    let dpd = fluid(lengths, BoundaryKind::Periodic, seed(31));
+    let mut abc = AbcBox::new(dpd, AbcParams::DEFAULT).unwrap();
+    abc.set_gradient(&mat3_from_rows(l)).unwrap();
+    abc.run(WARM_STEPS, &mut AbcAverages::default()).unwrap();
+    // Per block: stress, gradient, and the core density over 4 × 4 bins (x, y),
+    // sampled every 20 steps.
+    let core = abc.core();
+    let (w0, w1) = (
+        (core.hi[0] - core.lo[0]) / 4.0,
+        (core.hi[1] - core.lo[1]) / 4.0,
+    );
+    const CHUNK: u64 = 20;
+    let mut blocks = Vec::new();
+    let mut rho_blocks = Vec::new();
+    for _ in 0..BLOCKS {
+        let mut a = AbcAverages::default();
+        let mut bins = [0.0f64; 16];
+        for _ in 0..BLOCK_STEPS / CHUNK {
+            abc.run(CHUNK, &mut a).unwrap();
+            let [x, y, _] = abc.dpd().positions();
+            for k in 0..x.len() {
+                let (i, j) = ((x[k] - core.lo[0]) / w0, (y[k] - core.lo[1]) / w1);
+                if (0.0..4.0).contains(&i) && (0.0..4.0).contains(&j) {
+                    bins[i as usize * 4 + j as usize] += 1.0;
+                }
+            }
+        }
+        let snaps = (BLOCK_STEPS / CHUNK) as f64;
+        rho_blocks.push(bins.map(|b| b / (snaps * w0 * w1 * lengths[2])));
+        blocks.push((a.stress(), a.measured_gradient().unwrap()));
+    }
     let vals: Vec<f64> = blocks
         .iter()
         .map(|(s, g)| {
@@ -212,43 +294,57 @@ fn planar_extension_gives_four_eta_epsilon_dot() {
         abc.reinsertions()
     );
     assert!((eta_ext / eta_le - 1.0).abs() < 0.10);
-    // Mass: bead count constant; core density uniform within a few per cent (4 × 4 bins).
+    // Mass: bead count constant.
     assert_eq!(abc.dpd().len(), (3.0 * 12.0 * 12.0 * 3.0) as usize);
-    let core = abc.core();
-    let mut bins = [0.0f64; 16];
-    let (w0, w1) = (
-        (core.hi[0] - core.lo[0]) / 4.0,
-        (core.hi[1] - core.lo[1]) / 4.0,
-    );
-    let mut abc = abc;
-    for _ in 0..50 {
-        abc.run(20, &mut AbcAverages::default()).unwrap();
-        let [x, y, _] = abc.dpd().positions();
-        for k in 0..x.len() {
-            let (i, j) = ((x[k] - core.lo[0]) / w0, (y[k] - core.lo[1]) / w1);
-            if (0.0..4.0).contains(&i) && (0.0..4.0).contains(&j) {
-                bins[i as usize * 4 + j as usize] += 1.0;
-            }
-        }
+    // Core density: uniform within a few per cent (3 %) in every bin; and its variation
+    // is the inertial one — the flow is irrotational, so p + ρ|v|²/2 is uniform
+    // (Bernoulli), δρ = −ρ (G_xx² x² + G_yy² y²) / (2 dp/dρ), ≈ 2 % from the centre
+    // bins to the corner ones — within 4 standard errors in every bin.
+    let stats: Vec<(f64, f64)> = (0..16)
+        .map(|k| mean_se(&rho_blocks.iter().map(|b| b[k]).collect::<Vec<_>>()))
+        .collect();
+    let mean = stats.iter().map(|s| s.0).sum::<f64>() / 16.0;
+    let c = abc.geometry().centre();
+    let x2 = |i: usize, lo: f64, w: f64, c: f64| {
+        let xc = lo + (i as f64 + 0.5) * w - c;
+        xc * xc + w * w / 12.0
+    };
+    let shape: Vec<f64> = (0..16)
+        .map(|k| {
+            let (i, j) = (k / 4, k % 4);
+            -mean
+                * (g[0][0] * g[0][0] * x2(i, core.lo[0], w0, c[0])
+                    + g[1][1] * g[1][1] * x2(j, core.lo[1], w1, c[1]))
+                / (2.0 * DP_DRHO)
+        })
+        .collect();
+    let shape_mean = shape.iter().sum::<f64>() / 16.0;
+    println!("  core density over 4x4 bins (mean {mean:.4}); per bin: measured +- se, Bernoulli prediction:");
+    let mut worst: f64 = 0.0;
+    let mut worst_z: f64 = 0.0;
+    for i in 0..4 {
+        let row: Vec<String> = (0..4)
+            .map(|j| {
+                let k = 4 * i + j;
+                let pred = mean + shape[k] - shape_mean;
+                worst = worst.max((stats[k].0 / mean - 1.0).abs());
+                worst_z = worst_z.max((stats[k].0 - pred).abs() / stats[k].1);
+                format!("{:.3}+-{:.3} ({:.3})", stats[k].0, stats[k].1, pred)
+            })
+            .collect();
+        println!("    {}", row.join("  "));
     }
-    let rho: Vec<f64> = bins.iter().map(|b| b / (50.0 * w0 * w1 * 3.0)).collect();
-    let (lo, hi) = rho
-        .iter()
-        .fold((f64::MAX, f64::MIN), |(a, b), &r| (a.min(r), b.max(r)));
-    let mean = rho.iter().sum::<f64>() / 16.0;
-    println!("  core density over 4x4 bins: mean {mean:.3}, min {lo:.3}, max {hi:.3}");
+    println!("  largest deviation from uniform {:.2} %, from Bernoulli {worst_z:.1} se", 100.0 * worst);
     assert!((mean / 3.0 - 1.0).abs() < 0.05, "core density {mean}");
-    assert!(
-        (hi - lo) / mean < 0.05,
-        "core density not uniform: {lo}..{hi}"
-    );
+    assert!(worst < 0.03, "core density not uniform: {worst}");
+    assert!(worst_z < 4.0, "core density profile off Bernoulli by {worst_z} se");
 }
 
 #[test]
 fn pure_rotation_gives_no_deviatoric_stress() {
     let w = 0.3;
     let l = [[0.0, -w, 0.0], [w, 0.0, 0.0], [0.0; 3]];
-    let (blocks, _) = abc_run([12.0, 12.0, 3.0], l, 41, 8);
+    let (blocks, _, _) = abc_run([12.0, 12.0, 3.0], l, seed(41), 8, false);
     let g = mean_gradient(&blocks);
     println!(
         "ABC rotation: imposed L = {}\n  measured G = {}",
@@ -276,7 +372,7 @@ fn uniaxial_extension_with_all_directions_buffered() {
     // Lees–Edwards) has its size within 25 %.
     let ed = 0.2;
     let l = [[ed, 0.0, 0.0], [0.0, -ed / 2.0, 0.0], [0.0, 0.0, -ed / 2.0]];
-    let dpd = fluid([9.0; 3], BoundaryKind::Periodic, 51);
+    let dpd = fluid([9.0; 3], BoundaryKind::Periodic, seed(51));
     let n = dpd.len();
     let params = AbcParams {
         buffered: [true; 3],
@@ -287,17 +383,21 @@ fn uniaxial_extension_with_all_directions_buffered() {
     abc.run(WARM_STEPS, &mut AbcAverages::default()).unwrap();
     let mut a = AbcAverages::default();
     let (eta_le, _) = lees_edwards_viscosity();
-    let mut ratios = Vec::new();
-    for _ in 0..8 {
+    let mut blocks = Vec::new();
+    for _ in 0..UNIAXIAL_BLOCKS {
         let mut b = AbcAverages::default();
         abc.run(BLOCK_STEPS / 2, &mut b).unwrap();
         a.merge(&b);
-        let (s, gb) = (b.stress(), rows(&b.measured_gradient().unwrap()));
-        ratios.push((s.xx - s.yy) / (2.0 * eta_le * (gb[0][0] - gb[1][1])));
+        blocks.push((b.stress(), b.measured_gradient().unwrap()));
     }
     let g = rows(&a.measured_gradient().unwrap());
-    let (ratio, se) = mean_se(&ratios);
-    println!("ABC uniaxial extension: imposed L = {}\n  measured G = {}; (sxx - syy)/(2 eta_LE (G_xx - G_yy)) = {ratio:.3} +- {se:.3}; re-inserted {}", fmt_rows(&l), fmt_rows(&g), abc.reinsertions());
+    let (num, num_se) = mean_se(&blocks.iter().map(|b| b.0.xx - b.0.yy).collect::<Vec<_>>());
+    let ratio = num / (2.0 * eta_le * (g[0][0] - g[1][1]));
+    let se = ratio * num_se / num;
+    let g_se: Vec<f64> = (0..3)
+        .map(|d| mean_se(&blocks.iter().map(|b| rows(&b.1)[d][d]).collect::<Vec<_>>()).1)
+        .collect();
+    println!("ABC uniaxial extension: imposed L = {}\n  measured G = {} (diagonal block se {g_se:.4?}); (sxx - syy)/(2 eta_LE (G_xx - G_yy)) = {ratio:.3} +- {se:.3}; re-inserted {}, core kT {:.3}", fmt_rows(&l), fmt_rows(&g), abc.reinsertions(), a.temperature());
     assert_eq!(abc.dpd().len(), n);
     assert!(abc.reinsertions() > 0);
     for d in 0..3 {

@@ -139,21 +139,36 @@ impl Default for AbcParams {
 /// Averages of the core observables over the steps of a run, filled by
 /// [`AbcBox::step`]: the core IK stress, the measured core gradient, the core
 /// temperature and bead count.
+///
+/// The kinetic parts (of the stress and the temperature) use the peculiar velocities
+/// relative to the *measured* mean flow of the core, u = v − (a + G(r − c)) with a and G
+/// the least-squares fit of the same samples ([`GradientFit`]): the core follows the
+/// imposed L only up to a few per cent (module docs, limits), and velocities relative to
+/// v₀ = L(r − c) would add the streaming term ρ⟨(G − L)x ⊗ (G − L)x⟩ (plus ρ a ⊗ a) to
+/// the kinetic stress — for a 9 r_c core and |G − L| ≈ 0.1, a tenth of the viscous
+/// stress at rate 1. The residual Σ u ⊗ u = Σ v ⊗ v − B M⁻¹ Bᵀ (B = Σ v x̃ᵀ,
+/// M = Σ x̃ x̃ᵀ) comes from the sums of the fit.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct AbcAverages {
-    stress_sum: SymMat3,
+    /// Σ over samples of −W/V_core (virial part of the stress).
+    virial_sum: SymMat3,
+    /// Σ v ⊗ v over the core beads of all samples.
+    vv_sum: SymMat3,
+    /// Σ over samples of 1/V_core.
+    inv_volume_sum: f64,
     fit: GradientFit,
-    kinetic_sum: f64,
     beads_sum: f64,
     samples: u64,
 }
 
 impl AbcAverages {
-    /// Adds the samples of `other` (e.g. blocks into a whole run).
+    /// Adds the samples of `other` (e.g. blocks into a whole run; the kinetic parts are
+    /// then relative to the mean flow fitted over the merged samples).
     pub fn merge(&mut self, other: &AbcAverages) {
-        self.stress_sum += other.stress_sum;
+        self.virial_sum += other.virial_sum;
+        self.vv_sum += other.vv_sum;
+        self.inv_volume_sum += other.inv_volume_sum;
         self.fit.merge(&other.fit);
-        self.kinetic_sum += other.kinetic_sum;
         self.beads_sum += other.beads_sum;
         self.samples += other.samples;
     }
@@ -163,12 +178,34 @@ impl AbcAverages {
         self.samples
     }
 
-    /// The mean Irving–Kirkwood stress of the core (zero without samples).
+    /// Σ u ⊗ u of the peculiar velocities relative to the fitted mean flow, over all
+    /// core beads of all samples (zero if the fit is degenerate).
+    fn kinetic(&self) -> SymMat3 {
+        let Some(sol) = self.fit.solution() else {
+            return SymMat3::ZERO;
+        };
+        // (B M⁻¹ Bᵀ)_cd = b_c · g_d with g_d = M⁻¹ b_d.
+        let bg = |c: usize, d: usize| (0..4).map(|a| self.fit.vx[c][a] * sol[d][a]).sum::<f64>();
+        let v = &self.vv_sum;
+        SymMat3 {
+            xx: v.xx - bg(0, 0),
+            xy: v.xy - 0.5 * (bg(0, 1) + bg(1, 0)),
+            xz: v.xz - 0.5 * (bg(0, 2) + bg(2, 0)),
+            yy: v.yy - bg(1, 1),
+            yz: v.yz - 0.5 * (bg(1, 2) + bg(2, 1)),
+            zz: v.zz - bg(2, 2),
+        }
+    }
+
+    /// The mean Irving–Kirkwood stress of the core (zero without samples), kinetic part
+    /// relative to the measured mean flow.
     pub fn stress(&self) -> SymMat3 {
         if self.samples == 0 {
             return SymMat3::ZERO;
         }
-        self.stress_sum * (1.0 / self.samples as f64)
+        let n = self.samples as f64;
+        let kinetic = self.kinetic() * (-self.inv_volume_sum / (n * n));
+        self.virial_sum * (1.0 / n) + kinetic
     }
 
     /// The measured core velocity gradient G of v ≈ a + G(r − c), least squares over all
@@ -177,13 +214,13 @@ impl AbcAverages {
         self.fit.gradient().map(mat3_from_rows)
     }
 
-    /// The mean kinetic temperature of the core in its peculiar velocities,
-    /// k_BT = ⟨Σ u²⟩ / (3⟨N_core⟩).
+    /// The mean kinetic temperature of the core in its peculiar velocities relative to
+    /// the measured mean flow, k_BT = ⟨Σ u²⟩ / (3⟨N_core⟩).
     pub fn temperature(&self) -> f64 {
         if self.beads_sum == 0.0 {
             return 0.0;
         }
-        self.kinetic_sum / (3.0 * self.beads_sum)
+        self.kinetic().trace() / (3.0 * self.beads_sum)
     }
 
     /// The mean number of beads in the core.
@@ -290,6 +327,18 @@ impl<S: Storage> AbcBox<S> {
     /// unchanged, on a non-finite L, on |tr L| > 1e-12 ‖L‖ (use the trace-free part), or
     /// on a non-zero column d of an unbuffered direction d.
     pub fn set_gradient(&mut self, l: &Mat3) -> Result<(), Error> {
+        self.set_gradient_scheme(l, true)
+    }
+
+    /// [`Self::set_gradient`] through the general scheme for every L, simple shear
+    /// included (periodic images with the velocity shift L·s, no Lees–Edwards image
+    /// positions): for comparing one scheme in two frames (objectivity) and for testing
+    /// the general scheme against Lees–Edwards. Same errors.
+    pub fn set_gradient_general(&mut self, l: &Mat3) -> Result<(), Error> {
+        self.set_gradient_scheme(l, false)
+    }
+
+    fn set_gradient_scheme(&mut self, l: &Mat3, lees_edwards: bool) -> Result<(), Error> {
         let rows = mat3_to_rows(l);
         let mut norm2 = 0.0;
         for row in rows {
@@ -315,7 +364,7 @@ impl<S: Storage> AbcBox<S> {
         }
         let simple_shear = (0..3).all(|i| (0..3).all(|j| (i, j) == (0, 1) || rows[i][j] == 0.0));
         let b = self.dpd.boundary_mut();
-        if simple_shear && rows[0][1] != 0.0 {
+        if lees_edwards && simple_shear && rows[0][1] != 0.0 {
             // Simple shear (flow x, gradient y): true Lees–Edwards images, which move with
             // the flow, so chains straddling the y faces are not torn.
             b.set_image_gradient([[0.0; 3]; 3])?;
@@ -381,15 +430,14 @@ impl<S: Storage> AbcBox<S> {
             }
             let v = [vx[s], vy[s], vz[s]];
             let d = [r[0] - c[0], r[1] - c[1], r[2] - c[2]];
-            let v0 = self.flow.velocity_change(d);
-            let u = [v[0] - v0[0], v[1] - v0[1], v[2] - v0[2]];
-            k += SymMat3::outer(crate::tensor::Vec3::from_array(u));
+            k += SymMat3::outer(crate::tensor::Vec3::from_array(v));
             avg.fit.add(d, v);
             count += 1;
         }
-        let inv_v = -1.0 / core.volume();
-        avg.stress_sum += (k + virial.pair + virial.bond) * inv_v;
-        avg.kinetic_sum += k.trace();
+        let inv_v = 1.0 / core.volume();
+        avg.virial_sum += (virial.pair + virial.bond) * (-inv_v);
+        avg.vv_sum += k;
+        avg.inv_volume_sum += inv_v;
         avg.beads_sum += count as f64;
         avg.samples += 1;
     }
@@ -439,14 +487,92 @@ impl<S: Storage> AbcBox<S> {
         let key = step_key(self.dpd.seed(), self.dpd.step_count(), INSERT_STREAM);
         let buffered = self.geometry.buffered();
         let depth = self.params.insertion_depth;
-        for &(dist, id, com) in &best[..k] {
+        // INSERTION_TRIALS flux-weighted candidate sites per chain; the chain goes to the
+        // one where it overlaps its new neighbours least (module docs, step 3).
+        const T: usize = INSERTION_TRIALS;
+        let mut shift = [[0.0f64; 3]; MAX_REINSERTIONS_PER_STEP * T];
+        let mut energy = [f64::INFINITY; MAX_REINSERTIONS_PER_STEP * T];
+        // The largest distance of a bead of a moving chain from its centre of mass.
+        let mut extent: f64 = 0.0;
+        for (i, &(dist, id, com)) in best[..k].iter().enumerate() {
             if !dist.is_finite() {
                 continue;
             }
             let mut rng = CounterRng::new(key, id);
-            if let Some(p) = sample_inflow(&self.flow, &self.geometry, dirs, depth, &mut rng) {
-                let dr: [f64; 3] =
-                    core::array::from_fn(|d| if buffered[d] { p[d] - com[d] } else { 0.0 });
+            for t in 0..T {
+                if let Some(p) = sample_inflow(&self.flow, &self.geometry, dirs, depth, &mut rng)
+                {
+                    shift[i * T + t] =
+                        core::array::from_fn(|d| if buffered[d] { p[d] - com[d] } else { 0.0 });
+                    energy[i * T + t] = 0.0;
+                }
+            }
+            if let Some((r_head, _)) = self.dpd.bead(id) {
+                self.dpd.walk_chain(id, |_, rel| {
+                    let mut r2 = 0.0;
+                    for d in 0..3 {
+                        let x = wrap_into(r_head[d] + rel[d], lengths[d]) - com[d];
+                        let x = x - libm::round(x / lengths[d]) * lengths[d];
+                        r2 += x * x;
+                    }
+                    extent = extent.max(libm::sqrt(r2));
+                });
+            }
+        }
+        // Overlap energy Σ (a r_c/2)(1 − r/r_c)² of each candidate with the beads near
+        // the inflow faces (only those can reach a chain inserted there).
+        let p = *self.dpd.params();
+        let reach = depth + extent + p.rc;
+        let inflow = inflow_directions(&self.flow, &self.geometry);
+        let bd = *self.dpd.boundary();
+        let [x, y, z] = self.dpd.positions();
+        let ids = self.dpd.ids();
+        for j in 0..self.dpd.len() {
+            let rj = [x[j], y[j], z[j]];
+            let near = (0..3).any(|d| inflow[d] && (rj[d] < reach || rj[d] > lengths[d] - reach));
+            if !near {
+                continue;
+            }
+            let head_j = self.dpd.chain_head(ids[j]);
+            for (i, &(dist, id, _)) in best[..k].iter().enumerate() {
+                if !dist.is_finite() || head_j == Some(id) {
+                    continue;
+                }
+                let Some((r_head, _)) = self.dpd.bead(id) else {
+                    continue;
+                };
+                for t in 0..T {
+                    let c = i * T + t;
+                    if !energy[c].is_finite() {
+                        continue;
+                    }
+                    let s = shift[c];
+                    let mut e = 0.0;
+                    self.dpd.walk_chain(id, |_, rel| {
+                        let d: [f64; 3] =
+                            core::array::from_fn(|q| rj[q] - (r_head[q] + rel[q] + s[q]));
+                        let (d, _) = bd.minimum_image(d);
+                        let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                        if r2 < p.rc * p.rc {
+                            let w = 1.0 - libm::sqrt(r2) / p.rc;
+                            e += 0.5 * p.a * p.rc * w * w;
+                        }
+                    });
+                    energy[c] += e;
+                }
+            }
+        }
+        for (i, &(_, id, _)) in best[..k].iter().enumerate() {
+            let mut pick = None;
+            let mut lowest = f64::INFINITY;
+            for t in 0..T {
+                if energy[i * T + t] < lowest {
+                    lowest = energy[i * T + t];
+                    pick = Some(i * T + t);
+                }
+            }
+            if let Some(c) = pick {
+                let dr = shift[c];
                 let dv = self.flow.velocity_change(dr);
                 self.dpd.translate_chain(id, dr, dv)?;
                 self.reinserted += 1;
@@ -891,6 +1017,12 @@ impl GradientFit {
     /// The fitted gradient G (row-major), or `None` if the positions do not span three
     /// dimensions.
     pub fn gradient(&self) -> Option<[[f64; 3]; 3]> {
+        let sol = self.solution()?;
+        Some(core::array::from_fn(|i| [sol[i][1], sol[i][2], sol[i][3]]))
+    }
+
+    /// The fitted (a_i, G_i·) of each velocity component i.
+    fn solution(&self) -> Option<[[f64; 4]; 3]> {
         // Solve (Σ x̃x̃ᵀ) gᵢ = Σ vᵢ x̃ for each velocity component i (symmetric system).
         let mut m = [[0.0; 4]; 4];
         for a in 0..4 {
@@ -898,10 +1030,9 @@ impl GradientFit {
                 m[a][b] = if a <= b { self.xx[a][b] } else { self.xx[b][a] };
             }
         }
-        let mut g = [[0.0; 3]; 3];
+        let mut g = [[0.0; 4]; 3];
         for (i, row) in g.iter_mut().enumerate() {
-            let sol = solve4(m, self.vx[i])?;
-            row.copy_from_slice(&sol[1..4]);
+            *row = solve4(m, self.vx[i])?;
         }
         Some(g)
     }
@@ -947,9 +1078,16 @@ pub fn reinsertion_directions(flow: &ImposedFlow, geometry: &AbcGeometry) -> [bo
     core::array::from_fn(|d| b[d] && flow.l[d][d] != 0.0)
 }
 
-/// The distance from `com` to the face of a re-insertion direction toward which v₀
-/// carries it (the upper d face if v₀_d > 0, the lower one if v₀_d < 0), the smallest
-/// over those directions; ∞ if v₀ carries it toward none.
+/// The directions of `dirs` into which the periodic wrap carries too little material:
+/// L_dd < 0 (there the two sides of the face diverge, and chains are inserted).
+#[inline]
+pub fn inflow_directions(flow: &ImposedFlow, geometry: &AbcGeometry) -> [bool; 3] {
+    let dirs = reinsertion_directions(flow, geometry);
+    core::array::from_fn(|d| dirs[d] && flow.l[d][d] < 0.0)
+}
+
+/// The distance from `com` to the nearest face of an *outflow* direction of `dirs`
+/// (L_dd > 0, where the flows of both sides of the face converge); ∞ if there is none.
 #[inline]
 pub fn outflow_distance(
     flow: &ImposedFlow,
@@ -957,59 +1095,45 @@ pub fn outflow_distance(
     dirs: [bool; 3],
     com: [f64; 3],
 ) -> f64 {
-    let v0 = flow.velocity(com);
     let l = geometry.lengths();
     let mut best = f64::INFINITY;
     for d in 0..3 {
-        if !dirs[d] {
-            continue;
-        }
-        if v0[d] > 0.0 {
-            best = best.min(l[d] - com[d]);
-        } else if v0[d] < 0.0 {
-            best = best.min(com[d]);
+        if dirs[d] && flow.l[d][d] > 0.0 {
+            best = best.min(com[d]).min(l[d] - com[d]);
         }
     }
     best
 }
 
-/// The imposed outflow Φ_out = Σ ∫ (v₀·n̂_out)⁺ dA over the faces of the directions
-/// `dirs` (a 64 × 64 midpoint rule per face: exact where v₀·n̂ does not change sign on a
-/// face, as in pure extension).
+/// The flux Φ_out that the periodic wrap cannot carry and re-insertion must:
+/// Φ_out = V Σ_(d ∈ dirs) (L_dd)⁺.
+///
+/// Across a face pair of direction d, at each transverse point, the wrap maps the
+/// material crossing one face onto the other with the velocity shift L·(L_d ê_d), so the
+/// imposed normal velocity changes by L_dd L_d: what crosses is passed on, and only the
+/// difference L_dd L_d per unit face area is not — a sink of that strength along the
+/// whole face if L_dd > 0 (the flows of both sides converge), a source if L_dd < 0
+/// (they diverge), whatever the shear part of v₀ on the face (the shear part is carried
+/// by the wrap as in simple shear). So Φ_out = Σ (L_dd)⁺ L_d A_d = V Σ (L_dd)⁺, and since
+/// tr L = 0 the sources match it.
 pub fn outflow_flux(flow: &ImposedFlow, geometry: &AbcGeometry, dirs: [bool; 3]) -> f64 {
-    const Q: usize = 64;
     let l = geometry.lengths();
-    let mut total = 0.0;
+    let volume = l[0] * l[1] * l[2];
+    let mut rate = 0.0;
     for d in 0..3 {
-        if !dirs[d] {
-            continue;
-        }
-        let (e1, e2) = ((d + 1) % 3, (d + 2) % 3);
-        let da = l[e1] * l[e2] / (Q * Q) as f64;
-        for upper in [false, true] {
-            for a in 0..Q {
-                for b in 0..Q {
-                    let mut p = [0.0; 3];
-                    p[d] = if upper { l[d] } else { 0.0 };
-                    p[e1] = (a as f64 + 0.5) * l[e1] / Q as f64;
-                    p[e2] = (b as f64 + 0.5) * l[e2] / Q as f64;
-                    let v = flow.velocity(p)[d];
-                    let out = if upper { v } else { -v };
-                    if out > 0.0 {
-                        total += out * da;
-                    }
-                }
-            }
+        if dirs[d] && flow.l[d][d] > 0.0 {
+            rate += flow.l[d][d];
         }
     }
-    total
+    rate * volume
 }
 
-/// Draws a re-insertion point on the inflow parts of the faces of the re-insertion
-/// directions `dirs`, with probability density ∝ the inflow flux v₀·n̂_in (rejection
-/// sampling: a face by its area, a point uniformly on it, accepted with probability
-/// (v₀·n̂_in)⁺ / max), at a uniform depth in [0, `depth`) inside the face. `None` if
-/// there is no inflow (then nothing flows out either).
+/// Draws a re-insertion point on the faces of the *inflow* directions of `dirs`
+/// (L_dd < 0): a direction with probability ∝ |L_dd| (its source strength |L_dd| L_d per
+/// unit area times its face area: ∝ |L_dd| V), either of its two faces, a point
+/// uniformly on the face (the source is uniform along the face, [`outflow_flux`]), at a
+/// uniform depth in [0, `depth`) inside it. `None` if there is no inflow direction (then
+/// nothing flows out either).
 pub fn sample_inflow(
     flow: &ImposedFlow,
     geometry: &AbcGeometry,
@@ -1018,62 +1142,40 @@ pub fn sample_inflow(
     rng: &mut CounterRng,
 ) -> Option<[f64; 3]> {
     let l = geometry.lengths();
-    // The largest inflow flux density: v₀·n̂ is linear on a face, so at a corner.
-    let mut phi_max: f64 = 0.0;
-    let mut area_total = 0.0;
+    let mut total = 0.0;
     for d in 0..3 {
-        if !dirs[d] {
-            continue;
-        }
-        area_total += 2.0 * l[(d + 1) % 3] * l[(d + 2) % 3];
-        for corner in 0..8u32 {
-            let p: [f64; 3] =
-                core::array::from_fn(|e| if corner >> e & 1 == 1 { l[e] } else { 0.0 });
-            let v = flow.velocity(p)[d];
-            // Inward normal +ê_d on the lower face (p_d = 0), −ê_d on the upper one.
-            phi_max = phi_max.max(if p[d] == 0.0 { v } else { -v });
+        if dirs[d] && flow.l[d][d] < 0.0 {
+            total -= flow.l[d][d];
         }
     }
-    if !(phi_max > 0.0) || !(area_total > 0.0) {
+    if !(total > 0.0) {
         return None;
     }
-    for _ in 0..MAX_INSERTION_TRIES {
-        // A face, by area.
-        let mut pick = rng.uniform() * area_total;
-        let mut face = None;
-        for d in 0..3 {
-            if !dirs[d] {
-                continue;
+    let mut pick = rng.uniform() * total;
+    let mut face = None;
+    for d in 0..3 {
+        if dirs[d] && flow.l[d][d] < 0.0 {
+            face = Some(d);
+            pick += flow.l[d][d];
+            if pick < 0.0 {
+                break;
             }
-            let a = l[(d + 1) % 3] * l[(d + 2) % 3];
-            for upper in [false, true] {
-                if face.is_none() && pick < a {
-                    face = Some((d, upper));
-                }
-                pick -= a;
-            }
-        }
-        let (d, upper) = face.unwrap_or((0, true));
-        let mut p: [f64; 3] = core::array::from_fn(|e| rng.uniform() * l[e]);
-        p[d] = if upper { l[d] } else { 0.0 };
-        let v = flow.velocity(p)[d];
-        let phi = if upper { -v } else { v };
-        let accept = rng.uniform() * phi_max;
-        if phi > accept {
-            let s = rng.uniform() * depth;
-            p[d] = if upper { l[d] - s } else { s };
-            if p[d] >= l[d] {
-                p[d] = 0.0;
-            }
-            return Some(p);
         }
     }
-    None
+    let d = face?;
+    let upper = rng.uniform() < 0.5;
+    let mut p: [f64; 3] = core::array::from_fn(|e| rng.uniform() * l[e]);
+    let s = rng.uniform() * depth;
+    p[d] = if upper { l[d] - s } else { s };
+    if p[d] >= l[d] {
+        p[d] = 0.0;
+    }
+    Some(p)
 }
 
-/// Rejection-sampling tries before giving up (the acceptance rate is the mean inflow
-/// flux over its maximum, a sizeable fraction for a linear field).
-const MAX_INSERTION_TRIES: usize = 10_000;
+/// Candidate sites drawn per re-inserted chain; the chain goes to the one of least
+/// overlap energy with its new neighbours (module docs, step 3).
+pub const INSERTION_TRIALS: usize = 8;
 
 #[cfg(test)]
 mod tests {
