@@ -29,27 +29,34 @@
 //!    L_dd = 0 (shear, rotation) the normal imposed velocity is the same on both d faces,
 //!    so the periodic wrap of step 1 *is* the re-insertion: what leaves through one face
 //!    enters through the other where v₀ carries material in. In a direction with
-//!    L_dd ≠ 0 (extension) it is not: the periodic wrap turns each outflow face into a
-//!    line where the flows of both sides converge (and each inflow face into one where
-//!    they diverge). There, every step, as many chains as the imposed outflow carries
-//!    out, n_chains/V · Φ_out · Δt with Φ_out = ∮ (v₀·n̂_out)⁺ dA over the faces of those
-//!    directions (a fractional remainder carried to the next step), are taken — those
-//!    whose centres of mass are nearest to the outflow face toward which v₀ carries
-//!    them — and moved, whole and rigidly (bonds untouched), to random points of the
-//!    inflow faces drawn with density ∝ the inflow flux v₀·n̂_in ([`sample_inflow`]),
-//!    their velocities shifted by L·Δr so that they keep their peculiar velocities and
-//!    conformations (the material of a homogeneous flow has the same history
-//!    everywhere, so recycling conformations is consistent). Removing at the imposed
-//!    rate, rather than every chain that touches a sink layer, keeps thermal crossings
-//!    from adding a spurious outflow. Since tr L = 0, outflow equals inflow through
-//!    those faces; the bead count never changes.
+//!    L_dd ≠ 0 (extension, or a mixed flow) it is not quite: the wrap passes on what
+//!    crosses a face, with the velocity shift L·(L_d ê_d), so the imposed normal
+//!    velocity jumps by L_dd L_d across the face — the wrap turns each face of a
+//!    direction with L_dd > 0 into a line where the flows of both sides converge, a sink
+//!    of strength L_dd L_d per unit area uniform along the face whatever the shear part
+//!    of v₀ there, and each face of a direction with L_dd < 0 into a uniform source
+//!    ([`outflow_flux`]). So every step as many chains as the sinks swallow,
+//!    n_chains/V · Φ_out · Δt with Φ_out = V Σ_d (L_dd)⁺ (a fractional remainder carried
+//!    to the next step), are taken — those whose centres of mass are nearest to a sink
+//!    face — and moved, whole and rigidly (bonds untouched), to the source faces
+//!    (a direction with probability ∝ |L_dd|, uniformly along the face, a uniform depth
+//!    in [0, `insertion_depth`), [`sample_inflow`]): of [`INSERTION_TRIALS`] such sites,
+//!    the one where the chain overlaps its new neighbours least (least DPD conservative
+//!    energy Σ (a r_c/2)(1 − r/r_c)²), so that re-insertion releases little energy
+//!    into the buffer. Their velocities are shifted by L·Δr so that they keep their
+//!    peculiar velocities and conformations (the material of a homogeneous flow has the
+//!    same history everywhere, so recycling conformations is consistent). Removing at
+//!    the imposed rate, rather than every chain that touches a sink layer, keeps thermal
+//!    crossings from adding a spurious outflow. Since tr L = 0, sinks and sources
+//!    match; the bead count never changes.
 //! 4. **Measurement over the core only**, the box less the buffer and a free margin m
 //!    (default r_c) where the temperature and shear rate still adjust to the driven
 //!    shell (the buffer removes viscous heat, so the free beads next to it are cooler
 //!    and shear faster): the Irving–Kirkwood stress of the core
-//!    (pairs and bonds weighted by their beads in the core, peculiar velocities relative
-//!    to v₀), and the *measured* core gradient, a least-squares fit v ≈ a + G(r − c) of
-//!    the core beads ([`GradientFit`]); viscosities use the measured G.
+//!    (pairs and bonds weighted by their beads in the core; peculiar velocities relative
+//!    to the measured mean flow of the core, [`AbcAverages`]), and the *measured* core
+//!    gradient, a least-squares fit v ≈ a + G(r − c) of the core beads
+//!    ([`GradientFit`]); viscosities use the measured G.
 //!
 //! # Limits
 //!
@@ -68,13 +75,17 @@
 //!   (measured: an N = 8 melt in a 10 r_c box lost a bond, `BondOverstretched`, at
 //!   |L·s| = 10; mixed flows of rate 0.2–0.5 in an 8 r_c box run). Single-bead fluids
 //!   have no such limit.
-//! - Re-inserted chains keep the forces of their old neighbourhood for one half step, and
-//!   land at random points where they overlap their new neighbours: the released
-//!   energy, and the sliding images, heat the buffer, and some of that heat reaches the
-//!   core. Measured with the standard fluid under a 30°-rotated simple shear of rate 1
-//!   (14 × 14 × 3 box): core k_BT = 1.14 against 1.09 for the same shear with Lees–Edwards
-//!   images (γ_b = 15: 1.12), and an effective viscosity |dev σ|/(2|D|) 5 % higher
-//!   (0.875 against 0.831). Insertion at low-overlap sites would remove it.
+//! - Re-inserted chains keep the forces of their old neighbourhood for one half step.
+//!   Before the low-overlap insertion and the sink/source fluxes above (chains were
+//!   placed at random points with a density ∝ the local inflow v₀·n̂, which for a mixed
+//!   flow also counts the shear part that the wrap already carries), the general scheme
+//!   heated the core and distorted its stress: standard fluid, 30°-rotated simple shear
+//!   of rate 1, 14 × 14 × 3 box: core k_BT 1.14 against 1.09 with Lees–Edwards images.
+//!   Now (same runs, `tests/abc_newtonian.rs`): core k_BT 1.10 against 1.085, and the
+//!   stress is objective within two standard errors.
+//! - In the rotated (mixed) shear the core follows QLQᵀ less closely than the
+//!   unrotated shear follows L (measured G'_xy = 0.66, G'_yx = −0.27 for 0.75, −0.25 in
+//!   the 14 × 14 × 3 box, against G_xy = 0.99 for 1): report and use the measured G.
 //! - With inertia the core of an extensional or rotational flow is not at uniform
 //!   pressure (Bernoulli: Δp ≈ ρε̇²R²/2 across a core of half-width R; for the standard
 //!   DPD fluid Δρ/ρ ≈ ε̇²R²/32): keep ε̇R ≲ 1 for a uniform core.
@@ -442,8 +453,8 @@ impl<S: Storage> AbcBox<S> {
         avg.samples += 1;
     }
 
-    /// Moves the chains the imposed outflow carries out in this step from the outflow
-    /// faces to flux-weighted random inflow points (module docs, step 3).
+    /// Moves the chains the imposed outflow carries out in this step from the
+    /// sink faces to low-overlap sites on the source faces (module docs, step 3).
     fn reinsert(&mut self) -> Result<(), Error> {
         let dirs = reinsertion_directions(&self.flow, &self.geometry);
         if !dirs.iter().any(|&d| d) || !(self.outflow > 0.0) {
@@ -487,7 +498,7 @@ impl<S: Storage> AbcBox<S> {
         let key = step_key(self.dpd.seed(), self.dpd.step_count(), INSERT_STREAM);
         let buffered = self.geometry.buffered();
         let depth = self.params.insertion_depth;
-        // INSERTION_TRIALS flux-weighted candidate sites per chain; the chain goes to the
+        // INSERTION_TRIALS candidate sites on the source faces per chain; the chain goes to the
         // one where it overlaps its new neighbours least (module docs, step 3).
         const T: usize = INSERTION_TRIALS;
         let mut shift = [[0.0f64; 3]; MAX_REINSERTIONS_PER_STEP * T];
@@ -500,8 +511,7 @@ impl<S: Storage> AbcBox<S> {
             }
             let mut rng = CounterRng::new(key, id);
             for t in 0..T {
-                if let Some(p) = sample_inflow(&self.flow, &self.geometry, dirs, depth, &mut rng)
-                {
+                if let Some(p) = sample_inflow(&self.flow, &self.geometry, dirs, depth, &mut rng) {
                     shift[i * T + t] =
                         core::array::from_fn(|d| if buffered[d] { p[d] - com[d] } else { 0.0 });
                     energy[i * T + t] = 0.0;
@@ -547,6 +557,19 @@ impl<S: Storage> AbcBox<S> {
                         continue;
                     }
                     let s = shift[c];
+                    // Cheap rejection: bead j farther than extent + r_c from the site.
+                    let far = (0..3).any(|q| {
+                        let mut dq = rj[q] - (best[i].2[q] + s[q]);
+                        if dq > 0.5 * lengths[q] {
+                            dq -= lengths[q];
+                        } else if dq < -0.5 * lengths[q] {
+                            dq += lengths[q];
+                        }
+                        libm::fabs(dq) > extent + p.rc
+                    });
+                    if far {
+                        continue;
+                    }
                     let mut e = 0.0;
                     self.dpd.walk_chain(id, |_, rel| {
                         let d: [f64; 3] =
@@ -1175,7 +1198,7 @@ pub fn sample_inflow(
 
 /// Candidate sites drawn per re-inserted chain; the chain goes to the one of least
 /// overlap energy with its new neighbours (module docs, step 3).
-pub const INSERTION_TRIALS: usize = 8;
+pub const INSERTION_TRIALS: usize = 16;
 
 #[cfg(test)]
 mod tests {
@@ -1241,7 +1264,7 @@ mod tests {
     }
 
     #[test]
-    fn inflow_points_are_flux_weighted() {
+    fn inflow_points_of_planar_extension_are_uniform_on_the_y_faces() {
         // Planar extension: inflow only through the y faces, uniformly along them.
         let ed = 0.3;
         let f = flow([[ed, 0.0, 0.0], [0.0, -ed, 0.0], [0.0; 3]]);
@@ -1264,6 +1287,37 @@ mod tests {
         // No flow, no inflow.
         let none = flow([[0.0; 3]; 3]);
         assert!(sample_inflow(&none, &geometry(), [true, true, false], 0.1, &mut rng).is_none());
+    }
+
+    #[test]
+    fn mixed_flow_reinserts_only_what_the_wrap_cannot_carry() {
+        // Rotated simple shear (L_xx = −L_yy = −γ̇ sin2θ/2 < 0 plus shear and rotation):
+        // the wrap carries the shear part across the faces; what is left is a uniform
+        // sink L_yy L_y per area on the y faces and a uniform source on the x faces, so
+        // Φ_out = L_yy V (not ∮ (v₀·n̂)⁺, which counts the sheared outflow too).
+        let (c, s) = (30f64.to_radians().cos(), 30f64.to_radians().sin());
+        let l = [[-c * s, c * c, 0.0], [-s * s, c * s, 0.0], [0.0; 3]];
+        let f = flow(l);
+        let g = geometry();
+        let dirs = reinsertion_directions(&f, &g);
+        assert_eq!(dirs, [true, true, false]);
+        assert_eq!(inflow_directions(&f, &g), [true, false, false]);
+        let phi = outflow_flux(&f, &g, dirs);
+        assert!((phi - c * s * 10.0 * 8.0 * 3.0).abs() < 1e-12, "{phi}");
+        // Sinks: distance to the nearest y face, whatever v₀ there.
+        let d = outflow_distance(&f, &g, dirs, [5.0, 1.0, 1.0]);
+        assert!((d - 1.0).abs() < 1e-12);
+        assert_eq!(outflow_distance(&f, &g, dirs, [5.0, 7.5, 1.0]), 0.5);
+        // Sources: on the x faces only, uniform along y (mean 4 ± 3 standard errors).
+        let mut rng = CounterRng::new(3, 4);
+        let n = 4000;
+        let mut mean_y = 0.0;
+        for _ in 0..n {
+            let p = sample_inflow(&f, &g, dirs, 0.1, &mut rng).unwrap();
+            assert!(p[0] < 0.1 || p[0] > 9.9, "not on an x face: {p:?}");
+            mean_y += p[1] / n as f64;
+        }
+        assert!((mean_y - 4.0).abs() < 3.0 * 8.0 / 12f64.sqrt() / (n as f64).sqrt());
     }
 
     #[test]
