@@ -81,11 +81,15 @@
 //!   flow also counts the shear part that the wrap already carries), the general scheme
 //!   heated the core and distorted its stress: standard fluid, 30°-rotated simple shear
 //!   of rate 1, 14 × 14 × 3 box: core k_BT 1.14 against 1.09 with Lees–Edwards images.
-//!   Now (same runs, `tests/abc_newtonian.rs`): core k_BT 1.10 against 1.085, and the
-//!   stress is objective within two standard errors.
+//!   Now (same runs, `tests/abc_newtonian.rs`, three seeds): core k_BT 1.095–1.102
+//!   against 1.085 for the unrotated shear in the general scheme, and σ' = QσQᵀ within
+//!   2.2 standard errors (first order in the measured G' − QGQᵀ). The general scheme's
+//!   simple-shear viscosity is 0.972–0.988 of the Lees–Edwards one.
 //! - In the rotated (mixed) shear the core follows QLQᵀ less closely than the
-//!   unrotated shear follows L (measured G'_xy = 0.66, G'_yx = −0.27 for 0.75, −0.25 in
-//!   the 14 × 14 × 3 box, against G_xy = 0.99 for 1): report and use the measured G.
+//!   unrotated shear follows L (measured G'_xy = 0.67, G'_yx = −0.27 for 0.75, −0.25 in
+//!   the 14 × 14 × 3 box, against G_xy = 0.97–0.99 for 1; γ_b = 20 does not help:
+//!   G'_xx = −0.48 for −0.43), and a small core lags an extension (uniaxial, 9 r_c box,
+//!   4 r_c core: G_xx/ε̇ = 0.84–0.90): report and use the measured G.
 //! - With inertia the core of an extensional or rotational flow is not at uniform
 //!   pressure (Bernoulli: Δp ≈ ρε̇²R²/2 across a core of half-width R; for the standard
 //!   DPD fluid Δρ/ρ ≈ ε̇²R²/32): keep ε̇R ≲ 1 for a uniform core.
