@@ -3,17 +3,22 @@
 //!
 //! - simple shear: η = σ_xy / G_xy (measured core shear rate) equals the Lees–Edwards
 //!   viscosity of the same fluid at the same rate (an independent method: a fully
-//!   periodic Lees–Edwards box) within 5 %;
+//!   periodic Lees–Edwards box) within 5 %, with Lees–Edwards images and with the
+//!   general scheme (periodic images with the velocity shift);
 //! - planar extension L = diag(ε̇, −ε̇, 0): σ_xx − σ_yy = 4ηε̇ (Newtonian constitutive
-//!   law, measured ε̇) within 10 % of the Lees–Edwards η; core density uniform;
+//!   law, measured ε̇) within 10 % of the Lees–Edwards η; core density uniform within
+//!   3 %, its variation the inertial (Bernoulli) one;
 //! - pure rotation: a deviatoric stress within statistical noise of zero;
-//! - objectivity: the rotated gradient QLQᵀ (Q a rotation about z, which turns the
-//!   shear into a mixed shear–extension flow) gives QσQᵀ within noise;
+//! - objectivity, within one scheme (the general one): the rotated gradient QLQᵀ (Q a
+//!   rotation about z, which turns the shear into a mixed shear–extension flow, with
+//!   re-insertion) gives QσQᵀ within noise;
 //! - uniaxial extension with all three directions buffered (smoke scale).
 //!
 //! Errors are block standard errors (16 blocks); tolerances are the physical ones or
-//! ≥ 4 standard errors. Fixed seeds: deterministic. Viscous heating at γ̇ = 1 raises
-//! k_BT to ≈ 1.1 in both methods; the rate is chosen for signal over noise.
+//! ≥ 4 standard errors. Fixed seeds: deterministic; `ABC_SEED_OFFSET=<n>` shifts every
+//! seed, to check by hand that the outcome does not depend on the trajectory (checked
+//! with offsets 0, 100, 200). Viscous heating at γ̇ = 1 raises k_BT to ≈ 1.1 in both
+//! methods; the rate is chosen for signal over noise.
 
 use lhmm::dpd::abc::{AbcAverages, AbcBox, AbcParams};
 use lhmm::dpd::{
