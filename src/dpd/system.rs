@@ -17,6 +17,10 @@ use crate::tensor::SymMat3;
 pub trait ExternalForce {
     /// The force on bead `id` at position `r` with predicted velocity `v`.
     fn force(&mut self, id: u32, r: [f64; 3], v: [f64; 3]) -> [f64; 3];
+    /// `false` if the force is identically zero (the loop over beads is skipped).
+    fn is_active(&self) -> bool {
+        true
+    }
 }
 
 impl<F: FnMut(u32, [f64; 3], [f64; 3]) -> [f64; 3]> ExternalForce for F {
@@ -26,6 +30,10 @@ impl<F: FnMut(u32, [f64; 3], [f64; 3]) -> [f64; 3]> ExternalForce for F {
     }
 }
 
+/// The largest bead capacity of a box, 2²⁷ − 1 (the pair loop tags slots with 27 bits);
+/// larger storages are used up to this many beads.
+pub const MAX_BEADS: usize = (1 << 27) - 1;
+
 /// No external force.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct NoExternal;
@@ -34,6 +42,9 @@ impl ExternalForce for NoExternal {
     #[inline(always)]
     fn force(&mut self, _: u32, _: [f64; 3], _: [f64; 3]) -> [f64; 3] {
         [0.0; 3]
+    }
+    fn is_active(&self) -> bool {
+        false
     }
 }
 
@@ -53,6 +64,10 @@ impl ExternalForce for NoExternal {
 /// bx.step()?;
 /// # Ok::<(), lhmm::Error>(())
 /// ```
+///
+/// A box with clonable storage (e.g. `HeapStorage`) clones into an identical box that
+/// continues bitwise identically; [`Self::set_seed`] then makes it an independent replica.
+#[derive(Clone)]
 pub struct DpdBox<S: Storage> {
     storage: S,
     cap: usize,
@@ -71,9 +86,9 @@ pub struct DpdBox<S: Storage> {
 }
 
 impl<S: Storage> DpdBox<S> {
-    /// An empty box working in `storage` (capacity = what the storage holds, ≥ 28 so that
-    /// 3×3×3 cells fit). Errors on invalid parameters, an edge below 3 r_c, or too little
-    /// storage for the cells.
+    /// An empty box working in `storage` (capacity = what the storage holds, at most
+    /// [`MAX_BEADS`], and ≥ 28 so that 3×3×3 cells fit). Errors on invalid parameters, an
+    /// edge below 3 r_c, or too little storage for the cells.
     pub fn new(
         storage: S,
         params: DpdParams,
@@ -83,7 +98,7 @@ impl<S: Storage> DpdBox<S> {
     ) -> Result<Self, Error> {
         params.validate()?;
         fene.validate()?;
-        let cap = storage.capacity().min(u32::MAX as usize - 1);
+        let cap = storage.capacity().min(MAX_BEADS);
         if cap < 28 {
             return Err(Error::Capacity {
                 what: "bead storage (at least 28 beads)",
@@ -187,6 +202,12 @@ impl<S: Storage> DpdBox<S> {
     #[inline]
     pub fn seed(&self) -> u64 {
         self.seed
+    }
+
+    /// Re-keys the pair noise of the following steps on `seed` (e.g. for independent
+    /// replicas of one equilibrated box).
+    pub fn set_seed(&mut self, seed: u64) {
+        self.seed = seed;
     }
 
     /// Steps taken.
@@ -567,19 +588,18 @@ impl<S: Storage> DpdBox<S> {
         a.fx[..n].fill(0.0);
         a.fy[..n].fill(0.0);
         a.fz[..n].fill(0.0);
-        {
-            let mut sink = (&mut total, &mut *virial);
-            grid.pair_forces(a, &b, &kernel, &mut sink);
-        }
-        for id in 0..n {
+        total.pair = grid.pair_forces(a, &b, &kernel, virial);
+        // Bonds in slot (cell) order: bead i streams through memory and its bonded
+        // successor j lies in a nearby cell, so the loop stays in cache.
+        for i in 0..n {
+            let id = a.id[i] as usize;
             let j_id = a.next[id];
             if j_id == NONE {
                 continue;
             }
-            let i = a.slot[id] as usize;
             let j = a.slot[j_id as usize] as usize;
             let ri = [a.x[i], a.y[i], a.z[i]];
-            let (d, _) = b.minimum_image([ri[0] - a.x[j], ri[1] - a.y[j], ri[2] - a.z[j]]);
+            let d = b.minimum_image_inside([ri[0] - a.x[j], ri[1] - a.y[j], ri[2] - a.z[j]]);
             let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
             let s = bond.scale(r2, id as u32, j_id)?;
             let f = [s * d[0], s * d[1], s * d[2]];
@@ -589,10 +609,11 @@ impl<S: Storage> DpdBox<S> {
             a.fx[j] -= f[0];
             a.fy[j] -= f[1];
             a.fz[j] -= f[2];
-            total.bond(ri, d, f);
-            virial.bond(ri, d, f);
+            let rj = [a.x[j], a.y[j], a.z[j]];
+            total.bond(ri, rj, d, f);
+            virial.bond(ri, rj, d, f);
         }
-        for k in 0..n {
+        for k in 0..if ext.is_active() { n } else { 0 } {
             let f = ext.force(
                 a.id[k],
                 [a.x[k], a.y[k], a.z[k]],
