@@ -3,7 +3,8 @@
 //! PNG plots in `out/rheometer/`.
 //!
 //! ```sh
-//! cargo run --release --example rheometer              # preset `smoke` (about a minute)
+//! cargo run --release --example rheometer              # preset `demo` (about a minute)
+//! cargo run --release --example rheometer -- smoke     # seconds: the pipeline only
 //! cargo run --release --example rheometer -- quick     # ≤ 10 minutes on 2 cores
 //! cargo run --release --example rheometer -- paper     # hours (see `Preset::paper`)
 //! cargo run --release --example rheometer -- quick --threads 4 --out DIR
@@ -14,6 +15,19 @@
 //! (one independent box per rate, rates in parallel on `--threads` threads), then the
 //! weighted Carreau–Yasuda fit of η(γ̇). Finally the exponents of η₀(N) and λ(N) next to
 //! the Rouse values 1 and 2.
+//!
+//! Measured with `quick` (standard DPD fluid ρ = 3, a = 25, γ = 4.5, Δt = 0.01; FENE
+//! K = 30, R₀ = 1.5; 6³ boxes; 665 CPU-seconds):
+//!
+//! | N  | η₀           | η∞          | λ            | a           | n           | η₀ Green–Kubo |
+//! |----|--------------|-------------|--------------|-------------|-------------|---------------|
+//! | 8  | 3.60 ± 0.12  | 0.00 ± 0.79 | 6.7 ± 1.3    | 6.0 ± 11.8  | 0.70 ± 0.12 | 4.32 ± 0.23   |
+//! | 16 | 6.48 ± 0.40  | 0.81 ± 0.25 | 14.7 ± 4.3   | 1.83 ± 0.89 | 0.44 ± 0.13 | 8.34 ± 0.75   |
+//! | 32 | 14.2 ± 2.1   | 0.77 ± 0.12 | 74.7 ± 15.8  | 1.74 ± 1.05 | 0.43 ± 0.05 | 11.4 ± 0.8    |
+//!
+//! η₀ ∝ N^(0.91 ± 0.08) and λ ∝ N^(1.73 ± 0.21) (Rouse: N¹, N²). η∞ and a are poorly
+//! determined: the high-rate plateau lies beyond γ̇ = 2, where the DPD fluid heats
+//! (k_BT = 1.3 at γ̇ = 1, 2.0 at γ̇ = 2 — reported per rate in the CSV files).
 
 use std::fmt::Write as _;
 use std::fs;
@@ -47,8 +61,8 @@ struct Preset {
 }
 
 impl Preset {
-    /// About a minute on 2 cores: small boxes, six rates, short runs. Error bars are
-    /// large; the shape (plateau, thinning, ordering in N) is visible.
+    /// Seconds (≈ 35 CPU-seconds): small boxes, six rates, short runs, a check that the
+    /// pipeline works. Error bars are large and the fits poorly determined.
     fn smoke() -> Preset {
         Preset {
             name: "smoke",
@@ -75,7 +89,37 @@ impl Preset {
         }
     }
 
-    /// ≤ 10 minutes on 2 cores (about 5 on an idle machine): 6³ boxes (648 beads),
+    /// The default, about a minute on 2 idle cores (≈ 120 CPU-seconds): 5³ boxes, eight
+    /// rates over 0.01 ≤ γ̇ ≤ 2, 3 × 200 time units of G(t). η₀, the thinning and the
+    /// ordering in N are resolved; η∞ and a are not (the high-rate plateau lies beyond
+    /// γ̇ = 2, where viscous heating of the DPD fluid sets in).
+    fn demo() -> Preset {
+        Preset {
+            name: "demo",
+            edge: [5.0, 5.0, 5.0],
+            equilibration: [1000, 3000, 6000],
+            rates: vec![0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0, 2.0],
+            shear: ShearProtocol {
+                startup_time: 10.0,
+                startup_strain: 2.0,
+                production_time: 80.0,
+                production_strain: 8.0,
+                max_phase_time: 800.0,
+                blocks: 10,
+                sample_every: 1,
+            },
+            relax: RelaxationProtocol {
+                replicas: 3,
+                decorrelation_steps: 500,
+                steps: 20_000,
+                modes: 24,
+                tau_min: 0.002,
+                tau_max: 500.0,
+            },
+        }
+    }
+
+    /// ≤ 10 minutes on 2 cores (about 5.5 on an idle machine: 665 CPU-seconds measured): 6³ boxes (648 beads),
     /// nine rates over 0.005 ≤ γ̇ ≤ 2, strain ≥ 20 per rate, 4 × 500 time units of G(t).
     fn quick() -> Preset {
         Preset {
@@ -150,13 +194,14 @@ struct Result1 {
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let mut preset = Preset::smoke();
+    let mut preset = Preset::demo();
     let mut threads = std::thread::available_parallelism().map_or(2, |n| n.get());
     let mut out = PathBuf::from("out/rheometer");
     let mut i = 0;
     while i < args.len() {
         match args[i].as_str() {
             "smoke" => preset = Preset::smoke(),
+            "demo" => preset = Preset::demo(),
             "quick" => preset = Preset::quick(),
             "paper" => preset = Preset::paper(),
             "--threads" => {
@@ -168,7 +213,7 @@ fn main() {
                 out = PathBuf::from(args.get(i).expect("--out needs a directory"));
             }
             a => {
-                eprintln!("unknown argument `{a}`; usage: rheometer [smoke|quick|paper] [--threads N] [--out DIR]");
+                eprintln!("unknown argument `{a}`; usage: rheometer [demo|smoke|quick|paper] [--threads N] [--out DIR]");
                 std::process::exit(2);
             }
         }
@@ -586,8 +631,9 @@ fn plot_viscosity(path: &Path, results: &[Result1]) -> PlotResult {
             .configure_mesh()
             .x_desc("shear rate dγ/dt")
             .y_desc("viscosity η")
-            .y_label_formatter(&|y| format!("{y:.3}"))
+            .y_label_formatter(&|y| axis_number(*y))
             .label_style(("sans-serif", 15))
+            .max_light_lines(4)
             .draw()?;
         if let Some(f) = &r.cy {
             let cy = f.params;
@@ -670,6 +716,17 @@ fn plot_viscosity(path: &Path, results: &[Result1]) -> PlotResult {
     Ok(())
 }
 
+/// A compact tick label: 20, 7.5, 0.35.
+fn axis_number(y: f64) -> String {
+    if y >= 10.0 {
+        format!("{y:.0}")
+    } else if y >= 1.0 {
+        format!("{y:.1}")
+    } else {
+        format!("{y:.2}")
+    }
+}
+
 /// The rate above which η is within 10 % of η∞ on the η₀–η∞ scale:
 /// (η − η∞)/(η₀ − η∞) = 0.1 ⇒ λγ̇ = (0.1^(a/(n−1)) − 1)^(1/a).
 fn oriented_rate(cy: &CarreauYasuda) -> f64 {
@@ -706,6 +763,7 @@ fn plot_relaxation(path: &Path, results: &[Result1]) -> PlotResult {
         .x_desc("time t")
         .y_desc("G(t)")
         .label_style(("sans-serif", 15))
+        .max_light_lines(4)
         .draw()?;
     for (k, r) in results.iter().enumerate() {
         let c = COLOURS[k % 3];
@@ -772,6 +830,7 @@ fn plot_relaxation(path: &Path, results: &[Result1]) -> PlotResult {
         .x_desc("angular frequency ω")
         .y_desc("G′, G″")
         .label_style(("sans-serif", 15))
+        .max_light_lines(4)
         .draw()?;
     for (k, (r, m)) in results.iter().zip(&all).enumerate() {
         let c = COLOURS[k % 3];
