@@ -182,6 +182,15 @@ fn fit_rejects_bad_input() {
             })
         ));
     }
+    let mut bad = eta.clone();
+    bad[7] = -1.0;
+    assert!(matches!(
+        fit(&g, &bad, None, None),
+        Err(Error::InvalidParameter {
+            name: "viscosity",
+            ..
+        })
+    ));
     assert!(matches!(
         fit(&g[..4], &eta[..4], None, None),
         Err(Error::FitFailed { .. })
