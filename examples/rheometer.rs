@@ -644,7 +644,7 @@ fn plot_viscosity(path: &Path, results: &[Result1]) -> PlotResult {
                 (x1, x2, RGBColor(240, 170, 40), "stretched"),
                 (x2, xmax, RGBColor(90, 60, 200), "oriented"),
             ];
-            for (a, b, c, label) in bands {
+            for (j, (a, b, c, label)) in bands.into_iter().enumerate() {
                 if b > a {
                     chart.draw_series(std::iter::once(Rectangle::new(
                         [(a, ymin), (b, ymax)],
@@ -652,7 +652,9 @@ fn plot_viscosity(path: &Path, results: &[Result1]) -> PlotResult {
                     )))?;
                     chart.draw_series(std::iter::once(Text::new(
                         label.to_string(),
-                        ((a * b).sqrt(), ymax / 1.25),
+                        // At the band's left edge, staggered in height so that
+                        // narrow bands do not overprint each other.
+                        (a * 1.08, ymax / [1.12, 1.3, 1.55][j]),
                         ("sans-serif", 16).into_font().color(&BLACK),
                     )))?;
                 }
