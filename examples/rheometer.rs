@@ -17,17 +17,19 @@
 //! the Rouse values 1 and 2.
 //!
 //! Measured with `quick` (standard DPD fluid ρ = 3, a = 25, γ = 4.5, Δt = 0.01; FENE
-//! K = 30, R₀ = 1.5; 6³ boxes; 665 CPU-seconds):
+//! K = 30, R₀ = 1.5; 6³ boxes; 464 CPU-seconds, i.e. about 4 minutes on 2 idle cores):
 //!
 //! | N  | η₀           | η∞          | λ            | a           | n           | η₀ Green–Kubo |
 //! |----|--------------|-------------|--------------|-------------|-------------|---------------|
-//! | 8  | 3.60 ± 0.12  | 0.00 ± 0.79 | 6.7 ± 1.3    | 6.0 ± 11.8  | 0.70 ± 0.12 | 4.32 ± 0.23   |
-//! | 16 | 6.48 ± 0.40  | 0.81 ± 0.25 | 14.7 ± 4.3   | 1.83 ± 0.89 | 0.44 ± 0.13 | 8.34 ± 0.75   |
-//! | 32 | 14.2 ± 2.1   | 0.77 ± 0.12 | 74.7 ± 15.8  | 1.74 ± 1.05 | 0.43 ± 0.05 | 11.4 ± 0.8    |
+//! | 8  | 3.79 ± 0.18  | 1.23 ± 0.37 | 2.9 ± 2.6    | 1.61 ± 0.84 | 0.00 ± 0.87 | 4.07 ± 0.17   |
+//! | 16 | 6.78 ± 0.65  | 0.62 ± 0.45 | 17.6 ± 9.1   | 1.43 ± 0.87 | 0.50 ± 0.19 | 6.53 ± 0.59   |
+//! | 32 | 12.9 ± 1.6   | 0.77 ± 0.14 | 59.3 ± 12.6  | 1.68 ± 0.88 | 0.42 ± 0.06 | 8.57 ± 0.45   |
 //!
-//! η₀ ∝ N^(0.91 ± 0.08) and λ ∝ N^(1.73 ± 0.21) (Rouse: N¹, N²). η∞ and a are poorly
-//! determined: the high-rate plateau lies beyond γ̇ = 2, where the DPD fluid heats
-//! (k_BT = 1.3 at γ̇ = 1, 2.0 at γ̇ = 2 — reported per rate in the CSV files).
+//! η₀ ∝ N^(0.87 ± 0.09) and λ ∝ N^(2.00 ± 0.54) (Rouse: N¹, N²). η∞, a and, for N = 8,
+//! λ and n are poorly determined: the high-rate plateau lies beyond γ̇ = 2, where the
+//! DPD fluid heats (k_BT = 1.3 at γ̇ = 1, 2.0 at γ̇ = 2 — reported per rate in the CSV
+//! files). The Green–Kubo η₀ of N = 32 misses the terminal tail at this statistics
+//! (G(t) is lost in the noise after t ≈ 17).
 
 use std::fmt::Write as _;
 use std::fs;
@@ -633,7 +635,6 @@ fn plot_viscosity(path: &Path, results: &[Result1]) -> PlotResult {
             .y_desc("viscosity η")
             .y_label_formatter(&|y| axis_number(*y))
             .label_style(("sans-serif", 15))
-            .max_light_lines(4)
             .draw()?;
         if let Some(f) = &r.cy {
             let cy = f.params;
