@@ -92,7 +92,7 @@ impl Preset {
     }
 
     /// The default, about a minute on 2 idle cores (≈ 120 CPU-seconds): 5³ boxes, eight
-    /// rates over 0.01 ≤ γ̇ ≤ 2, 3 × 200 time units of G(t). η₀, the thinning and the
+    /// rates over 0.01 ≤ γ̇ ≤ 2, strain ≥ 16 per rate, 3 × 300 time units of G(t). η₀, the thinning and the
     /// ordering in N are resolved; η∞ and a are not (the high-rate plateau lies beyond
     /// γ̇ = 2, where viscous heating of the DPD fluid sets in).
     fn demo() -> Preset {
@@ -104,16 +104,16 @@ impl Preset {
             shear: ShearProtocol {
                 startup_time: 10.0,
                 startup_strain: 2.0,
-                production_time: 80.0,
-                production_strain: 8.0,
-                max_phase_time: 800.0,
+                production_time: 160.0,
+                production_strain: 16.0,
+                max_phase_time: 1600.0,
                 blocks: 10,
                 sample_every: 1,
             },
             relax: RelaxationProtocol {
                 replicas: 3,
                 decorrelation_steps: 500,
-                steps: 20_000,
+                steps: 30_000,
                 modes: 24,
                 tau_min: 0.002,
                 tau_max: 500.0,
