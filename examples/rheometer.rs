@@ -3,7 +3,8 @@
 //! PNG plots in `out/rheometer/`.
 //!
 //! ```sh
-//! cargo run --release --example rheometer              # preset `smoke` (about a minute)
+//! cargo run --release --example rheometer              # preset `demo` (about a minute)
+//! cargo run --release --example rheometer -- smoke     # seconds: the pipeline only
 //! cargo run --release --example rheometer -- quick     # ≤ 10 minutes on 2 cores
 //! cargo run --release --example rheometer -- paper     # hours (see `Preset::paper`)
 //! cargo run --release --example rheometer -- quick --threads 4 --out DIR
@@ -14,6 +15,21 @@
 //! (one independent box per rate, rates in parallel on `--threads` threads), then the
 //! weighted Carreau–Yasuda fit of η(γ̇). Finally the exponents of η₀(N) and λ(N) next to
 //! the Rouse values 1 and 2.
+//!
+//! Measured with `quick` (standard DPD fluid ρ = 3, a = 25, γ = 4.5, Δt = 0.01; FENE
+//! K = 30, R₀ = 1.5; 6³ boxes; 464 CPU-seconds, i.e. about 4 minutes on 2 idle cores):
+//!
+//! | N  | η₀           | η∞          | λ            | a           | n           | η₀ Green–Kubo |
+//! |----|--------------|-------------|--------------|-------------|-------------|---------------|
+//! | 8  | 3.79 ± 0.18  | 1.23 ± 0.37 | 2.9 ± 2.6    | 1.61 ± 0.84 | 0.00 ± 0.87 | 4.07 ± 0.17   |
+//! | 16 | 6.78 ± 0.65  | 0.62 ± 0.45 | 17.6 ± 9.1   | 1.43 ± 0.87 | 0.50 ± 0.19 | 6.53 ± 0.59   |
+//! | 32 | 12.9 ± 1.6   | 0.77 ± 0.14 | 59.3 ± 12.6  | 1.68 ± 0.88 | 0.42 ± 0.06 | 8.57 ± 0.45   |
+//!
+//! η₀ ∝ N^(0.87 ± 0.09) and λ ∝ N^(2.00 ± 0.54) (Rouse: N¹, N²). η∞, a and, for N = 8,
+//! λ and n are poorly determined: the high-rate plateau lies beyond γ̇ = 2, where the
+//! DPD fluid heats (k_BT = 1.3 at γ̇ = 1, 2.0 at γ̇ = 2 — reported per rate in the CSV
+//! files). The Green–Kubo η₀ of N = 32 misses the terminal tail at this statistics
+//! (G(t) is lost in the noise after t ≈ 17).
 
 use std::fmt::Write as _;
 use std::fs;
@@ -47,8 +63,8 @@ struct Preset {
 }
 
 impl Preset {
-    /// About a minute on 2 cores: small boxes, six rates, short runs. Error bars are
-    /// large; the shape (plateau, thinning, ordering in N) is visible.
+    /// Seconds (≈ 35 CPU-seconds): small boxes, six rates, short runs, a check that the
+    /// pipeline works. Error bars are large and the fits poorly determined.
     fn smoke() -> Preset {
         Preset {
             name: "smoke",
@@ -75,7 +91,37 @@ impl Preset {
         }
     }
 
-    /// ≤ 10 minutes on 2 cores (about 5 on an idle machine): 6³ boxes (648 beads),
+    /// The default, about a minute on 2 idle cores (≈ 120 CPU-seconds): 5³ boxes, eight
+    /// rates over 0.01 ≤ γ̇ ≤ 2, strain ≥ 16 per rate, 3 × 300 time units of G(t). η₀, the thinning and the
+    /// ordering in N are resolved; η∞ and a are not (the high-rate plateau lies beyond
+    /// γ̇ = 2, where viscous heating of the DPD fluid sets in).
+    fn demo() -> Preset {
+        Preset {
+            name: "demo",
+            edge: [5.0, 5.0, 5.0],
+            equilibration: [1000, 3000, 6000],
+            rates: vec![0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0, 2.0],
+            shear: ShearProtocol {
+                startup_time: 10.0,
+                startup_strain: 2.0,
+                production_time: 160.0,
+                production_strain: 16.0,
+                max_phase_time: 1600.0,
+                blocks: 10,
+                sample_every: 1,
+            },
+            relax: RelaxationProtocol {
+                replicas: 3,
+                decorrelation_steps: 500,
+                steps: 30_000,
+                modes: 24,
+                tau_min: 0.002,
+                tau_max: 500.0,
+            },
+        }
+    }
+
+    /// ≤ 10 minutes on 2 cores (about 5.5 on an idle machine: 665 CPU-seconds measured): 6³ boxes (648 beads),
     /// nine rates over 0.005 ≤ γ̇ ≤ 2, strain ≥ 20 per rate, 4 × 500 time units of G(t).
     fn quick() -> Preset {
         Preset {
@@ -150,13 +196,14 @@ struct Result1 {
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let mut preset = Preset::smoke();
+    let mut preset = Preset::demo();
     let mut threads = std::thread::available_parallelism().map_or(2, |n| n.get());
     let mut out = PathBuf::from("out/rheometer");
     let mut i = 0;
     while i < args.len() {
         match args[i].as_str() {
             "smoke" => preset = Preset::smoke(),
+            "demo" => preset = Preset::demo(),
             "quick" => preset = Preset::quick(),
             "paper" => preset = Preset::paper(),
             "--threads" => {
@@ -168,7 +215,7 @@ fn main() {
                 out = PathBuf::from(args.get(i).expect("--out needs a directory"));
             }
             a => {
-                eprintln!("unknown argument `{a}`; usage: rheometer [smoke|quick|paper] [--threads N] [--out DIR]");
+                eprintln!("unknown argument `{a}`; usage: rheometer [demo|smoke|quick|paper] [--threads N] [--out DIR]");
                 std::process::exit(2);
             }
         }
@@ -586,7 +633,7 @@ fn plot_viscosity(path: &Path, results: &[Result1]) -> PlotResult {
             .configure_mesh()
             .x_desc("shear rate dγ/dt")
             .y_desc("viscosity η")
-            .y_label_formatter(&|y| format!("{y:.3}"))
+            .y_label_formatter(&|y| axis_number(*y))
             .label_style(("sans-serif", 15))
             .draw()?;
         if let Some(f) = &r.cy {
@@ -598,7 +645,7 @@ fn plot_viscosity(path: &Path, results: &[Result1]) -> PlotResult {
                 (x1, x2, RGBColor(240, 170, 40), "stretched"),
                 (x2, xmax, RGBColor(90, 60, 200), "oriented"),
             ];
-            for (a, b, c, label) in bands {
+            for (j, (a, b, c, label)) in bands.into_iter().enumerate() {
                 if b > a {
                     chart.draw_series(std::iter::once(Rectangle::new(
                         [(a, ymin), (b, ymax)],
@@ -606,7 +653,9 @@ fn plot_viscosity(path: &Path, results: &[Result1]) -> PlotResult {
                     )))?;
                     chart.draw_series(std::iter::once(Text::new(
                         label.to_string(),
-                        ((a * b).sqrt(), ymax / 1.25),
+                        // At the band's left edge, staggered in height so that
+                        // narrow bands do not overprint each other.
+                        (a * 1.08, ymax / [1.12, 1.3, 1.55][j]),
                         ("sans-serif", 16).into_font().color(&BLACK),
                     )))?;
                 }
@@ -670,6 +719,17 @@ fn plot_viscosity(path: &Path, results: &[Result1]) -> PlotResult {
     Ok(())
 }
 
+/// A compact tick label: 20, 7.5, 0.35.
+fn axis_number(y: f64) -> String {
+    if y >= 10.0 {
+        format!("{y:.0}")
+    } else if y >= 1.0 {
+        format!("{y:.1}")
+    } else {
+        format!("{y:.2}")
+    }
+}
+
 /// The rate above which η is within 10 % of η∞ on the η₀–η∞ scale:
 /// (η − η∞)/(η₀ − η∞) = 0.1 ⇒ λγ̇ = (0.1^(a/(n−1)) − 1)^(1/a).
 fn oriented_rate(cy: &CarreauYasuda) -> f64 {
@@ -706,6 +766,7 @@ fn plot_relaxation(path: &Path, results: &[Result1]) -> PlotResult {
         .x_desc("time t")
         .y_desc("G(t)")
         .label_style(("sans-serif", 15))
+        .max_light_lines(4)
         .draw()?;
     for (k, r) in results.iter().enumerate() {
         let c = COLOURS[k % 3];
@@ -772,6 +833,7 @@ fn plot_relaxation(path: &Path, results: &[Result1]) -> PlotResult {
         .x_desc("angular frequency ω")
         .y_desc("G′, G″")
         .label_style(("sans-serif", 15))
+        .max_light_lines(4)
         .draw()?;
     for (k, (r, m)) in results.iter().zip(&all).enumerate() {
         let c = COLOURS[k % 3];
