@@ -310,7 +310,14 @@ fn run(model: Model, preset: &Preset, out: &Path) -> Result<RunResult, lhmm::Err
     let mut u_transient = 0.0f64;
     for &t_snap in &preset.snapshots {
         while flow.sph().time() < t_snap - 1e-12 {
-            flow.step_to(t_snap)?;
+            if let Err(e) = flow.step_to(t_snap) {
+                eprintln!(
+                    "{}: stopped at t = {:.4} (step {steps})",
+                    model.name(),
+                    flow.sph().time()
+                );
+                return Err(e);
+            }
             steps += 1;
             u_transient = flow
                 .sph()
@@ -426,9 +433,10 @@ fn main() {
         handles
             .into_iter()
             .map(|h| {
-                h.join()
-                    .expect("model thread")
-                    .unwrap_or_else(|e| panic!("{e}"))
+                h.join().expect("model thread").unwrap_or_else(|e| {
+                    eprintln!("error: {e}");
+                    std::process::exit(1)
+                })
             })
             .collect()
     });
