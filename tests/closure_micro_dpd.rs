@@ -294,3 +294,21 @@ fn micro_dpd_bad_input_gives_typed_errors_and_leaves_state_unchanged() {
     );
     let _ = SymMat3::ZERO;
 }
+
+/// Regression (LHMM driver, double Poiseuille): a macro gradient that is mainly shear but
+/// not exactly simple shear, L = [[0.0086, 0.925], [−0.2, −0.0086]] (a point of the SPH
+/// flow), used to select the general scheme with unshifted periodic images, so a chain
+/// straddling the y faces was pulled apart at |L_xy L_y| ≈ 9 and a bond reached R₀ within
+/// a few time units. The shear part now goes into Lees–Edwards images: the melt runs.
+#[test]
+fn mainly_shear_gradient_does_not_tear_chains_across_the_faces() {
+    let mut m = melt_closure(10.0, 29, UnitsMapping::IDENTITY);
+    let l = mat3_from_rows([[0.0086, 0.925, 0.0], [-0.2, -0.0086, 0.0], [0.0; 3]]);
+    for _ in 0..20 {
+        let s = m.advance(&l, 0.5).expect("no bond reaches R0");
+        assert!(s.is_finite());
+    }
+    // The imposed shear is felt: a positive shear stress.
+    let s = m.advance(&l, 5.0).unwrap();
+    assert!(s.xy > 0.0, "{s:?}");
+}

@@ -386,6 +386,25 @@ impl<S: Storage> AbcBox<S> {
             b.set_kind(BoundaryKind::LeesEdwards {
                 shear_rate: rows[0][1],
             })?;
+        } else if lees_edwards
+            && (libm::fabs(rows[0][1]) > libm::fabs(rows[1][0])
+                || b.kind() != BoundaryKind::Periodic)
+        {
+            // A general gradient whose shear is mainly along the y faces (|L_xy| > |L_yx|,
+            // e.g. a macro channel flow with noise): the Lees–Edwards images carry L_xy, so
+            // they follow the shear and chains straddling the y faces are not torn by it;
+            // the image velocity shift G·s carries the rest. Rotation-dominated gradients
+            // keep the symmetric general scheme; images once sheared are never snapped back
+            // (rate 0, the whole L in G).
+            let shear = libm::fabs(rows[0][1]) > libm::fabs(rows[1][0]);
+            let mut rest = rows;
+            if shear {
+                rest[0][1] = 0.0;
+            }
+            b.set_kind(BoundaryKind::LeesEdwards {
+                shear_rate: if shear { rows[0][1] } else { 0.0 },
+            })?;
+            b.set_image_gradient(rest)?;
         } else {
             if b.kind() != BoundaryKind::Periodic {
                 b.set_kind(BoundaryKind::Periodic)?;

@@ -127,18 +127,15 @@ impl Boundary {
     /// s moves with v + G·s in the dissipative force, and a bead wrapped by Δr gets
     /// v + G·Δr, so peculiar velocities relative to v₀ = G·(r − c) are continuous across
     /// the faces (the generalised Lees–Edwards *velocity* shift of the ABC, `dpd::abc`;
-    /// image positions are not shifted). Not combinable with Lees–Edwards.
+    /// image positions are not shifted by G). Combined with Lees–Edwards, the image across
+    /// the y faces is displaced by the offset δ and moves with (my γ̇ L_y, 0, 0) + G·s: the
+    /// ABC puts the shear part L_xy of a general gradient into the Lees–Edwards images and
+    /// the rest into G.
     pub fn set_image_gradient(&mut self, g: [[f64; 3]; 3]) -> Result<(), Error> {
         for row in g {
             for x in row {
                 finite(x, "image gradient")?;
             }
-        }
-        if matches!(self.kind, BoundaryKind::LeesEdwards { .. }) && g != [[0.0; 3]; 3] {
-            return Err(Error::InvalidParameter {
-                name: "image gradient",
-                reason: "not combinable with Lees–Edwards",
-            });
         }
         self.image_gradient = g;
         Ok(())
