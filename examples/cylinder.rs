@@ -30,7 +30,6 @@ use lhmm::sph::{
     BodyForce, GhostVelocity, Kernel, KernelKind, ParticleKind, Sph, SphParams, SphStorage,
 };
 use output::{Curve, PALETTE};
-use plotters::style::RGBColor;
 
 /// The paper's Table I, N = 16 (DPD units): η₀, η∞, λ, a, n.
 const TABLE_I_N16: [f64; 5] = [173.18, 4.45, 353.48, 0.55, 0.18];
@@ -338,13 +337,6 @@ fn main() {
             &rows,
         )
         .expect("write CSV");
-        let rows: Vec<Vec<f64>> = r.energy.iter().map(|&(t, e)| vec![t, e]).collect();
-        output::write_csv(
-            &out.join(format!("energy_{}.csv", r.model.tag())),
-            "t,kinetic_energy",
-            &rows,
-        )
-        .expect("write CSV");
     }
     // PNG: the gap profiles over time, and the steady ones normalised by their maximum
     // (the flattening of the paper's Fig. 2(b)); kinetic energy of both models.
@@ -389,22 +381,11 @@ fn main() {
         curves,
     ));
     output::plot_panels(&out.join("gap_profiles.png"), &panels).expect("plot gap_profiles.png");
-    let curves = results
+    let energies: Vec<output::EnergySeries> = results
         .iter()
-        .enumerate()
-        .map(|(k, r)| Curve {
-            label: r.model.name().to_string(),
-            points: r.energy.clone(),
-            colour: PALETTE[k],
-            dashed: false,
-        })
+        .map(|r| (r.model.tag(), r.model.name(), r.energy.as_slice()))
         .collect();
-    output::plot_panels(
-        &out.join("kinetic_energy.png"),
-        &[("kinetic energy".to_string(), "t", "E_kin", curves)],
-    )
-    .expect("plot kinetic_energy.png");
-    let _ = RGBColor(0, 0, 0);
+    output::write_energy(&out, &energies).expect("write energy CSV and kinetic_energy.png");
     println!(
         "wrote {}/{{gap_profiles_*.csv, energy_*.csv, *_t*.vtk, gap_profiles.png, kinetic_energy.png}}",
         out.display()

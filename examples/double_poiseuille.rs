@@ -43,6 +43,7 @@ use lhmm::sph::reference::{carreau_yasuda_poiseuille, reverse_poiseuille};
 use lhmm::sph::setup::PeriodicBox;
 use lhmm::sph::{BodyForce, Kernel, KernelKind, ParticleKind, Sph, SphParams, SphStorage};
 use output::{Curve, PALETTE};
+use plotters::style::RGBColor;
 
 /// The paper's Table I, N = 16 (DPD units).
 const TABLE_I_N16: [f64; 5] = [173.18, 4.45, 353.48, 0.55, 0.18];
@@ -477,13 +478,6 @@ fn main() {
             &rows,
         )
         .expect("write CSV");
-        let rows: Vec<Vec<f64>> = r.energy.iter().map(|&(t, e)| vec![t, e]).collect();
-        output::write_csv(
-            &out.join(format!("energy_{}.csv", r.model.tag())),
-            "t,kinetic_energy",
-            &rows,
-        )
-        .expect("write CSV");
     }
     // PNG: the profiles of each model over time with its steady solution, and the
     // kinetic energy of all models (the paper's Fig. 2(a) and Fig. 1(d)).
@@ -514,25 +508,13 @@ fn main() {
         panels.push((r.model.name().to_string(), "u_x", "y", curves));
     }
     output::plot_panels(&out.join("profiles.png"), &panels).expect("plot profiles.png");
-    let curves = results
+    let energies: Vec<output::EnergySeries> = results
         .iter()
-        .enumerate()
-        .map(|(k, r)| Curve {
-            label: r.model.name().to_string(),
-            points: r.energy.clone(),
-            colour: PALETTE[k],
-            dashed: false,
-        })
+        .map(|r| (r.model.tag(), r.model.name(), r.energy.as_slice()))
         .collect();
-    output::plot_panels(
-        &out.join("kinetic_energy.png"),
-        &[("kinetic energy".to_string(), "t", "E_kin", curves)],
-    )
-    .expect("plot kinetic_energy.png");
+    output::write_energy(&out, &energies).expect("write energy CSV and kinetic_energy.png");
     println!(
         "wrote {}/{{profiles_*.csv, energy_*.csv, *_t*.vtk, profiles.png, kinetic_energy.png}}",
         out.display()
     );
 }
-
-use plotters::style::RGBColor;

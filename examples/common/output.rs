@@ -91,6 +91,37 @@ pub fn write_vtk(path: &Path, sph: &Sph<'_>, title: &str) -> io::Result<()> {
     fs::write(path, s)
 }
 
+/// One model's kinetic-energy history: (file tag, legend name, (t, E) samples).
+pub type EnergySeries<'a> = (&'a str, &'a str, &'a [(f64, f64)]);
+
+/// Writes the kinetic-energy history E(t) of each model as `energy_<tag>.csv` and all of
+/// them in one `kinetic_energy.png` (the paper's Fig. 1(d)).
+pub fn write_energy(out: &Path, models: &[EnergySeries<'_>]) -> io::Result<()> {
+    for (tag, _, energy) in models {
+        let rows: Vec<Vec<f64>> = energy.iter().map(|&(t, e)| vec![t, e]).collect();
+        write_csv(
+            &out.join(format!("energy_{tag}.csv")),
+            "t,kinetic_energy",
+            &rows,
+        )?;
+    }
+    let curves = models
+        .iter()
+        .enumerate()
+        .map(|(k, (_, name, energy))| Curve {
+            label: name.to_string(),
+            points: energy.to_vec(),
+            colour: PALETTE[k % PALETTE.len()],
+            dashed: false,
+        })
+        .collect();
+    plot_panels(
+        &out.join("kinetic_energy.png"),
+        &[("kinetic energy".to_string(), "t", "E_kin", curves)],
+    )
+    .map_err(|e| io::Error::other(e.to_string()))
+}
+
 /// One curve of a line plot: legend label, points, colour, dashed (reference) or not.
 pub struct Curve {
     pub label: String,
