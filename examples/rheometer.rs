@@ -366,6 +366,16 @@ fn power_law(n: &[f64], y: &[f64], sy: &[f64]) -> Option<(f64, f64)> {
 }
 
 /// The printed Table I analogue and the Rouse exponents.
+/// "x ± s", or "x (unresolved)" when the data do not determine the parameter (its
+/// standard error exceeds 100 × its value, e.g. a fit parameter resting on a search bound).
+fn estimate(x: f64, s: f64) -> String {
+    if s.is_finite() && s <= 100.0 * x.abs().max(1e-12) {
+        format!("{x:.3} ± {s:.3}")
+    } else {
+        format!("{x:.3} (unresolved)")
+    }
+}
+
 fn table_i(results: &[Result1]) -> String {
     let mut s = String::new();
     writeln!(s, "\nTable I analogue (DPD units; Carreau-Yasuda fit of eta(gamma_dot), weighted by the block errors)").unwrap();
@@ -398,11 +408,11 @@ fn table_i(results: &[Result1]) -> String {
                     "{:>3} {:>5} {:>17} {:>15} {:>17} {:>13} {:>13} {:>7.2} {:>16} {:>8.1}",
                     r.n,
                     r.beads,
-                    format!("{:.3} ± {:.3}", p.eta0, e[0]),
-                    format!("{:.3} ± {:.3}", p.eta_inf, e[1]),
-                    format!("{:.3} ± {:.3}", p.lambda, e[2]),
-                    format!("{:.3} ± {:.3}", p.a, e[3]),
-                    format!("{:.3} ± {:.3}", p.n, e[4]),
+                    estimate(p.eta0, e[0]),
+                    estimate(p.eta_inf, e[1]),
+                    estimate(p.lambda, e[2]),
+                    estimate(p.a, e[3]),
+                    estimate(p.n, e[4]),
                     f.reduced_chi2,
                     gk,
                     r.seconds
