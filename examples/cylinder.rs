@@ -16,14 +16,16 @@
 //! only (inertia, Re = ρUL/μ₀ ≈ 0.5, raises it slightly); the shear-thinning run shows
 //! the flattened gap profile of the paper's Fig. 2(b).
 
+#[path = "common/fluid.rs"]
+mod fluid;
 #[path = "common/output.rs"]
 mod output;
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+use fluid::{macro_cy, ETA0_STAR, ETA_S, RHO, SHIFTING, STENCIL};
 use glam::DVec2;
-use lhmm::rheology::CarreauYasuda;
 use lhmm::sph::reference::sangani_acrivos_drag;
 use lhmm::sph::setup::CylinderArray;
 use lhmm::sph::{
@@ -31,19 +33,10 @@ use lhmm::sph::{
 };
 use output::{Curve, PALETTE};
 
-/// The paper's Table I, N = 16 (DPD units): η₀, η∞, λ, a, n.
-const TABLE_I_N16: [f64; 5] = [173.18, 4.45, 353.48, 0.55, 0.18];
-const RHO: f64 = 1.0;
 const L: f64 = 1.0;
 const R: f64 = 0.2;
-const ETA_S: f64 = 0.1;
-const ETA0_STAR: f64 = 1.0;
-const LAMBDA_MACRO: f64 = 1.0;
 /// Body force per unit mass: Newtonian superficial velocity ≈ 0.5, Wi ≈ 5 in the gap.
 const G: f64 = 20.0;
-const STENCIL: usize = 48;
-/// Particle-shifting coefficient D (Lind et al. 2012), see `SphParams::shifting`.
-const SHIFTING: f64 = 0.05;
 
 struct Preset {
     name: &'static str,
@@ -98,13 +91,6 @@ impl Model {
             Model::CarreauYasuda => "carreau_yasuda",
         }
     }
-}
-
-/// The N = 16 Carreau–Yasuda law in macro units (η scaled by ε = η₀*/η₀, λ → λ_M).
-fn macro_cy() -> CarreauYasuda {
-    let [eta0, eta_inf, _lambda, a, n] = TABLE_I_N16;
-    CarreauYasuda::new(ETA0_STAR, ETA0_STAR / eta0 * eta_inf, LAMBDA_MACRO, a, n)
-        .expect("Table I row")
 }
 
 struct RunResult {

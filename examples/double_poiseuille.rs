@@ -27,12 +27,15 @@
 //! parabolas u = ρg y(L/2 − y)/(2μ₀) (Newtonian and Oldroyd-B, μ₀ = η_s + η₀*) and the
 //! Carreau–Yasuda force-balance profile of each half (`sph::reference`).
 
+#[path = "common/fluid.rs"]
+mod fluid;
 #[path = "common/output.rs"]
 mod output;
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+use fluid::{macro_cy, ETA0_STAR, ETA_S, LAMBDA_MACRO, RHO, SHIFTING, STENCIL};
 use glam::DVec2;
 use lhmm::closure::{MicroDpd, OldroydB};
 use lhmm::coupling::{Lhmm, MaterialPoint, UnitsMapping};
@@ -45,18 +48,9 @@ use lhmm::sph::{BodyForce, Kernel, KernelKind, ParticleKind, Sph, SphParams, Sph
 use output::{Curve, PALETTE};
 use plotters::style::RGBColor;
 
-/// The paper's Table I, N = 16 (DPD units).
-const TABLE_I_N16: [f64; 5] = [173.18, 4.45, 353.48, 0.55, 0.18];
-const RHO: f64 = 1.0;
 const L: f64 = 1.0;
-const ETA_S: f64 = 0.1;
-const ETA0_STAR: f64 = 1.0;
-const LAMBDA_MACRO: f64 = 1.0;
 /// Body force: Newtonian wall shear rate ρgL/(4μ₀) ≈ 9 ⇒ Wi ≈ 9 at the walls.
 const G_DEFAULT: f64 = 40.0;
-const STENCIL: usize = 48;
-/// Particle-shifting coefficient D (Lind et al. 2012), see `SphParams::shifting`.
-const SHIFTING: f64 = 0.05;
 /// Peak start-up velocity of the Oldroyd-B run over its steady peak (measured 4.8 at
 /// the smoke preset).
 const OB_OVERSHOOT: f64 = 6.0;
@@ -148,14 +142,6 @@ fn micro_box(seed: u64) -> Result<MicroDpd<HeapStorage>, lhmm::Error> {
         AbcBox::new(dpd, AbcParams::DEFAULT)?,
         UnitsMapping::IDENTITY,
     )
-}
-
-/// The N = 16 Carreau–Yasuda law in macro units (η scaled by ε, λ by λ_M/λ_m).
-fn macro_cy() -> CarreauYasuda {
-    let [eta0, eta_inf, lambda, a, n] = TABLE_I_N16;
-    let eps = ETA0_STAR / eta0;
-    let _ = lambda;
-    CarreauYasuda::new(ETA0_STAR, eps * eta_inf, LAMBDA_MACRO, a, n).expect("Table I row")
 }
 
 /// Steady profile of a model at height y.
