@@ -101,11 +101,16 @@ impl PairNoise {
     }
 
     /// θ_ij: uniform on [−√3, √3), symmetric in (i, j).
+    ///
+    /// √3 (2u − 1) with u uniform on [0, 1) in steps of 2⁻⁵²: the top 52 bits of the
+    /// hash are the mantissa of a double in [2, 4), and subtracting 3 (exact) gives
+    /// 2u − 1 on [−1, 1) — bit operations only, so it vectorises without a 64-bit
+    /// integer-to-float conversion.
     #[inline(always)]
     pub fn theta(&self, i: u32, j: u32) -> f64 {
-        // √3 (2u − 1) with u uniform in [0, 1).
         const S3: f64 = 1.732_050_807_568_877_2;
-        S3 * (2.0 * unit_f64(self.bits(i, j)) - 1.0)
+        let two_u_minus_1 = f64::from_bits(0x4000_0000_0000_0000 | (self.bits(i, j) >> 12)) - 3.0;
+        S3 * two_u_minus_1
     }
 }
 

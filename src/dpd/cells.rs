@@ -17,6 +17,8 @@ use crate::tensor::SymMat3;
 
 /// Where virial contributions r_ij ⊗ F_ij go (total, per region, or nowhere).
 pub trait VirialSink {
+    /// `false` if the sink discards everything (the pair loop then skips the calls).
+    const ACTIVE: bool = true;
     /// One pair: i at `ri` and j at `rj` (their positions in the box), separation
     /// d = r_i − r_j (minimum image), force `f` on i from j.
     fn pair(&mut self, ri: [f64; 3], rj: [f64; 3], d: [f64; 3], f: [f64; 3]);
@@ -29,6 +31,7 @@ pub trait VirialSink {
 pub struct NoVirial;
 
 impl VirialSink for NoVirial {
+    const ACTIVE: bool = false;
     #[inline(always)]
     fn pair(&mut self, _: [f64; 3], _: [f64; 3], _: [f64; 3], _: [f64; 3]) {}
     #[inline(always)]
@@ -36,6 +39,7 @@ impl VirialSink for NoVirial {
 }
 
 impl<A: VirialSink, B: VirialSink> VirialSink for (A, B) {
+    const ACTIVE: bool = A::ACTIVE || B::ACTIVE;
     #[inline(always)]
     fn pair(&mut self, ri: [f64; 3], rj: [f64; 3], d: [f64; 3], f: [f64; 3]) {
         self.0.pair(ri, rj, d, f);
@@ -49,6 +53,7 @@ impl<A: VirialSink, B: VirialSink> VirialSink for (A, B) {
 }
 
 impl<T: VirialSink + ?Sized> VirialSink for &mut T {
+    const ACTIVE: bool = T::ACTIVE;
     #[inline(always)]
     fn pair(&mut self, ri: [f64; 3], rj: [f64; 3], d: [f64; 3], f: [f64; 3]) {
         (**self).pair(ri, rj, d, f)
@@ -190,36 +195,86 @@ impl CellGrid {
         }
     }
 
-    /// The half-shell neighbours of cell (cx, cy, cz) other than the cell itself and
-    /// its (+1, 0, 0) neighbour, as *runs* of cells consecutive in memory (a row of the
-    /// stencil along x is one run unless it wraps): (first cell, number of cells,
-    /// position shift s of the image, velocity shift of the image — γ̇L_y x̂ across the
-    /// Lees–Edwards y face plus G·s, [`Boundary::image_velocity_shift`]). Returns how
-    /// many runs were written.
-    #[inline]
-    fn half_shell(
-        &self,
-        b: &Boundary,
-        cx: usize,
-        cy: usize,
-        cz: usize,
-        out: &mut [Run; MAX_RUNS],
-    ) -> usize {
+    /// The half-shell neighbour *rows* of the cell row (cy, cz), other than the row itself:
+    /// (·, +1, dz) for dz = −1, 0, 1 (possibly across the Lees–Edwards y face, where the
+    /// image layer is shifted by δ and spans four cells in x) and (·, 0, +1). Each row
+    /// gives, relative to a cell cx of row (cy, cz), the x-cells cx + x_lo .. cx + x_lo +
+    /// count of row (jy, jz) (unwrapped). Returns how many rows were written.
+    fn neighbour_rows(&self, b: &Boundary, cy: usize, cz: usize, out: &mut [Row; 4]) -> usize {
         let [nx, ny, nz] = self.n;
-        let [lx, ly, lz] = b.lengths();
+        let [_, ly, lz] = b.lengths();
         let open = b.open();
         let mut k = 0;
-        // Appends the x-cells x_lo..x_lo+count (unwrapped) of row (jy, jz) as runs.
-        let mut row = |k: &mut usize,
-                       x_lo: isize,
-                       count: isize,
-                       jy: usize,
-                       jz: usize,
-                       shift: [f64; 3],
-                       my: f64| {
+        if let Some((jy, my)) = wrap(cy as isize + 1, ny, open[1]) {
+            let (x_lo, count, x_shift) = if my != 0.0 {
+                // Image layer shifted by δ: image cell k covers [k w + δ, (k+1) w + δ).
+                let delta = b.offset();
+                let s = libm::floor(delta * self.inv_w[0]);
+                let frac = delta - s * self.w[0];
+                let s = s as isize;
+                if frac > 0.0 {
+                    (-2 - s, 4, delta)
+                } else {
+                    (-1 - s, 3, delta)
+                }
+            } else {
+                (-1, 3, 0.0)
+            };
+            for dz in -1..=1isize {
+                if let Some((jz, mz)) = wrap(cz as isize + dz, nz, open[2]) {
+                    let shift = [my * x_shift, my * ly, mz * lz];
+                    out[k] = Row {
+                        base: nx * (jy + ny * jz),
+                        x_lo,
+                        count,
+                        shift,
+                        my,
+                        vshift: b.image_velocity_shift(shift, my),
+                    };
+                    k += 1;
+                }
+            }
+        }
+        if let Some((jz, mz)) = wrap(cz as isize + 1, nz, open[2]) {
+            let shift = [0.0, 0.0, mz * lz];
+            out[k] = Row {
+                base: nx * (cy + ny * jz),
+                x_lo: -1,
+                count: 3,
+                shift,
+                my: 0.0,
+                vshift: b.image_velocity_shift(shift, 0.0),
+            };
+            k += 1;
+        }
+        k
+    }
+
+    /// The stencil rows of cell cx cut into *runs* of cells consecutive in memory (a row
+    /// is one run unless it wraps in x), each with the position shift s of its image and
+    /// the velocity shift of the image (γ̇L_y x̂ across the Lees–Edwards y face plus G·s,
+    /// [`Boundary::image_velocity_shift`]). Returns how many runs were written.
+    #[inline(always)]
+    fn runs(&self, b: &Boundary, rows: &[Row], cx: usize, out: &mut [Run; MAX_RUNS]) -> usize {
+        let nx = self.n[0];
+        let mut k = 0;
+        for r in rows {
+            let lo = cx as isize + r.x_lo;
+            if lo >= 0 && lo as usize + r.count <= nx {
+                out[k] = Run {
+                    cell: r.base + lo as usize,
+                    cells: r.count,
+                    shift: r.shift,
+                    vshift: r.vshift,
+                };
+                k += 1;
+                continue;
+            }
+            let (lx, open_x) = (b.lengths()[0], b.open()[0]);
+            let count = r.count as isize;
             let mut t = 0;
             while t < count {
-                let Some((jx, mx)) = wrap(x_lo + t, nx, open[0]) else {
+                let Some((jx, mx)) = wrap(lo + t, nx, open_x) else {
                     t += 1;
                     continue;
                 };
@@ -228,51 +283,16 @@ impl CellGrid {
                 while t + len < count && jx + (len as usize) < nx {
                     len += 1;
                 }
-                let shift = [shift[0] + mx * lx, shift[1], shift[2]];
-                out[*k] = Run {
-                    cell: jx + nx * (jy + ny * jz),
+                let shift = [r.shift[0] + mx * lx, r.shift[1], r.shift[2]];
+                out[k] = Run {
+                    cell: r.base + jx,
                     cells: len as usize,
                     shift,
-                    vshift: b.image_velocity_shift(shift, my),
+                    vshift: b.image_velocity_shift(shift, r.my),
                 };
-                *k += 1;
+                k += 1;
                 t += len;
             }
-        };
-        // (·, +1, ·): the next layer in y, possibly across the (Lees–Edwards) y face.
-        if let Some((jy, my)) = wrap(cy as isize + 1, ny, open[1]) {
-            let (x_lo, x_count, x_shift) = if my != 0.0 {
-                // Image layer shifted by δ: image cell k covers [k w + δ, (k+1) w + δ).
-                let delta = b.offset();
-                let s = libm::floor(delta * self.inv_w[0]);
-                let frac = delta - s * self.w[0];
-                let s = s as isize;
-                if frac > 0.0 {
-                    (cx as isize - 2 - s, 4, delta)
-                } else {
-                    (cx as isize - 1 - s, 3, delta)
-                }
-            } else {
-                (cx as isize - 1, 3, 0.0)
-            };
-            for dz in -1..=1isize {
-                let Some((jz, mz)) = wrap(cz as isize + dz, nz, open[2]) else {
-                    continue;
-                };
-                row(
-                    &mut k,
-                    x_lo,
-                    x_count,
-                    jy,
-                    jz,
-                    [my * x_shift, my * ly, mz * lz],
-                    my,
-                );
-            }
-        }
-        // (·, 0, +1).
-        if let Some((jz, mz)) = wrap(cz as isize + 1, nz, open[2]) {
-            row(&mut k, cx as isize - 1, 3, cy, jz, [0.0, 0.0, mz * lz], 0.0);
         }
         k
     }
@@ -282,10 +302,15 @@ impl CellGrid {
     /// reports each pair to `virial` and returns the total pair virial Σ r_ij ⊗ F_ij.
     /// Needs `sort` first.
     ///
-    /// Two passes per bead i: a branch-free pass over all candidates of the stencil that
-    /// compacts those within the cut-off into a small buffer (the cut-off test is taken
-    /// by ~15 % of candidates, which a branch would mispredict), then the force pass
-    /// over the hits. The order of accumulation is fixed, so results are deterministic.
+    /// Each cell is visited with its half-shell stencil (runs of cells contiguous in
+    /// memory). Per bead i, pass 1 tests the candidates of every run [`LANES`] at a time
+    /// (contiguous loads, no branch on the cut-off test) and compacts those within the
+    /// cut-off into a small buffer; pass 2 evaluates the forces of the hits [`LANES`] at
+    /// a time. Both passes are lane arrays in plain Rust: the arithmetic is the same
+    /// IEEE operations whatever the instruction set, and where the CPU has AVX2 the same
+    /// code is compiled for it (runtime detection under `std`), so results are bitwise
+    /// identical on every x86-64 (a test checks the two builds against each other).
+    /// The order of accumulation is fixed, so results are deterministic.
     pub(crate) fn pair_forces<K: PairKernel, V: VirialSink>(
         &self,
         a: &mut Arrays<'_>,
@@ -293,110 +318,143 @@ impl CellGrid {
         kernel: &K,
         virial: &mut V,
     ) -> SymMat3 {
-        let rc2 = kernel.cutoff2();
+        #[cfg(all(feature = "std", target_arch = "x86_64"))]
+        {
+            if simd_enabled() && std::is_x86_feature_detected!("avx2") {
+                // SAFETY: the CPU supports AVX2 (checked just above).
+                return unsafe { self.pair_forces_avx2(a, b, kernel, virial) };
+            }
+        }
+        self.pair_forces_lanes(a, b, kernel, virial)
+    }
+
+    /// [`Self::pair_forces_lanes`] compiled for AVX2.
+    #[cfg(all(feature = "std", target_arch = "x86_64"))]
+    #[target_feature(enable = "avx2")]
+    fn pair_forces_avx2<K: PairKernel, V: VirialSink>(
+        &self,
+        a: &mut Arrays<'_>,
+        b: &Boundary,
+        kernel: &K,
+        virial: &mut V,
+    ) -> SymMat3 {
+        self.pair_forces_lanes(a, b, kernel, virial)
+    }
+
+    #[inline(always)]
+    fn pair_forces_lanes<K: PairKernel, V: VirialSink>(
+        &self,
+        a: &mut Arrays<'_>,
+        b: &Boundary,
+        kernel: &K,
+        virial: &mut V,
+    ) -> SymMat3 {
         let [nx, ny, nz] = self.n;
         let open_x = b.open()[0];
         let lx = b.lengths()[0];
+        let mut rows = [Row::default(); 4];
         let mut nb = [Run::default(); MAX_RUNS];
-        // Image shifts by tag: 0 the cell itself (and its +x neighbour when it does not
-        // wrap), 1 the wrapped +x neighbour, 2.. the runs.
-        let mut shifts = [([0.0f64; 3], [0.0f64; 3]); MAX_RUNS + 2];
-        let mut buf = [0u32; HIT_BUFFER];
-        let mut total = [0.0f64; 6];
         let cs = &*a.cell_start;
-        let p = &mut PairView {
-            x: &*a.x,
-            y: &*a.y,
-            z: &*a.z,
-            wx: &*a.wx,
-            wy: &*a.wy,
-            wz: &*a.wz,
-            id: &*a.id,
-            fx: &mut *a.fx,
-            fy: &mut *a.fy,
-            fz: &mut *a.fz,
+        // All arrays cut to one length, so that one bounds check covers them all.
+        let n = a.x.len();
+        let mut ctx = PairCtx {
+            p: PairView {
+                x: &a.x[..n],
+                y: &a.y[..n],
+                z: &a.z[..n],
+                wx: &a.wx[..n],
+                wy: &a.wy[..n],
+                wz: &a.wz[..n],
+                id: &a.id[..n],
+                fx: &mut a.fx[..n],
+                fy: &mut a.fy[..n],
+                fz: &mut a.fz[..n],
+            },
+            pack: Pack::new(),
+            hits: [0; HITS],
+            rc2: kernel.cutoff2(),
+            w: [[0.0; LANES]; 6],
+            kernel,
+            virial,
         };
+        // The candidates of a cell, in order: the cell itself (and its +x neighbour
+        // when contiguous), the wrapped +x neighbour, the runs.
+        let mut pieces = [Piece::default(); MAX_RUNS + 2];
         for cz in 0..nz {
             for cy in 0..ny {
+                let n_rows = self.neighbour_rows(b, cy, cz, &mut rows);
                 for cx in 0..nx {
                     let c = cx + nx * (cy + ny * cz);
                     let (c0, c1) = (cs[c] as usize, cs[c + 1] as usize);
                     if c0 == c1 {
                         continue;
                     }
-                    let m = self.half_shell(b, cx, cy, cz, &mut nb);
-                    for (k, r) in nb[..m].iter().enumerate() {
-                        shifts[k + 2] = (r.shift, r.vshift);
-                    }
+                    let mut np = 0;
                     // The (+1, 0, 0) neighbour: contiguous with the cell unless it wraps.
-                    let (own_end, plus_x) = if cx + 1 < nx {
-                        (cs[c + 2] as usize, None)
-                    } else if open_x {
-                        (c1, None)
-                    } else {
-                        let s = [lx, 0.0, 0.0];
-                        shifts[1] = (s, b.image_velocity_shift(s, 0.0));
-                        let c2 = nx * (cy + ny * cz);
-                        (c1, Some((cs[c2] as usize, cs[c2 + 1] as usize)))
+                    let own_end = if cx + 1 < nx { cs[c + 2] as usize } else { c1 };
+                    pieces[np] = Piece {
+                        j0: c0,
+                        j1: own_end,
+                        ..Piece::default()
                     };
-                    for i in c0..c1 {
-                        let bead = Bead {
-                            r: [p.x[i], p.y[i], p.z[i]],
-                            v: [p.wx[i], p.wy[i], p.wz[i]],
-                            id: p.id[i],
-                            f: [0.0; 3],
-                            w: [0.0; 6],
+                    np += 1;
+                    if cx + 1 == nx && !open_x {
+                        let s = [lx, 0.0, 0.0];
+                        let c2 = nx * (cy + ny * cz);
+                        pieces[np] = Piece {
+                            j0: cs[c2] as usize,
+                            j1: cs[c2 + 1] as usize,
+                            shift: s,
+                            vshift: b.image_velocity_shift(s, 0.0),
                         };
-                        let mut bead = bead;
-                        let mut cnt = 0usize;
-                        cnt = collect(
-                            p,
-                            &mut bead,
-                            i + 1,
-                            own_end,
-                            0,
-                            &shifts,
-                            rc2,
-                            &mut buf,
-                            cnt,
-                            kernel,
-                            virial,
-                        );
-                        if let Some((j0, j1)) = plus_x {
-                            cnt = collect(
-                                p, &mut bead, j0, j1, 1, &shifts, rc2, &mut buf, cnt, kernel,
-                                virial,
-                            );
-                        }
-                        for (k, r) in nb[..m].iter().enumerate() {
-                            let (j0, j1) = (cs[r.cell] as usize, cs[r.cell + r.cells] as usize);
-                            cnt = collect(
-                                p,
-                                &mut bead,
-                                j0,
-                                j1,
-                                k + 2,
-                                &shifts,
-                                rc2,
-                                &mut buf,
-                                cnt,
-                                kernel,
-                                virial,
-                            );
-                        }
-                        hits(p, &mut bead, &buf[..cnt], &shifts, kernel, virial);
-                        p.fx[i] += bead.f[0];
-                        p.fy[i] += bead.f[1];
-                        p.fz[i] += bead.f[2];
-                        for (t, w) in total.iter_mut().zip(bead.w) {
-                            *t += w;
-                        }
+                        np += 1;
                     }
+                    let m = self.runs(b, &rows[..n_rows], cx, &mut nb);
+                    for r in &nb[..m] {
+                        pieces[np] = Piece {
+                            j0: cs[r.cell] as usize,
+                            j1: cs[r.cell + r.cells] as usize,
+                            shift: r.shift,
+                            vshift: r.vshift,
+                        };
+                        np += 1;
+                    }
+                    ctx.cell(c0, c1, &pieces[..np]);
                 }
             }
         }
-        SymMat3::from_array(total)
+        let w = ctx.w;
+        SymMat3::from_array(core::array::from_fn(|k| lane_sum(w[k])))
     }
+}
+
+/// Whether the AVX2 build of the pair loop may be used (tests switch it off to compare
+/// it with the portable build).
+#[cfg(all(feature = "std", target_arch = "x86_64"))]
+fn simd_enabled() -> bool {
+    !NO_SIMD.load(core::sync::atomic::Ordering::Relaxed)
+}
+
+#[cfg(all(feature = "std", target_arch = "x86_64"))]
+static NO_SIMD: core::sync::atomic::AtomicBool = core::sync::atomic::AtomicBool::new(false);
+
+/// Forces the portable build of the pair loop (`true`) or allows the AVX2 build
+/// (`false`, the default) — for tests that check the two give identical bits.
+#[doc(hidden)]
+pub fn force_portable_pair_loop(on: bool) {
+    #[cfg(all(feature = "std", target_arch = "x86_64"))]
+    NO_SIMD.store(on, core::sync::atomic::Ordering::Relaxed);
+    #[cfg(not(all(feature = "std", target_arch = "x86_64")))]
+    let _ = on;
+}
+
+/// Lanes of the pair loop: candidates and hits are processed this many at a time.
+pub const LANES: usize = 4;
+
+/// The sum of the lanes in a fixed order, (l₀ + l₁) + (l₂ + l₃).
+#[inline(always)]
+fn lane_sum(v: [f64; LANES]) -> f64 {
+    (v[0] + v[1]) + (v[2] + v[3])
 }
 
 /// Wraps a 1-D cell index: `Some((wrapped, image count))`, or `None` across an open face.
@@ -413,6 +471,17 @@ fn wrap(i: isize, n: usize, open: bool) -> Option<(usize, f64)> {
     }
 }
 
+/// A neighbour row of the stencil of a row of cells (see `CellGrid::neighbour_rows`).
+#[derive(Debug, Clone, Copy, Default)]
+struct Row {
+    base: usize,
+    x_lo: isize,
+    count: usize,
+    shift: [f64; 3],
+    my: f64,
+    vshift: [f64; 3],
+}
+
 /// A run of cells consecutive in memory, with the image shift of its beads.
 #[derive(Debug, Clone, Copy, Default)]
 struct Run {
@@ -422,15 +491,72 @@ struct Run {
     vshift: [f64; 3],
 }
 
-/// At most 3 rows × 2 runs (a row split by wrapping) + 2 runs for (·, 0, +1).
+/// At most 4 rows × 2 runs (a row split by wrapping).
 const MAX_RUNS: usize = 8;
 
-/// Capacity of the per-bead hit buffer (flushed when full).
-const HIT_BUFFER: usize = 256;
-/// Hit buffer entries: slot j in the low bits, stencil entry in the top 5 bits (so at
-/// most 2²⁷ − 1 slots, `system::MAX_BEADS`).
-const TAG_SHIFT: u32 = 27;
-const SLOT_MASK: u32 = (1 << TAG_SHIFT) - 1;
+/// A contiguous range of slots j0..j1 of the candidates of a cell, with the position
+/// and velocity shifts of their image.
+#[derive(Debug, Clone, Copy, Default)]
+struct Piece {
+    j0: usize,
+    j1: usize,
+    shift: [f64; 3],
+    vshift: [f64; 3],
+}
+
+/// Candidates packed per segment of a cell's candidate list (a cell has ~40 at DPD
+/// densities; longer lists are cut into segments of this many); a power of two.
+const PACK: usize = 256;
+/// Capacity of the hit list (≥ PACK + LANES).
+const HITS: usize = PACK + LANES;
+
+/// The candidates of one segment of a cell, packed: image positions r_j + s and image
+/// velocities ṽ_j + u_s, id, slot. `LANES` entries past the end hold positions at
+/// infinity, so the last group of candidates needs no mask.
+struct Pack {
+    x: [f64; PACK + LANES],
+    y: [f64; PACK + LANES],
+    z: [f64; PACK + LANES],
+    vx: [f64; PACK + LANES],
+    vy: [f64; PACK + LANES],
+    vz: [f64; PACK + LANES],
+    id: [u32; PACK + LANES],
+    slot: [u32; PACK + LANES],
+}
+
+impl Pack {
+    fn new() -> Self {
+        Pack {
+            x: [0.0; PACK + LANES],
+            y: [0.0; PACK + LANES],
+            z: [0.0; PACK + LANES],
+            vx: [0.0; PACK + LANES],
+            vy: [0.0; PACK + LANES],
+            vz: [0.0; PACK + LANES],
+            id: [0; PACK + LANES],
+            slot: [0; PACK + LANES],
+        }
+    }
+}
+
+/// For each 4-bit hit mask, the lanes that hit, in order (the rest are don't-care).
+const COMPACT: [[u32; LANES]; 16] = {
+    let mut t = [[0u32; LANES]; 16];
+    let mut m = 0;
+    while m < 16 {
+        let mut k = 0;
+        let mut l = 0;
+        while l < LANES {
+            if m & (1 << l) != 0 {
+                t[m][k] = l as u32;
+                k += 1;
+            }
+            l += 1;
+        }
+        m += 1;
+    }
+    t
+};
 
 /// What the pair loop reads (positions, ṽ, ids) and writes (forces).
 struct PairView<'a> {
@@ -446,99 +572,221 @@ struct PairView<'a> {
     fz: &'a mut [f64],
 }
 
-/// Bead i of the pair loop: position, ṽ, id, and its force and virial accumulators.
+/// The state of the pair loop: arrays, the packed candidates of the current cell, the
+/// hit list, the lane accumulators of the virial.
+struct PairCtx<'a, 'k, K, V> {
+    p: PairView<'a>,
+    pack: Pack,
+    hits: [u32; HITS],
+    rc2: f64,
+    /// Σ d ⊗ f per lane: xx xy xz yy yz zz.
+    w: [[f64; LANES]; 6],
+    kernel: &'k K,
+    virial: &'k mut V,
+}
+
+/// Bead i of the pair loop: position, ṽ, id, and its force accumulators per lane.
 struct Bead {
     r: [f64; 3],
     v: [f64; 3],
     id: u32,
-    f: [f64; 3],
-    w: [f64; 6],
+    f: [[f64; LANES]; 3],
 }
 
-/// Pass 1: appends to `buf` (from `cnt`) the slots j in j0..j1 whose image (stencil
-/// entry `tag`) lies within the cut-off of bead i, without branching on the test.
-/// Flushes the buffer through [`hits`] when it could overflow. Returns the new count.
-#[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn collect<K: PairKernel, V: VirialSink>(
-    p: &mut PairView<'_>,
-    bead: &mut Bead,
-    j0: usize,
-    j1: usize,
-    tag: usize,
-    shifts: &[([f64; 3], [f64; 3]); MAX_RUNS + 2],
-    rc2: f64,
-    buf: &mut [u32; HIT_BUFFER],
-    mut cnt: usize,
-    kernel: &K,
-    virial: &mut V,
-) -> usize {
-    let sh = shifts[tag].0;
-    let (ox, oy, oz) = (bead.r[0] - sh[0], bead.r[1] - sh[1], bead.r[2] - sh[2]);
-    let tag = (tag as u32) << TAG_SHIFT;
-    let mut j = j0;
-    while j < j1 {
-        if cnt + (j1 - j).min(HIT_BUFFER / 2) > HIT_BUFFER {
-            hits(p, bead, &buf[..cnt], shifts, kernel, virial);
-            cnt = 0;
+impl<K: PairKernel, V: VirialSink> PairCtx<'_, '_, K, V> {
+    /// All pairs of the beads c0..c1 of one cell with their candidates `pieces` (the
+    /// first piece starts with the cell itself: bead c0 + k pairs with the candidates
+    /// after position k of the list). The list is packed in segments of ≤ `PACK`.
+    #[inline(always)]
+    fn cell(&mut self, c0: usize, c1: usize, pieces: &[Piece]) {
+        let total: usize = pieces.iter().map(|p| p.j1 - p.j0).sum();
+        let mut s0 = 0;
+        while s0 < total {
+            let s1 = total.min(s0 + PACK);
+            self.pack(pieces, s0, s1);
+            for k in 0..c1 - c0 {
+                let start = s0.max(k + 1);
+                if start >= s1 {
+                    continue;
+                }
+                let i = c0 + k;
+                let mut bead = Bead {
+                    r: [self.p.x[i], self.p.y[i], self.p.z[i]],
+                    v: [self.p.wx[i], self.p.wy[i], self.p.wz[i]],
+                    id: self.p.id[i],
+                    f: [[0.0; LANES]; 3],
+                };
+                let cnt = self.candidates(&bead, start - s0, s1 - s0);
+                self.forces(&mut bead, cnt);
+                self.p.fx[i] += lane_sum(bead.f[0]);
+                self.p.fy[i] += lane_sum(bead.f[1]);
+                self.p.fz[i] += lane_sum(bead.f[2]);
+            }
+            s0 = s1;
         }
-        let end = j1.min(j + HIT_BUFFER / 2);
-        let (xs, ys, zs) = (&p.x[j..end], &p.y[j..end], &p.z[j..end]);
-        for (k, ((&x, &y), &z)) in xs.iter().zip(ys).zip(zs).enumerate() {
-            let (dx, dy, dz) = (ox - x, oy - y, oz - z);
-            let r2 = dx * dx + dy * dy + dz * dz;
-            buf[cnt] = (j + k) as u32 | tag;
-            cnt += (r2 < rc2) as usize;
-        }
-        j = end;
     }
-    cnt
+
+    /// Packs positions s0..s1 of the candidate list `pieces` (images: r + s, ṽ + u_s).
+    #[inline(always)]
+    fn pack(&mut self, pieces: &[Piece], s0: usize, s1: usize) {
+        let (p, q) = (&self.p, &mut self.pack);
+        let mut at = 0; // list position of the current piece's first slot
+        let mut out = 0;
+        for pc in pieces {
+            let len = pc.j1 - pc.j0;
+            let (lo, hi) = (s0.max(at), s1.min(at + len));
+            if lo < hi {
+                let (a, b) = (pc.j0 + lo - at, pc.j0 + hi - at);
+                let (s, u) = (pc.shift, pc.vshift);
+                // LANES at a time over all arrays; a short last group writes past the
+                // piece, and the next piece (or the padding) overwrites it.
+                let mut j = a;
+                let mut o = out;
+                while j < b {
+                    // o < out + (b − a) ≤ PACK, so the mask changes nothing.
+                    let o_ = o & (PACK - 1);
+                    for (dst, src, sh) in [
+                        (&mut q.x, p.x, s[0]),
+                        (&mut q.y, p.y, s[1]),
+                        (&mut q.z, p.z, s[2]),
+                        (&mut q.vx, p.wx, u[0]),
+                        (&mut q.vy, p.wy, u[1]),
+                        (&mut q.vz, p.wz, u[2]),
+                    ] {
+                        let v = load_lanes(src, j).map(|v| v + sh);
+                        dst[o_..o_ + LANES].copy_from_slice(&v);
+                    }
+                    let ids: [u32; LANES] =
+                        core::array::from_fn(|l| p.id[(j + l).min(p.id.len() - 1)]);
+                    q.id[o_..o_ + LANES].copy_from_slice(&ids);
+                    let slots: [u32; LANES] = core::array::from_fn(|l| (j + l) as u32);
+                    q.slot[o_..o_ + LANES].copy_from_slice(&slots);
+                    j += LANES;
+                    o += LANES;
+                }
+                out += b - a;
+            }
+            at += len;
+        }
+        for k in out..out + LANES {
+            q.x[k] = f64::INFINITY;
+            q.y[k] = f64::INFINITY;
+            q.z[k] = f64::INFINITY;
+        }
+    }
+
+    /// Pass 1: the packed candidates q0..q1 within the cut-off of bead i, `LANES` at a
+    /// time without branching on the test, compacted into the hit list by a table of
+    /// lane masks. Returns the number of hits.
+    #[inline(always)]
+    fn candidates(&mut self, bead: &Bead, q0: usize, q1: usize) -> usize {
+        let q = &self.pack;
+        let rc2 = self.rc2;
+        let mut cnt = 0;
+        let mut k = q0;
+        while k < q1 {
+            let xs: &[f64; LANES] = q.x[k..k + LANES].try_into().expect("lanes");
+            let ys: &[f64; LANES] = q.y[k..k + LANES].try_into().expect("lanes");
+            let zs: &[f64; LANES] = q.z[k..k + LANES].try_into().expect("lanes");
+            let mut mask = 0usize;
+            for l in 0..LANES {
+                let (dx, dy, dz) = (bead.r[0] - xs[l], bead.r[1] - ys[l], bead.r[2] - zs[l]);
+                let r2 = dx * dx + dy * dy + dz * dz;
+                mask |= ((r2 < rc2) as usize) << l;
+            }
+            // Before this group cnt ≤ k − q0 < PACK, so the mask changes nothing and
+            // the four stores stay inside the list.
+            let at = cnt & (PACK - 1);
+            let lanes = COMPACT[mask].map(|l| k as u32 + l);
+            self.hits[at..at + LANES].copy_from_slice(&lanes);
+            cnt += mask.count_ones() as usize;
+            k += LANES;
+        }
+        cnt
+    }
+
+    /// Pass 2: the forces of bead i with its `cnt` hits, `LANES` at a time (a short
+    /// last group is padded with its last hit, given zero force).
+    #[inline(always)]
+    fn forces(&mut self, bead: &mut Bead, cnt: usize) {
+        let mut k = 0;
+        while k < cnt {
+            let m = (cnt - k).min(LANES);
+            let e: [usize; LANES] =
+                core::array::from_fn(|l| self.hits[(k + l.min(m - 1)) & (PACK - 1)] as usize);
+            let q = &self.pack;
+            let d: [[f64; LANES]; 3] = [
+                e.map(|e| bead.r[0] - q.x[e]),
+                e.map(|e| bead.r[1] - q.y[e]),
+                e.map(|e| bead.r[2] - q.z[e]),
+            ];
+            let dv: [[f64; LANES]; 3] = [
+                e.map(|e| bead.v[0] - q.vx[e]),
+                e.map(|e| bead.v[1] - q.vy[e]),
+                e.map(|e| bead.v[2] - q.vz[e]),
+            ];
+            let r2: [f64; LANES] = core::array::from_fn(|l| {
+                d[0][l] * d[0][l] + d[1][l] * d[1][l] + d[2][l] * d[2][l]
+            });
+            let idj = e.map(|e| q.id[e]);
+            let slot = e.map(|e| q.slot[e] as usize);
+            let s = self.kernel.scale_lanes(&r2, &d, &dv, bead.id, &idj);
+            // Padding lanes and coincident beads (no direction) get no force.
+            let s: [f64; LANES] =
+                core::array::from_fn(|l| if l < m && r2[l] > 0.0 { s[l] } else { 0.0 });
+            let f: [[f64; LANES]; 3] = [
+                core::array::from_fn(|l| s[l] * d[0][l]),
+                core::array::from_fn(|l| s[l] * d[1][l]),
+                core::array::from_fn(|l| s[l] * d[2][l]),
+            ];
+            for c in 0..3 {
+                for l in 0..LANES {
+                    bead.f[c][l] += f[c][l];
+                }
+            }
+            for l in 0..LANES {
+                self.w[0][l] += d[0][l] * f[0][l];
+                self.w[1][l] += d[0][l] * f[1][l];
+                self.w[2][l] += d[0][l] * f[2][l];
+                self.w[3][l] += d[1][l] * f[1][l];
+                self.w[4][l] += d[1][l] * f[2][l];
+                self.w[5][l] += d[2][l] * f[2][l];
+            }
+            // All lanes (a fixed trip count): a padding lane repeats the last hit's slot
+            // with a zero force, which leaves it unchanged.
+            for l in 0..LANES {
+                let j = slot[l];
+                self.p.fx[j] -= f[0][l];
+                self.p.fy[j] -= f[1][l];
+                self.p.fz[j] -= f[2][l];
+            }
+            for l in 0..if V::ACTIVE { m } else { 0 } {
+                let j = slot[l];
+                self.virial.pair(
+                    bead.r,
+                    [self.p.x[j], self.p.y[j], self.p.z[j]],
+                    [d[0][l], d[1][l], d[2][l]],
+                    [f[0][l], f[1][l], f[2][l]],
+                );
+            }
+            k += m;
+        }
+    }
 }
 
-/// Pass 2: the forces of bead i with the buffered hits.
+/// `LANES` values of `a` from `j` (the last one repeated past the end of `a`).
 #[inline(always)]
-fn hits<K: PairKernel, V: VirialSink>(
-    p: &mut PairView<'_>,
-    bead: &mut Bead,
-    buf: &[u32],
-    shifts: &[([f64; 3], [f64; 3]); MAX_RUNS + 2],
-    kernel: &K,
-    virial: &mut V,
-) {
-    let ri = bead.r;
-    let vi = bead.v;
-    for &e in buf {
-        let j = (e & SLOT_MASK) as usize;
-        let (sh, vs) = shifts[(e >> TAG_SHIFT) as usize];
-        let d = [
-            ri[0] - sh[0] - p.x[j],
-            ri[1] - sh[1] - p.y[j],
-            ri[2] - sh[2] - p.z[j],
-        ];
-        let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-        if r2 <= 0.0 {
-            // Coincident beads: no direction, no force.
-            continue;
-        }
-        let dv = [
-            vi[0] - vs[0] - p.wx[j],
-            vi[1] - vs[1] - p.wy[j],
-            vi[2] - vs[2] - p.wz[j],
-        ];
-        let s = kernel.scale(r2, d, dv, bead.id, p.id[j]);
-        let f = [s * d[0], s * d[1], s * d[2]];
-        bead.f[0] += f[0];
-        bead.f[1] += f[1];
-        bead.f[2] += f[2];
-        p.fx[j] -= f[0];
-        p.fy[j] -= f[1];
-        p.fz[j] -= f[2];
-        bead.w[0] += d[0] * f[0];
-        bead.w[1] += d[0] * f[1];
-        bead.w[2] += d[0] * f[2];
-        bead.w[3] += d[1] * f[1];
-        bead.w[4] += d[1] * f[2];
-        bead.w[5] += d[2] * f[2];
-        virial.pair(ri, [p.x[j], p.y[j], p.z[j]], d, f);
+fn load_lanes(a: &[f64], j: usize) -> [f64; LANES] {
+    if j + LANES <= a.len() {
+        let s: &[f64; LANES] = a[j..j + LANES].try_into().expect("LANES values");
+        *s
+    } else {
+        load_lanes_at_end(a, j)
     }
+}
+
+#[cold]
+#[inline(never)]
+fn load_lanes_at_end(a: &[f64], j: usize) -> [f64; LANES] {
+    core::array::from_fn(|l| a[(j + l).min(a.len() - 1)])
 }

@@ -3,6 +3,7 @@
 
 use super::params::{DpdParams, FeneParams};
 use crate::error::Error;
+use super::cells::LANES;
 use crate::rng::PairNoise;
 
 /// A pair interaction: given the minimum-image separation d = r_i − r_j (|d|² = r2 <
@@ -13,6 +14,28 @@ pub trait PairKernel {
     fn cutoff2(&self) -> f64;
     /// The scalar `F_ij / r_ij` along d.
     fn scale(&self, r2: f64, d: [f64; 3], dv: [f64; 3], id_i: u32, id_j: u32) -> f64;
+    /// [`Self::scale`] of `LANES` pairs of bead i at once (components by lane: `d[c][l]`),
+    /// bit for bit the same as lane by lane. Override with straight-line lane code that
+    /// the compiler can vectorise.
+    #[inline(always)]
+    fn scale_lanes(
+        &self,
+        r2: &[f64; LANES],
+        d: &[[f64; LANES]; 3],
+        dv: &[[f64; LANES]; 3],
+        id_i: u32,
+        id_j: &[u32; LANES],
+    ) -> [f64; LANES] {
+        core::array::from_fn(|l| {
+            self.scale(
+                r2[l],
+                [d[0][l], d[1][l], d[2][l]],
+                [dv[0][l], dv[1][l], dv[2][l]],
+                id_i,
+                id_j[l],
+            )
+        })
+    }
 }
 
 /// The DPD pair force of Groot & Warren (J. Chem. Phys. 107, 4423 (1997)), DESIGN §3:
@@ -57,7 +80,41 @@ impl PairKernel for DpdPair {
 
     #[inline(always)]
     fn scale(&self, r2: f64, d: [f64; 3], dv: [f64; 3], id_i: u32, id_j: u32) -> f64 {
-        let r = libm::sqrt(r2);
+        let e = d[0] * dv[0] + d[1] * dv[1] + d[2] * dv[2];
+        self.scale_of(r2, e, self.noise.theta(id_i, id_j))
+    }
+
+    #[inline(always)]
+    fn scale_lanes(
+        &self,
+        r2: &[f64; LANES],
+        d: &[[f64; LANES]; 3],
+        dv: &[[f64; LANES]; 3],
+        id_i: u32,
+        id_j: &[u32; LANES],
+    ) -> [f64; LANES] {
+        let theta: [f64; LANES] = core::array::from_fn(|l| self.noise.theta(id_i, id_j[l]));
+        let e: [f64; LANES] =
+            core::array::from_fn(|l| d[0][l] * dv[0][l] + d[1][l] * dv[1][l] + d[2][l] * dv[2][l]);
+        if self.half_s.is_none() {
+            // Straight-line lanes for the standard s = 2 (vectorised).
+            core::array::from_fn(|l| {
+                let r = sqrt(r2[l]);
+                let inv_r = 1.0 / r;
+                let w = 1.0 - r * self.inv_rc;
+                self.combine(w, w, w * w, e[l] * inv_r, theta[l], inv_r)
+            })
+        } else {
+            core::array::from_fn(|l| self.scale_of(r2[l], e[l], theta[l]))
+        }
+    }
+}
+
+impl DpdPair {
+    /// F/r from r², d·v_ij and θ.
+    #[inline(always)]
+    fn scale_of(&self, r2: f64, e: f64, theta: f64) -> f64 {
+        let r = sqrt(r2);
         let inv_r = 1.0 / r;
         let w = 1.0 - r * self.inv_rc;
         let (w_r, w_d) = match self.half_s {
@@ -67,9 +124,27 @@ impl PairKernel for DpdPair {
                 (wr, wr * wr)
             }
         };
-        let e_dv = (d[0] * dv[0] + d[1] * dv[1] + d[2] * dv[2]) * inv_r;
-        let theta = self.noise.theta(id_i, id_j);
+        self.combine(w, w_r, w_d, e * inv_r, theta, inv_r)
+    }
+
+    /// [a w − γ w^s (ê·v_ij) + σ/√Δt w^(s/2) θ] / r, in one fixed order of operations.
+    #[inline(always)]
+    fn combine(&self, w: f64, w_r: f64, w_d: f64, e_dv: f64, theta: f64, inv_r: f64) -> f64 {
         (self.a * w - self.gamma * w_d * e_dv + self.sigma_dt * w_r * theta) * inv_r
+    }
+}
+
+/// Correctly rounded √x (IEEE 754): the hardware instruction under `std` (which the
+/// compiler can vectorise), `libm` without; the two agree bit for bit.
+#[inline(always)]
+fn sqrt(x: f64) -> f64 {
+    #[cfg(feature = "std")]
+    {
+        x.sqrt()
+    }
+    #[cfg(not(feature = "std"))]
+    {
+        libm::sqrt(x)
     }
 }
 

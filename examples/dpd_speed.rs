@@ -1,0 +1,106 @@
+//! DPD speed driver (issue 7): bead-steps per second of the reference melt of
+//! `benches/peers/in.melt` (ρ = 3, a = 25, γ = 4.5, k_BT = 1, FENE K = 30, R₀ = 1.5,
+//! N = 16, Δt = 0.01) and of the coupling-style loop of `benches/peers/small_boxes.py`
+//! (independent ~3 000-bead boxes, each advanced K steps then its stress read back), on
+//! one or more threads (one box per thread, no sharing: the LHMM pattern).
+//!
+//! ```text
+//! cargo run --release --example dpd_speed -- melt  [steps] [threads]
+//! cargo run --release --example dpd_speed -- small [K] [cycles] [threads]
+//! cargo run --release --example dpd_speed -- fingerprint [steps]
+//! ```
+//!
+//! `melt` with threads = T runs T independent 24 000-bead melts side by side;
+//! `small` runs 4 boxes per thread. Each line prints bead-steps/s (all threads
+//! together); parallel efficiency = rate(T) / (T · rate(1)). `fingerprint` prints a hash
+//! of the state after `steps` steps (bitwise reproducibility per seed).
+
+use lhmm::dpd::{build_melt, Boundary, BoundaryKind, DpdBox, DpdParams, FeneParams, HeapStorage, MeltSpec};
+use std::time::Instant;
+
+fn melt(edge: f64, seed: u64) -> DpdBox<HeapStorage> {
+    let b = Boundary::new([edge; 3], BoundaryKind::Periodic).expect("box");
+    let mut spec = MeltSpec::new(16, seed);
+    spec.equilibration_steps = 100;
+    let n = (3.0 * edge * edge * edge) as usize;
+    build_melt(HeapStorage::new(n), DpdParams::STANDARD, FeneParams::DEFAULT, b, &spec)
+        .expect("melt")
+}
+
+fn arg(args: &[String], k: usize, default: u64) -> u64 {
+    args.get(k).map_or(default, |s| s.parse().expect("integer argument"))
+}
+
+/// Runs `work(thread index)` on `threads` threads at once; returns the wall time.
+fn timed<F: Fn(usize) + Sync>(threads: usize, work: F) -> f64 {
+    let t = Instant::now();
+    std::thread::scope(|s| {
+        for k in 0..threads {
+            let w = &work;
+            s.spawn(move || w(k));
+        }
+    });
+    t.elapsed().as_secs_f64()
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let mode = args.get(1).map_or("melt", |s| s.as_str());
+    match mode {
+        "melt" => {
+            let steps = arg(&args, 2, 300);
+            let threads = arg(&args, 3, 1) as usize;
+            let boxes: Vec<_> = (0..threads).map(|k| std::sync::Mutex::new(melt(20.0, 34387 + k as u64))).collect();
+            let n = boxes[0].lock().unwrap().len();
+            let secs = timed(threads, |k| {
+                let mut b = boxes[k].lock().unwrap();
+                b.run(steps).expect("step");
+            });
+            let rate = (threads as u64 * steps * n as u64) as f64 / secs;
+            println!(
+                "melt: {threads} thread(s) x {n} beads x {steps} steps: {:.3} M bead-steps/s",
+                rate / 1e6
+            );
+        }
+        "small" => {
+            let k_steps = arg(&args, 2, 10);
+            let cycles = arg(&args, 3, 100);
+            let threads = arg(&args, 4, 1) as usize;
+            let boxes: Vec<Vec<_>> = (0..threads)
+                .map(|t| (0..4).map(|b| std::sync::Mutex::new(melt(10.0, 1000 + 4 * t as u64 + b))).collect())
+                .collect();
+            let n = boxes[0][0].lock().unwrap().len();
+            let sink = std::sync::Mutex::new(0.0);
+            let secs = timed(threads, |t| {
+                let mut acc = 0.0;
+                let mut bs: Vec<_> = boxes[t].iter().map(|b| b.lock().unwrap()).collect();
+                for _ in 0..cycles {
+                    for b in bs.iter_mut() {
+                        b.run(k_steps).expect("step");
+                        acc += b.stress().get(0, 1);
+                    }
+                }
+                *sink.lock().unwrap() += acc;
+            });
+            let rate = (threads as u64 * 4 * cycles * k_steps * n as u64) as f64 / secs;
+            println!(
+                "small: {threads} thread(s) x 4 boxes x {n} beads, K = {k_steps}, {cycles} cycles: {:.3} M bead-steps/s",
+                rate / 1e6
+            );
+        }
+        "fingerprint" => {
+            let steps = arg(&args, 2, 200);
+            let mut b = melt(10.0, 7);
+            b.run(steps).expect("step");
+            let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+            for id in 0..b.len() as u32 {
+                let (r, v) = b.bead(id).expect("bead");
+                for x in r.iter().chain(v.iter()) {
+                    h = (h ^ x.to_bits()).wrapping_mul(0x100_0000_01b3);
+                }
+            }
+            println!("fingerprint after {steps} steps: {h:016x} (p = {:.6})", lhmm::dpd::pressure(&b));
+        }
+        _ => panic!("modes: melt | small | fingerprint"),
+    }
+}
