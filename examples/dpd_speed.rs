@@ -45,6 +45,10 @@ fn timed<F: Fn(usize) + Sync>(threads: usize, work: F) -> f64 {
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
+    if std::env::var_os("LHMM_PORTABLE").is_some() {
+        // The portable build of the pair loop (for comparisons with the SIMD build).
+        lhmm::dpd::cells::force_portable_pair_loop(true);
+    }
     let mode = args.get(1).map_or("melt", |s| s.as_str());
     match mode {
         "melt" => {

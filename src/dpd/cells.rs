@@ -10,7 +10,7 @@
 //! At least 3 cells per direction are required (so the 27 neighbours are distinct).
 
 use super::boundary::Boundary;
-use super::forces::PairKernel;
+use super::forces::{DpdCoefficients, PairKernel};
 use super::soa::Arrays;
 use crate::error::Error;
 use crate::tensor::SymMat3;
@@ -325,10 +325,10 @@ impl CellGrid {
                 return unsafe { self.pair_forces_avx2(a, b, kernel, virial) };
             }
         }
-        self.pair_forces_lanes(a, b, kernel, virial)
+        self.pair_forces_lanes::<K, V, false>(a, b, kernel, virial)
     }
 
-    /// [`Self::pair_forces_lanes`] compiled for AVX2.
+    /// [`Self::pair_forces_lanes`] compiled for AVX2, with the explicit AVX2 kernels.
     #[cfg(all(feature = "std", target_arch = "x86_64"))]
     #[target_feature(enable = "avx2")]
     fn pair_forces_avx2<K: PairKernel, V: VirialSink>(
@@ -338,11 +338,11 @@ impl CellGrid {
         kernel: &K,
         virial: &mut V,
     ) -> SymMat3 {
-        self.pair_forces_lanes(a, b, kernel, virial)
+        self.pair_forces_lanes::<K, V, true>(a, b, kernel, virial)
     }
 
     #[inline(always)]
-    fn pair_forces_lanes<K: PairKernel, V: VirialSink>(
+    fn pair_forces_lanes<K: PairKernel, V: VirialSink, const SIMD: bool>(
         &self,
         a: &mut Arrays<'_>,
         b: &Boundary,
@@ -377,6 +377,15 @@ impl CellGrid {
             kernel,
             virial,
         };
+        // Broadcast constants of the SIMD kernels (built once, kept in place).
+        #[cfg(all(feature = "std", target_arch = "x86_64"))]
+        let simd = match (SIMD, kernel.dpd_coefficients()) {
+            // SAFETY: SIMD is true only in `pair_forces_avx2` (AVX2 present).
+            (true, Some(c)) => Some(unsafe { x86::Consts::new(&c, ctx.rc2) }),
+            _ => None,
+        };
+        #[cfg(not(all(feature = "std", target_arch = "x86_64")))]
+        let simd: Option<SimdConsts> = None;
         // The candidates of a cell, in order: the cell itself (and its +x neighbour
         // when contiguous), the wrapped +x neighbour, the runs.
         let mut pieces = [Piece::default(); MAX_RUNS + 2];
@@ -419,7 +428,7 @@ impl CellGrid {
                         };
                         np += 1;
                     }
-                    ctx.cell(c0, c1, &pieces[..np]);
+                    ctx.cell::<SIMD>(c0, c1, &pieces[..np], simd.as_ref());
                 }
             }
         }
@@ -493,6 +502,12 @@ struct Run {
 
 /// At most 4 rows × 2 runs (a row split by wrapping).
 const MAX_RUNS: usize = 8;
+
+/// The constants of the SIMD kernels (none without them).
+#[cfg(all(feature = "std", target_arch = "x86_64"))]
+type SimdConsts = x86::Consts;
+#[cfg(not(all(feature = "std", target_arch = "x86_64")))]
+type SimdConsts = ();
 
 /// A contiguous range of slots j0..j1 of the candidates of a cell, with the position
 /// and velocity shifts of their image.
@@ -585,12 +600,14 @@ struct PairCtx<'a, 'k, K, V> {
     virial: &'k mut V,
 }
 
-/// Bead i of the pair loop: position, ṽ, id, and its force accumulators per lane.
+/// Bead i of the pair loop: position, ṽ, id, and its force and virial accumulators per
+/// lane.
 struct Bead {
     r: [f64; 3],
     v: [f64; 3],
     id: u32,
     f: [[f64; LANES]; 3],
+    w: [[f64; LANES]; 6],
 }
 
 impl<K: PairKernel, V: VirialSink> PairCtx<'_, '_, K, V> {
@@ -598,12 +615,28 @@ impl<K: PairKernel, V: VirialSink> PairCtx<'_, '_, K, V> {
     /// first piece starts with the cell itself: bead c0 + k pairs with the candidates
     /// after position k of the list). The list is packed in segments of ≤ `PACK`.
     #[inline(always)]
-    fn cell(&mut self, c0: usize, c1: usize, pieces: &[Piece]) {
+    fn cell<const SIMD: bool>(
+        &mut self,
+        c0: usize,
+        c1: usize,
+        pieces: &[Piece],
+        simd: Option<&SimdConsts>,
+    ) {
         let total: usize = pieces.iter().map(|p| p.j1 - p.j0).sum();
         let mut s0 = 0;
         while s0 < total {
             let s1 = total.min(s0 + PACK);
             self.pack(pieces, s0, s1);
+            #[cfg(all(feature = "std", target_arch = "x86_64"))]
+            if SIMD {
+                if let Some(c) = simd {
+                    // SAFETY: SIMD is true only in `pair_forces_avx2`, which runs after
+                    // the CPU was found to support AVX2.
+                    unsafe { x86::segment(self, c, c0, c1, s0, s1) };
+                    s0 = s1;
+                    continue;
+                }
+            }
             for k in 0..c1 - c0 {
                 let start = s0.max(k + 1);
                 if start >= s1 {
@@ -615,12 +648,18 @@ impl<K: PairKernel, V: VirialSink> PairCtx<'_, '_, K, V> {
                     v: [self.p.wx[i], self.p.wy[i], self.p.wz[i]],
                     id: self.p.id[i],
                     f: [[0.0; LANES]; 3],
+                    w: [[0.0; LANES]; 6],
                 };
                 let cnt = self.candidates(&bead, start - s0, s1 - s0);
                 self.forces(&mut bead, cnt);
                 self.p.fx[i] += lane_sum(bead.f[0]);
                 self.p.fy[i] += lane_sum(bead.f[1]);
                 self.p.fz[i] += lane_sum(bead.f[2]);
+                for (w, bw) in self.w.iter_mut().zip(&bead.w) {
+                    for l in 0..LANES {
+                        w[l] += bw[l];
+                    }
+                }
             }
             s0 = s1;
         }
@@ -668,10 +707,13 @@ impl<K: PairKernel, V: VirialSink> PairCtx<'_, '_, K, V> {
             }
             at += len;
         }
+        // Padding: positions at infinity (never within the cut-off), slot 0 (so that
+        // every slot entry ever in the pack is a valid slot).
         for k in out..out + LANES {
             q.x[k] = f64::INFINITY;
             q.y[k] = f64::INFINITY;
             q.z[k] = f64::INFINITY;
+            q.slot[k] = 0;
         }
     }
 
@@ -705,21 +747,25 @@ impl<K: PairKernel, V: VirialSink> PairCtx<'_, '_, K, V> {
         cnt
     }
 
-    /// Pass 2: the forces of bead i with its `cnt` hits, `LANES` at a time (a short
-    /// last group is padded with its last hit, given zero force).
+    /// Pass 2: the forces of bead i with its `cnt` hits, `LANES` at a time. A short last
+    /// group reads whatever the hit list holds past `cnt` (always valid pack positions:
+    /// every entry ever written is a candidate position + a lane offset) and gives those
+    /// lanes d = 0 and zero force: their f and d ⊗ f are +0 (a no-op on the
+    /// accumulators, which are never −0), and −0 is added to the partner's force (a
+    /// no-op on any value).
     #[inline(always)]
     fn forces(&mut self, bead: &mut Bead, cnt: usize) {
         let mut k = 0;
         while k < cnt {
             let m = (cnt - k).min(LANES);
             let e: [usize; LANES] =
-                core::array::from_fn(|l| self.hits[(k + l.min(m - 1)) & (PACK - 1)] as usize);
+                core::array::from_fn(|l| (self.hits[k + l] as usize).min(PACK + LANES - 1));
             let q = &self.pack;
-            let d: [[f64; LANES]; 3] = [
-                e.map(|e| bead.r[0] - q.x[e]),
-                e.map(|e| bead.r[1] - q.y[e]),
-                e.map(|e| bead.r[2] - q.z[e]),
-            ];
+            // Padding lanes get d = 0 (their pack entries may lie at infinity).
+            let dl = |c: f64, a: &[f64; PACK + LANES]| -> [f64; LANES] {
+                core::array::from_fn(|l| if l < m { c - a[e[l]] } else { 0.0 })
+            };
+            let d: [[f64; LANES]; 3] = [dl(bead.r[0], &q.x), dl(bead.r[1], &q.y), dl(bead.r[2], &q.z)];
             let dv: [[f64; LANES]; 3] = [
                 e.map(|e| bead.v[0] - q.vx[e]),
                 e.map(|e| bead.v[1] - q.vy[e]),
@@ -729,7 +775,6 @@ impl<K: PairKernel, V: VirialSink> PairCtx<'_, '_, K, V> {
                 d[0][l] * d[0][l] + d[1][l] * d[1][l] + d[2][l] * d[2][l]
             });
             let idj = e.map(|e| q.id[e]);
-            let slot = e.map(|e| q.slot[e] as usize);
             let s = self.kernel.scale_lanes(&r2, &d, &dv, bead.id, &idj);
             // Padding lanes and coincident beads (no direction) get no force.
             let s: [f64; LANES] =
@@ -745,29 +790,30 @@ impl<K: PairKernel, V: VirialSink> PairCtx<'_, '_, K, V> {
                 }
             }
             for l in 0..LANES {
-                self.w[0][l] += d[0][l] * f[0][l];
-                self.w[1][l] += d[0][l] * f[1][l];
-                self.w[2][l] += d[0][l] * f[2][l];
-                self.w[3][l] += d[1][l] * f[1][l];
-                self.w[4][l] += d[1][l] * f[2][l];
-                self.w[5][l] += d[2][l] * f[2][l];
+                bead.w[0][l] += d[0][l] * f[0][l];
+                bead.w[1][l] += d[0][l] * f[1][l];
+                bead.w[2][l] += d[0][l] * f[2][l];
+                bead.w[3][l] += d[1][l] * f[1][l];
+                bead.w[4][l] += d[1][l] * f[2][l];
+                bead.w[5][l] += d[2][l] * f[2][l];
             }
-            // All lanes (a fixed trip count): a padding lane repeats the last hit's slot
-            // with a zero force, which leaves it unchanged.
             for l in 0..LANES {
-                let j = slot[l];
-                self.p.fx[j] -= f[0][l];
-                self.p.fy[j] -= f[1][l];
-                self.p.fz[j] -= f[2][l];
+                let j = q.slot[e[l]] as usize;
+                let neg = |x: f64| if l < m { -x } else { -0.0 };
+                self.p.fx[j] += neg(f[0][l]);
+                self.p.fy[j] += neg(f[1][l]);
+                self.p.fz[j] += neg(f[2][l]);
             }
-            for l in 0..if V::ACTIVE { m } else { 0 } {
-                let j = slot[l];
-                self.virial.pair(
-                    bead.r,
-                    [self.p.x[j], self.p.y[j], self.p.z[j]],
-                    [d[0][l], d[1][l], d[2][l]],
-                    [f[0][l], f[1][l], f[2][l]],
-                );
+            if V::ACTIVE {
+                for l in 0..m {
+                    let j = self.pack.slot[e[l]] as usize;
+                    self.virial.pair(
+                        bead.r,
+                        [self.p.x[j], self.p.y[j], self.p.z[j]],
+                        [d[0][l], d[1][l], d[2][l]],
+                        [f[0][l], f[1][l], f[2][l]],
+                    );
+                }
             }
             k += m;
         }
@@ -789,4 +835,276 @@ fn load_lanes(a: &[f64], j: usize) -> [f64; LANES] {
 #[inline(never)]
 fn load_lanes_at_end(a: &[f64], j: usize) -> [f64; LANES] {
     core::array::from_fn(|l| a[(j + l).min(a.len() - 1)])
+}
+
+/// The AVX2 kernels of the pair loop: the same operations as the portable lane code
+/// (`PairCtx::candidates`, `PairCtx::forces` with `DpdPair`), in the same order, on
+/// 256-bit registers — no FMA, so every result is bitwise identical.
+#[cfg(all(feature = "std", target_arch = "x86_64"))]
+mod x86 {
+    use super::*;
+    use core::arch::x86_64::*;
+
+    /// Broadcast constants of the kernels.
+    pub(super) struct Consts {
+        a: __m256d,
+        gamma: __m256d,
+        sigma_dt: __m256d,
+        inv_rc: __m256d,
+        rc2: __m256d,
+        k0: __m128i,
+        k1: __m128i,
+    }
+
+    impl Consts {
+        /// # Safety
+        /// The CPU must support AVX2.
+        #[target_feature(enable = "avx2")]
+        pub(super) unsafe fn new(c: &DpdCoefficients, rc2: f64) -> Self {
+            let (k0, k1) = c.noise.keys();
+            Consts {
+                a: _mm256_set1_pd(c.a),
+                gamma: _mm256_set1_pd(c.gamma),
+                sigma_dt: _mm256_set1_pd(c.sigma_dt),
+                inv_rc: _mm256_set1_pd(c.inv_rc),
+                rc2: _mm256_set1_pd(rc2),
+                k0: _mm_set1_epi32(k0 as i32),
+                k1: _mm_set1_epi32(k1 as i32),
+            }
+        }
+    }
+
+    /// All beads c0..c1 of a cell against the packed segment s0..s1 of its candidate
+    /// list (see `PairCtx::cell`).
+    ///
+    /// # Safety
+    /// The CPU must support AVX2.
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn segment<K: PairKernel, V: VirialSink>(
+        ctx: &mut PairCtx<'_, '_, K, V>,
+        c: &Consts,
+        c0: usize,
+        c1: usize,
+        s0: usize,
+        s1: usize,
+    ) {
+        for k in 0..c1 - c0 {
+            let start = s0.max(k + 1);
+            if start < s1 {
+                bead_pairs(ctx, c, c0 + k, start - s0, s1 - s0);
+            }
+        }
+    }
+
+    /// One bead i against the packed candidates q0..q1: candidates, forces, and the
+    /// bead's force and virial added to the arrays and accumulators.
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn bead_pairs<K: PairKernel, V: VirialSink>(
+        ctx: &mut PairCtx<'_, '_, K, V>,
+        c: &Consts,
+        i: usize,
+        q0: usize,
+        q1: usize,
+    ) {
+        let r = [ctx.p.x[i], ctx.p.y[i], ctx.p.z[i]];
+        let v = [ctx.p.wx[i], ctx.p.wy[i], ctx.p.wz[i]];
+        let id_i = ctx.p.id[i];
+        let cnt = candidates(&ctx.pack, &mut ctx.hits, r, c.rc2, q0, q1);
+
+        let (rx, ry, rz) = (_mm256_set1_pd(r[0]), _mm256_set1_pd(r[1]), _mm256_set1_pd(r[2]));
+        let (vx, vy, vz) = (_mm256_set1_pd(v[0]), _mm256_set1_pd(v[1]), _mm256_set1_pd(v[2]));
+        let one = _mm256_set1_pd(1.0);
+        let (ca, cg, cs, crc) = (c.a, c.gamma, c.sigma_dt, c.inv_rc);
+        let (k0, k1) = (c.k0, c.k1);
+        let half = _mm256_set1_pd(0.5);
+        let scale = _mm256_set1_pd(crate::rng::THETA_SCALE);
+        let idi = _mm_set1_epi32(id_i as i32);
+        let neg_zero = _mm256_set1_pd(-0.0);
+        let zero = _mm256_setzero_pd();
+        let lane_ids = _mm_setr_epi32(0, 1, 2, 3);
+        let clamp = _mm_set1_epi32((PACK + LANES - 1) as i32);
+        let mut fa = [zero; 3];
+        let mut wa = [zero; 6];
+        let q = &ctx.pack;
+        let mut k = 0;
+        while k < cnt {
+            let m = (cnt - k).min(LANES);
+            let hk: &[u32; LANES] = ctx.hits[k..k + LANES].try_into().expect("lanes");
+            // SAFETY: a 16-byte load from a 4-element u32 array.
+            let e = _mm_min_epu32(unsafe { _mm_loadu_si128(hk.as_ptr().cast()) }, clamp);
+            let ev = to_array_u32(e).map(|e| e as usize);
+            // Four scalar loads (cheaper than a gather instruction on current x86).
+            let g = |a: &[f64; PACK + LANES]| _mm256_setr_pd(a[ev[0]], a[ev[1]], a[ev[2]], a[ev[3]]);
+            // Valid lanes (l < m); padding lanes get d = 0.
+            let valid = _mm_cmpgt_epi32(_mm_set1_epi32(m as i32), lane_ids);
+            let valid = _mm256_castsi256_pd(_mm256_cvtepi32_epi64(valid));
+            let (dx, dy, dz) = (
+                _mm256_and_pd(_mm256_sub_pd(rx, g(&q.x)), valid),
+                _mm256_and_pd(_mm256_sub_pd(ry, g(&q.y)), valid),
+                _mm256_and_pd(_mm256_sub_pd(rz, g(&q.z)), valid),
+            );
+            let (ux, uy, uz) = (
+                _mm256_sub_pd(vx, g(&q.vx)),
+                _mm256_sub_pd(vy, g(&q.vy)),
+                _mm256_sub_pd(vz, g(&q.vz)),
+            );
+            let r2 = _mm256_add_pd(
+                _mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy)),
+                _mm256_mul_pd(dz, dz),
+            );
+            let edv = _mm256_add_pd(
+                _mm256_add_pd(_mm256_mul_pd(dx, ux), _mm256_mul_pd(dy, uy)),
+                _mm256_mul_pd(dz, uz),
+            );
+            // θ: two rounds of the 32-bit mix on (min id, max id).
+            let idj = _mm_setr_epi32(
+                q.id[ev[0]] as i32,
+                q.id[ev[1]] as i32,
+                q.id[ev[2]] as i32,
+                q.id[ev[3]] as i32,
+            );
+            let lo = _mm_min_epu32(idi, idj);
+            let hi = _mm_max_epu32(idi, idj);
+            let h = mix32(_mm_xor_si128(mix32(_mm_xor_si128(lo, k0)), _mm_xor_si128(hi, k1)));
+            let theta = _mm256_mul_pd(_mm256_add_pd(_mm256_cvtepi32_pd(h), half), scale);
+            let rr = _mm256_sqrt_pd(r2);
+            let inv_r = _mm256_div_pd(one, rr);
+            let w = _mm256_sub_pd(one, _mm256_mul_pd(rr, crc));
+            let e_dv = _mm256_mul_pd(edv, inv_r);
+            // (a w − (γ w²) ê·v + (σ/√Δt w) θ) / r, as DpdPair::combine.
+            let s = _mm256_mul_pd(
+                _mm256_add_pd(
+                    _mm256_sub_pd(
+                        _mm256_mul_pd(ca, w),
+                        _mm256_mul_pd(_mm256_mul_pd(cg, _mm256_mul_pd(w, w)), e_dv),
+                    ),
+                    _mm256_mul_pd(_mm256_mul_pd(cs, w), theta),
+                ),
+                inv_r,
+            );
+            // Valid lanes with r² > 0.
+            let keep = _mm256_and_pd(valid, _mm256_cmp_pd::<_CMP_GT_OQ>(r2, zero));
+            let s = _mm256_and_pd(s, keep);
+            let f = [_mm256_mul_pd(s, dx), _mm256_mul_pd(s, dy), _mm256_mul_pd(s, dz)];
+            for c in 0..3 {
+                fa[c] = _mm256_add_pd(fa[c], f[c]);
+            }
+            wa[0] = _mm256_add_pd(wa[0], _mm256_mul_pd(dx, f[0]));
+            wa[1] = _mm256_add_pd(wa[1], _mm256_mul_pd(dx, f[1]));
+            wa[2] = _mm256_add_pd(wa[2], _mm256_mul_pd(dx, f[2]));
+            wa[3] = _mm256_add_pd(wa[3], _mm256_mul_pd(dy, f[1]));
+            wa[4] = _mm256_add_pd(wa[4], _mm256_mul_pd(dy, f[2]));
+            wa[5] = _mm256_add_pd(wa[5], _mm256_mul_pd(dz, f[2]));
+            // −f on valid lanes, −0 on padding lanes.
+            let neg = |x: __m256d| {
+                _mm256_blendv_pd(neg_zero, _mm256_xor_pd(x, neg_zero), valid)
+            };
+            let nf = [to_array(neg(f[0])), to_array(neg(f[1])), to_array(neg(f[2]))];
+            for l in 0..LANES {
+                let j = q.slot[ev[l]] as usize;
+                ctx.p.fx[j] += nf[0][l];
+                ctx.p.fy[j] += nf[1][l];
+                ctx.p.fz[j] += nf[2][l];
+            }
+            if V::ACTIVE {
+                let (d, f) = (
+                    [to_array(dx), to_array(dy), to_array(dz)],
+                    [to_array(f[0]), to_array(f[1]), to_array(f[2])],
+                );
+                for l in 0..m {
+                    let j = q.slot[ev[l]] as usize;
+                    ctx.virial.pair(
+                        r,
+                        [ctx.p.x[j], ctx.p.y[j], ctx.p.z[j]],
+                        [d[0][l], d[1][l], d[2][l]],
+                        [f[0][l], f[1][l], f[2][l]],
+                    );
+                }
+            }
+            k += m;
+        }
+        ctx.p.fx[i] += lane_sum(to_array(fa[0]));
+        ctx.p.fy[i] += lane_sum(to_array(fa[1]));
+        ctx.p.fz[i] += lane_sum(to_array(fa[2]));
+        for (w, bw) in ctx.w.iter_mut().zip(wa) {
+            let bw = to_array(bw);
+            for l in 0..LANES {
+                w[l] += bw[l];
+            }
+        }
+    }
+
+    /// Pass 1 (see `PairCtx::candidates`).
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn candidates(
+        q: &Pack,
+        hits: &mut [u32; HITS],
+        r: [f64; 3],
+        rc: __m256d,
+        q0: usize,
+        q1: usize,
+    ) -> usize {
+        let (rx, ry, rz) = (_mm256_set1_pd(r[0]), _mm256_set1_pd(r[1]), _mm256_set1_pd(r[2]));
+        let mut cnt = 0;
+        let mut k = q0;
+        while k < q1 {
+            let ld = |a: &[f64; PACK + LANES]| {
+                let s: &[f64; LANES] = a[k..k + LANES].try_into().expect("lanes");
+                // SAFETY: a 32-byte load from a 4-element f64 array.
+                unsafe { _mm256_loadu_pd(s.as_ptr()) }
+            };
+            let (dx, dy, dz) = (
+                _mm256_sub_pd(rx, ld(&q.x)),
+                _mm256_sub_pd(ry, ld(&q.y)),
+                _mm256_sub_pd(rz, ld(&q.z)),
+            );
+            let r2 = _mm256_add_pd(
+                _mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy)),
+                _mm256_mul_pd(dz, dz),
+            );
+            let mask = _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(r2, rc)) as usize;
+            // SAFETY: a 16-byte load from a 4-element u32 array.
+            let lanes = unsafe { _mm_loadu_si128(COMPACT[mask & 15].as_ptr().cast()) };
+            let lanes = _mm_add_epi32(lanes, _mm_set1_epi32(k as i32));
+            let at = cnt & (PACK - 1);
+            let dst: &mut [u32; LANES] = (&mut hits[at..at + LANES]).try_into().expect("lanes");
+            // SAFETY: a 16-byte store into a 4-element u32 array.
+            unsafe { _mm_storeu_si128(dst.as_mut_ptr().cast(), lanes) };
+            cnt += mask.count_ones() as usize;
+            k += LANES;
+        }
+        cnt
+    }
+
+    /// `crate::rng::mix32` on four lanes.
+    #[inline(always)]
+    fn mix32(x: __m128i) -> __m128i {
+        // SAFETY (all intrinsics here): SSE2/SSE4.1 register operations, available on
+        // every CPU with AVX2 (the only callers run with AVX2 enabled).
+        unsafe {
+            let x = _mm_xor_si128(x, _mm_srli_epi32::<16>(x));
+            let x = _mm_mullo_epi32(x, _mm_set1_epi32(0x21f0_aaad));
+            let x = _mm_xor_si128(x, _mm_srli_epi32::<15>(x));
+            let x = _mm_mullo_epi32(x, _mm_set1_epi32(0x735a_2d97u32 as i32));
+            _mm_xor_si128(x, _mm_srli_epi32::<15>(x))
+        }
+    }
+
+    #[inline(always)]
+    fn to_array(x: __m256d) -> [f64; LANES] {
+        let mut a = [0.0; LANES];
+        // SAFETY: a 32-byte store into a 4-element f64 array.
+        unsafe { _mm256_storeu_pd(a.as_mut_ptr(), x) };
+        a
+    }
+
+    #[inline(always)]
+    fn to_array_u32(x: __m128i) -> [u32; LANES] {
+        let mut a = [0u32; LANES];
+        // SAFETY: a 16-byte store into a 4-element u32 array.
+        unsafe { _mm_storeu_si128(a.as_mut_ptr().cast(), x) };
+        a
+    }
 }

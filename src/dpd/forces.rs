@@ -14,6 +14,12 @@ pub trait PairKernel {
     fn cutoff2(&self) -> f64;
     /// The scalar `F_ij / r_ij` along d.
     fn scale(&self, r2: f64, d: [f64; 3], dv: [f64; 3], id_i: u32, id_j: u32) -> f64;
+    /// The coefficients of the standard DPD force (weight exponent s = 2) if this kernel
+    /// is one: the pair loop then evaluates it with its SIMD build. Default `None`.
+    #[inline(always)]
+    fn dpd_coefficients(&self) -> Option<DpdCoefficients> {
+        None
+    }
     /// [`Self::scale`] of `LANES` pairs of bead i at once (components by lane: `d[c][l]`),
     /// bit for bit the same as lane by lane. Override with straight-line lane code that
     /// the compiler can vectorise.
@@ -36,6 +42,23 @@ pub trait PairKernel {
             )
         })
     }
+}
+
+/// The coefficients of the standard DPD pair force (s = 2), evaluated as
+/// F/r = [a w − (γ w²)(d·v_ij / r) + (σ/√Δt · w) θ_ij] / r, w = 1 − r/r_c, in exactly
+/// this order of operations by every build of the pair loop.
+#[derive(Debug, Clone, Copy)]
+pub struct DpdCoefficients {
+    /// Conservative amplitude a.
+    pub a: f64,
+    /// Friction γ.
+    pub gamma: f64,
+    /// σ/√Δt.
+    pub sigma_dt: f64,
+    /// 1/r_c.
+    pub inv_rc: f64,
+    /// The pair noise of this step.
+    pub noise: PairNoise,
 }
 
 /// The DPD pair force of Groot & Warren (J. Chem. Phys. 107, 4423 (1997)), DESIGN §3:
@@ -76,6 +99,17 @@ impl PairKernel for DpdPair {
     #[inline(always)]
     fn cutoff2(&self) -> f64 {
         self.rc2
+    }
+
+    #[inline(always)]
+    fn dpd_coefficients(&self) -> Option<DpdCoefficients> {
+        self.half_s.is_none().then_some(DpdCoefficients {
+            a: self.a,
+            gamma: self.gamma,
+            sigma_dt: self.sigma_dt,
+            inv_rc: self.inv_rc,
+            noise: self.noise,
+        })
     }
 
     #[inline(always)]
