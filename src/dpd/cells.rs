@@ -525,19 +525,23 @@ const PACK: usize = 256;
 /// Capacity of the hit list (≥ PACK + LANES).
 const HITS: usize = PACK + LANES;
 
-/// The candidates of one segment of a cell, packed: image positions r_j + s and image
-/// velocities ṽ_j + u_s, id, slot. `LANES` entries past the end hold positions at
-/// infinity, so the last group of candidates needs no mask.
+/// The candidates of one segment of a cell, packed: image positions r_j + s and the
+/// slot j tagged with its piece (slot | piece << `TAG_SHIFT`; the piece gives the image
+/// velocity shift u_s). `LANES` entries past the end hold positions at infinity, so the
+/// last group of candidates needs no mask.
 struct Pack {
     x: [f64; PACK + LANES],
     y: [f64; PACK + LANES],
     z: [f64; PACK + LANES],
-    vx: [f64; PACK + LANES],
-    vy: [f64; PACK + LANES],
-    vz: [f64; PACK + LANES],
-    id: [u32; PACK + LANES],
     slot: [u32; PACK + LANES],
+    /// Velocity shift u_s by piece.
+    vshift: [[f64; 3]; MAX_RUNS + 2],
 }
+
+/// Packed slots: slot j in the low bits, piece in the top 5 (so at most 2²⁷ − 1 slots,
+/// `system::MAX_BEADS`).
+const TAG_SHIFT: u32 = 27;
+const SLOT_MASK: u32 = (1 << TAG_SHIFT) - 1;
 
 impl Pack {
     fn new() -> Self {
@@ -545,11 +549,8 @@ impl Pack {
             x: [0.0; PACK + LANES],
             y: [0.0; PACK + LANES],
             z: [0.0; PACK + LANES],
-            vx: [0.0; PACK + LANES],
-            vy: [0.0; PACK + LANES],
-            vz: [0.0; PACK + LANES],
-            id: [0; PACK + LANES],
             slot: [0; PACK + LANES],
+            vshift: [[0.0; 3]; MAX_RUNS + 2],
         }
     }
 }
@@ -671,12 +672,14 @@ impl<K: PairKernel, V: VirialSink> PairCtx<'_, '_, K, V> {
         let (p, q) = (&self.p, &mut self.pack);
         let mut at = 0; // list position of the current piece's first slot
         let mut out = 0;
-        for pc in pieces {
+        for (t, pc) in pieces.iter().enumerate() {
+            q.vshift[t] = pc.vshift;
             let len = pc.j1 - pc.j0;
             let (lo, hi) = (s0.max(at), s1.min(at + len));
             if lo < hi {
                 let (a, b) = (pc.j0 + lo - at, pc.j0 + hi - at);
-                let (s, u) = (pc.shift, pc.vshift);
+                let s = pc.shift;
+                let tag = (t as u32) << TAG_SHIFT;
                 // LANES at a time over all arrays; a short last group writes past the
                 // piece, and the next piece (or the padding) overwrites it.
                 let mut j = a;
@@ -688,17 +691,11 @@ impl<K: PairKernel, V: VirialSink> PairCtx<'_, '_, K, V> {
                         (&mut q.x, p.x, s[0]),
                         (&mut q.y, p.y, s[1]),
                         (&mut q.z, p.z, s[2]),
-                        (&mut q.vx, p.wx, u[0]),
-                        (&mut q.vy, p.wy, u[1]),
-                        (&mut q.vz, p.wz, u[2]),
                     ] {
                         let v = load_lanes(src, j).map(|v| v + sh);
                         dst[o_..o_ + LANES].copy_from_slice(&v);
                     }
-                    let ids: [u32; LANES] =
-                        core::array::from_fn(|l| p.id[(j + l).min(p.id.len() - 1)]);
-                    q.id[o_..o_ + LANES].copy_from_slice(&ids);
-                    let slots: [u32; LANES] = core::array::from_fn(|l| (j + l) as u32);
+                    let slots: [u32; LANES] = core::array::from_fn(|l| (j + l) as u32 | tag);
                     q.slot[o_..o_ + LANES].copy_from_slice(&slots);
                     j += LANES;
                     o += LANES;
@@ -766,15 +763,18 @@ impl<K: PairKernel, V: VirialSink> PairCtx<'_, '_, K, V> {
                 core::array::from_fn(|l| if l < m { c - a[e[l]] } else { 0.0 })
             };
             let d: [[f64; LANES]; 3] = [dl(bead.r[0], &q.x), dl(bead.r[1], &q.y), dl(bead.r[2], &q.z)];
+            let p = &self.p;
+            let slot = e.map(|e| (q.slot[e] & SLOT_MASK) as usize);
+            let us = e.map(|e| q.vshift[(q.slot[e] >> TAG_SHIFT) as usize]);
             let dv: [[f64; LANES]; 3] = [
-                e.map(|e| bead.v[0] - q.vx[e]),
-                e.map(|e| bead.v[1] - q.vy[e]),
-                e.map(|e| bead.v[2] - q.vz[e]),
+                core::array::from_fn(|l| bead.v[0] - (p.wx[slot[l]] + us[l][0])),
+                core::array::from_fn(|l| bead.v[1] - (p.wy[slot[l]] + us[l][1])),
+                core::array::from_fn(|l| bead.v[2] - (p.wz[slot[l]] + us[l][2])),
             ];
             let r2: [f64; LANES] = core::array::from_fn(|l| {
                 d[0][l] * d[0][l] + d[1][l] * d[1][l] + d[2][l] * d[2][l]
             });
-            let idj = e.map(|e| q.id[e]);
+            let idj = slot.map(|j| p.id[j]);
             let s = self.kernel.scale_lanes(&r2, &d, &dv, bead.id, &idj);
             // Padding lanes and coincident beads (no direction) get no force.
             let s: [f64; LANES] =
@@ -798,7 +798,7 @@ impl<K: PairKernel, V: VirialSink> PairCtx<'_, '_, K, V> {
                 bead.w[5][l] += d[2][l] * f[2][l];
             }
             for l in 0..LANES {
-                let j = q.slot[e[l]] as usize;
+                let j = slot[l];
                 let neg = |x: f64| if l < m { -x } else { -0.0 };
                 self.p.fx[j] += neg(f[0][l]);
                 self.p.fy[j] += neg(f[1][l]);
@@ -806,7 +806,7 @@ impl<K: PairKernel, V: VirialSink> PairCtx<'_, '_, K, V> {
             }
             if V::ACTIVE {
                 for l in 0..m {
-                    let j = self.pack.slot[e[l]] as usize;
+                    let j = slot[l];
                     self.virial.pair(
                         bead.r,
                         [self.p.x[j], self.p.y[j], self.p.z[j]],
@@ -944,10 +944,20 @@ mod x86 {
                 _mm256_and_pd(_mm256_sub_pd(ry, g(&q.y)), valid),
                 _mm256_and_pd(_mm256_sub_pd(rz, g(&q.z)), valid),
             );
+            let sl = ev.map(|e| q.slot[e]);
+            let j = sl.map(|s| (s & SLOT_MASK) as usize);
+            let us = sl.map(|s| &q.vshift[(s >> TAG_SHIFT) as usize]);
+            let p = &ctx.p;
+            let gv = |a: &[f64], c: usize| {
+                _mm256_add_pd(
+                    _mm256_setr_pd(a[j[0]], a[j[1]], a[j[2]], a[j[3]]),
+                    _mm256_setr_pd(us[0][c], us[1][c], us[2][c], us[3][c]),
+                )
+            };
             let (ux, uy, uz) = (
-                _mm256_sub_pd(vx, g(&q.vx)),
-                _mm256_sub_pd(vy, g(&q.vy)),
-                _mm256_sub_pd(vz, g(&q.vz)),
+                _mm256_sub_pd(vx, gv(p.wx, 0)),
+                _mm256_sub_pd(vy, gv(p.wy, 1)),
+                _mm256_sub_pd(vz, gv(p.wz, 2)),
             );
             let r2 = _mm256_add_pd(
                 _mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy)),
@@ -959,10 +969,10 @@ mod x86 {
             );
             // θ: two rounds of the 32-bit mix on (min id, max id).
             let idj = _mm_setr_epi32(
-                q.id[ev[0]] as i32,
-                q.id[ev[1]] as i32,
-                q.id[ev[2]] as i32,
-                q.id[ev[3]] as i32,
+                p.id[j[0]] as i32,
+                p.id[j[1]] as i32,
+                p.id[j[2]] as i32,
+                p.id[j[3]] as i32,
             );
             let lo = _mm_min_epu32(idi, idj);
             let hi = _mm_max_epu32(idi, idj);
@@ -1002,10 +1012,9 @@ mod x86 {
             };
             let nf = [to_array(neg(f[0])), to_array(neg(f[1])), to_array(neg(f[2]))];
             for l in 0..LANES {
-                let j = q.slot[ev[l]] as usize;
-                ctx.p.fx[j] += nf[0][l];
-                ctx.p.fy[j] += nf[1][l];
-                ctx.p.fz[j] += nf[2][l];
+                ctx.p.fx[j[l]] += nf[0][l];
+                ctx.p.fy[j[l]] += nf[1][l];
+                ctx.p.fz[j[l]] += nf[2][l];
             }
             if V::ACTIVE {
                 let (d, f) = (
@@ -1013,7 +1022,7 @@ mod x86 {
                     [to_array(f[0]), to_array(f[1]), to_array(f[2])],
                 );
                 for l in 0..m {
-                    let j = q.slot[ev[l]] as usize;
+                    let j = j[l];
                     ctx.virial.pair(
                         r,
                         [ctx.p.x[j], ctx.p.y[j], ctx.p.z[j]],
