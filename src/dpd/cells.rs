@@ -536,6 +536,9 @@ struct Pack {
     slot: [u32; PACK + LANES],
     /// Velocity shift u_s by piece.
     vshift: [[f64; 3]; MAX_RUNS + 2],
+    /// `false` if every u_s of the cell is zero (then ṽ_j is used as it is, with no
+    /// `+ 0.0`).
+    shifted: bool,
 }
 
 /// Packed slots: slot j in the low bits, piece in the top 5 (so at most 2²⁷ − 1 slots,
@@ -551,6 +554,7 @@ impl Pack {
             z: [0.0; PACK + LANES],
             slot: [0; PACK + LANES],
             vshift: [[0.0; 3]; MAX_RUNS + 2],
+            shifted: false,
         }
     }
 }
@@ -672,8 +676,10 @@ impl<K: PairKernel, V: VirialSink> PairCtx<'_, '_, K, V> {
         let (p, q) = (&self.p, &mut self.pack);
         let mut at = 0; // list position of the current piece's first slot
         let mut out = 0;
+        q.shifted = false;
         for (t, pc) in pieces.iter().enumerate() {
             q.vshift[t] = pc.vshift;
+            q.shifted |= pc.vshift != [0.0; 3];
             let len = pc.j1 - pc.j0;
             let (lo, hi) = (s0.max(at), s1.min(at + len));
             if lo < hi {
@@ -764,12 +770,20 @@ impl<K: PairKernel, V: VirialSink> PairCtx<'_, '_, K, V> {
             };
             let d: [[f64; LANES]; 3] = [dl(bead.r[0], &q.x), dl(bead.r[1], &q.y), dl(bead.r[2], &q.z)];
             let p = &self.p;
-            let slot = e.map(|e| (q.slot[e] & SLOT_MASK) as usize);
+            let last = p.x.len() - 1;
+            let slot = e.map(|e| ((q.slot[e] & SLOT_MASK) as usize).min(last));
             let us = e.map(|e| q.vshift[(q.slot[e] >> TAG_SHIFT) as usize]);
+            let wj = |a: &[f64], l: usize, c: usize| {
+                if q.shifted {
+                    a[slot[l]] + us[l][c]
+                } else {
+                    a[slot[l]]
+                }
+            };
             let dv: [[f64; LANES]; 3] = [
-                core::array::from_fn(|l| bead.v[0] - (p.wx[slot[l]] + us[l][0])),
-                core::array::from_fn(|l| bead.v[1] - (p.wy[slot[l]] + us[l][1])),
-                core::array::from_fn(|l| bead.v[2] - (p.wz[slot[l]] + us[l][2])),
+                core::array::from_fn(|l| bead.v[0] - wj(p.wx, l, 0)),
+                core::array::from_fn(|l| bead.v[1] - wj(p.wy, l, 1)),
+                core::array::from_fn(|l| bead.v[2] - wj(p.wz, l, 2)),
             ];
             let r2: [f64; LANES] = core::array::from_fn(|l| {
                 d[0][l] * d[0][l] + d[1][l] * d[1][l] + d[2][l] * d[2][l]
@@ -911,6 +925,15 @@ mod x86 {
         let v = [ctx.p.wx[i], ctx.p.wy[i], ctx.p.wz[i]];
         let id_i = ctx.p.id[i];
         let cnt = candidates(&ctx.pack, &mut ctx.hits, r, c.rc2, q0, q1);
+        // All arrays of the view have this length (`pair_forces_lanes` cut them).
+        let n = ctx.p.x.len();
+        let last = n - 1;
+        assert!(
+            [ctx.p.y.len(), ctx.p.z.len(), ctx.p.wx.len(), ctx.p.wy.len(), ctx.p.wz.len()]
+                .iter()
+                .chain(&[ctx.p.id.len(), ctx.p.fx.len(), ctx.p.fy.len(), ctx.p.fz.len()])
+                .all(|&l| l == n)
+        );
 
         let (rx, ry, rz) = (_mm256_set1_pd(r[0]), _mm256_set1_pd(r[1]), _mm256_set1_pd(r[2]));
         let (vx, vy, vz) = (_mm256_set1_pd(v[0]), _mm256_set1_pd(v[1]), _mm256_set1_pd(v[2]));
@@ -935,7 +958,15 @@ mod x86 {
             let e = _mm_min_epu32(unsafe { _mm_loadu_si128(hk.as_ptr().cast()) }, clamp);
             let ev = to_array_u32(e).map(|e| e as usize);
             // Four scalar loads (cheaper than a gather instruction on current x86).
-            let g = |a: &[f64; PACK + LANES]| _mm256_setr_pd(a[ev[0]], a[ev[1]], a[ev[2]], a[ev[3]]);
+            // SAFETY: ev[l] ≤ PACK + LANES − 1 (clamped above), inside the arrays.
+            let g = |a: &[f64; PACK + LANES]| unsafe {
+                _mm256_setr_pd(
+                    *a.get_unchecked(ev[0]),
+                    *a.get_unchecked(ev[1]),
+                    *a.get_unchecked(ev[2]),
+                    *a.get_unchecked(ev[3]),
+                )
+            };
             // Valid lanes (l < m); padding lanes get d = 0.
             let valid = _mm_cmpgt_epi32(_mm_set1_epi32(m as i32), lane_ids);
             let valid = _mm256_castsi256_pd(_mm256_cvtepi32_epi64(valid));
@@ -944,15 +975,27 @@ mod x86 {
                 _mm256_and_pd(_mm256_sub_pd(ry, g(&q.y)), valid),
                 _mm256_and_pd(_mm256_sub_pd(rz, g(&q.z)), valid),
             );
-            let sl = ev.map(|e| q.slot[e]);
-            let j = sl.map(|s| (s & SLOT_MASK) as usize);
-            let us = sl.map(|s| &q.vshift[(s >> TAG_SHIFT) as usize]);
+            // SAFETY: ev[l] ≤ PACK + LANES − 1 (clamped above).
+            let sl = ev.map(|e| unsafe { *q.slot.get_unchecked(e) });
             let p = &ctx.p;
-            let gv = |a: &[f64], c: usize| {
-                _mm256_add_pd(
-                    _mm256_setr_pd(a[j[0]], a[j[1]], a[j[2]], a[j[3]]),
-                    _mm256_setr_pd(us[0][c], us[1][c], us[2][c], us[3][c]),
+            let j = sl.map(|s| ((s & SLOT_MASK) as usize).min(last));
+            // SAFETY (every `get_unchecked(j[l])` below): j[l] ≤ last = n − 1, clamped
+            // just above, and every array of the view has length n.
+            let gj = |a: &[f64]| unsafe {
+                _mm256_setr_pd(
+                    *a.get_unchecked(j[0]),
+                    *a.get_unchecked(j[1]),
+                    *a.get_unchecked(j[2]),
+                    *a.get_unchecked(j[3]),
                 )
+            };
+            let gv = |a: &[f64], c: usize| {
+                if q.shifted {
+                    let us = sl.map(|s| &q.vshift[(s >> TAG_SHIFT) as usize]);
+                    _mm256_add_pd(gj(a), _mm256_setr_pd(us[0][c], us[1][c], us[2][c], us[3][c]))
+                } else {
+                    gj(a)
+                }
             };
             let (ux, uy, uz) = (
                 _mm256_sub_pd(vx, gv(p.wx, 0)),
@@ -968,12 +1011,15 @@ mod x86 {
                 _mm256_mul_pd(dz, uz),
             );
             // θ: two rounds of the 32-bit mix on (min id, max id).
-            let idj = _mm_setr_epi32(
-                p.id[j[0]] as i32,
-                p.id[j[1]] as i32,
-                p.id[j[2]] as i32,
-                p.id[j[3]] as i32,
-            );
+            // SAFETY: as for `gj`.
+            let idj = unsafe {
+                _mm_setr_epi32(
+                    *p.id.get_unchecked(j[0]) as i32,
+                    *p.id.get_unchecked(j[1]) as i32,
+                    *p.id.get_unchecked(j[2]) as i32,
+                    *p.id.get_unchecked(j[3]) as i32,
+                )
+            };
             let lo = _mm_min_epu32(idi, idj);
             let hi = _mm_max_epu32(idi, idj);
             let h = mix32(_mm_xor_si128(mix32(_mm_xor_si128(lo, k0)), _mm_xor_si128(hi, k1)));
@@ -1012,9 +1058,12 @@ mod x86 {
             };
             let nf = [to_array(neg(f[0])), to_array(neg(f[1])), to_array(neg(f[2]))];
             for l in 0..LANES {
-                ctx.p.fx[j[l]] += nf[0][l];
-                ctx.p.fy[j[l]] += nf[1][l];
-                ctx.p.fz[j[l]] += nf[2][l];
+                // SAFETY: as for `gj`.
+                unsafe {
+                    *ctx.p.fx.get_unchecked_mut(j[l]) += nf[0][l];
+                    *ctx.p.fy.get_unchecked_mut(j[l]) += nf[1][l];
+                    *ctx.p.fz.get_unchecked_mut(j[l]) += nf[2][l];
+                }
             }
             if V::ACTIVE {
                 let (d, f) = (
