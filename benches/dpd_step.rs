@@ -1,29 +1,88 @@
-//! `dpd_step`: one Groot–Warren step of the reference melt LAMMPS is measured on
-//! (benches/peers/in.melt): ρ = 3, a = 25, γ = 4.5, k_BT = 1, r_c = 1, FENE K = 30,
-//! R₀ = 1.5 (no LJ term), N = 16, 24 000 beads (20³ box), Δt = 0.01. Throughput is in
-//! bead-steps per second (criterion `Throughput::Elements`). The step includes the IK
-//! virial, which LAMMPS only computes on thermo steps.
+//! DPD speed, the figures of `BENCHMARKS.md` (run side by side with LAMMPS by
+//! `benches/peers/run.sh`). Systems as the LAMMPS inputs of `benches/peers/`: ρ = 3,
+//! a = 25, γ = 4.5, k_BT = 1, r_c = 1, FENE K = 30, R₀ = 1.5 (no LJ term), N = 16,
+//! Δt = 0.01. Throughput is in bead-steps per second (criterion `Throughput::Elements`).
+//!
+//! - `melt_24000_N16`: one Groot–Warren step of the 24 000-bead reference melt (20³ box,
+//!   `in.melt`). The step includes the IK virial, which LAMMPS only computes on thermo
+//!   steps.
+//! - `small_boxes_4x2992_K10`: the coupling-style loop of `small_boxes.py`: four 10³
+//!   boxes, each advanced 10 steps and its stress tensor read back.
+//! - `*_2threads`: the same on two threads, one independent set of boxes per thread
+//!   (the LHMM pattern: boxes of different fluid particles never interact); parallel
+//!   efficiency = rate(2 threads) / (2 · rate(1 thread)).
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
-use lhmm::dpd::{build_melt, Boundary, BoundaryKind, DpdParams, FeneParams, HeapStorage, MeltSpec};
+use lhmm::dpd::{
+    build_melt, Boundary, BoundaryKind, DpdBox, DpdParams, FeneParams, HeapStorage, MeltSpec,
+};
 
-fn dpd_step(c: &mut Criterion) {
-    let b = Boundary::new([20.0; 3], BoundaryKind::Periodic).unwrap();
-    let mut spec = MeltSpec::new(16, 34387);
+fn melt(edge: f64, seed: u64) -> DpdBox<HeapStorage> {
+    let b = Boundary::new([edge; 3], BoundaryKind::Periodic).unwrap();
+    let mut spec = MeltSpec::new(16, seed);
     spec.equilibration_steps = 200;
-    let mut bx = build_melt(
-        HeapStorage::new(24_000),
+    let n = (3.0 * edge * edge * edge) as usize;
+    build_melt(
+        HeapStorage::new(n),
         DpdParams::STANDARD,
         FeneParams::DEFAULT,
         b,
         &spec,
     )
-    .unwrap();
-    assert_eq!(bx.len(), 24_000);
+    .unwrap()
+}
+
+/// One coupling cycle of a set of small boxes: K = 10 steps each, then the stress.
+fn cycle(boxes: &mut [DpdBox<HeapStorage>]) -> f64 {
+    let mut acc = 0.0;
+    for b in boxes.iter_mut() {
+        b.run(10).unwrap();
+        acc += b.stress().get(0, 1);
+    }
+    acc
+}
+
+fn dpd_step(c: &mut Criterion) {
     let mut g = c.benchmark_group("dpd_step");
-    g.throughput(Throughput::Elements(bx.len() as u64));
     g.sample_size(20);
+
+    let mut bx = melt(20.0, 34387);
+    assert_eq!(bx.len(), 24_000);
+    g.throughput(Throughput::Elements(bx.len() as u64));
     g.bench_function("melt_24000_N16", |bench| bench.iter(|| bx.step().unwrap()));
+
+    let mut pair = [melt(20.0, 34387), melt(20.0, 34388)];
+    g.throughput(Throughput::Elements(2 * 10 * 24_000));
+    g.bench_function("melt_24000_N16_2threads", |bench| {
+        bench.iter(|| {
+            std::thread::scope(|s| {
+                for b in pair.iter_mut() {
+                    s.spawn(move || b.run(10).unwrap());
+                }
+            })
+        })
+    });
+
+    let mut small: Vec<_> = (0..4).map(|k| melt(10.0, 1000 + k)).collect();
+    let n_small = small[0].len() as u64;
+    g.throughput(Throughput::Elements(4 * 10 * n_small));
+    g.bench_function("small_boxes_4x2992_K10", |bench| {
+        bench.iter(|| cycle(&mut small))
+    });
+
+    let mut sets: Vec<Vec<_>> = (0..2)
+        .map(|t| (0..4).map(|k| melt(10.0, 2000 + 4 * t + k)).collect())
+        .collect();
+    g.throughput(Throughput::Elements(2 * 4 * 10 * n_small));
+    g.bench_function("small_boxes_4x2992_K10_2threads", |bench| {
+        bench.iter(|| {
+            std::thread::scope(|s| {
+                for set in sets.iter_mut() {
+                    s.spawn(move || cycle(set));
+                }
+            })
+        })
+    });
     g.finish();
 }
 

@@ -8,9 +8,9 @@
 //! - [`PairNoise`]: the per-pair noise θ_ij of the DPD random force. Philox costs ~10
 //!   rounds of 32×32-bit multiplies per call; the pair loop draws one number per
 //!   interacting pair, so it uses a cheaper keyed hash: the per-step key
-//!   k = Philox(seed, step) is mixed with the pair counter (min(i,j), max(i,j)) by two
-//!   rounds of a 32-bit integer hash (see [`PairNoise`]). Its mean, variance,
-//!   correlations and uniformity are unit-tested below.
+//!   k = Philox(seed, step) is mixed with the pair counter (min(i,j), max(i,j)) by the
+//!   SplitMix64 finaliser (see [`PairNoise`]). Its mean, variance, correlations and
+//!   uniformity are unit-tested below.
 
 /// Philox4x32 multipliers and Weyl key increments (Random123, `philox.h`).
 const PHILOX_M0: u32 = 0xD251_1F53;
@@ -74,62 +74,54 @@ pub fn step_key(seed: u64, step: u64, stream: u32) -> u64 {
 /// unit variance, as in Groot & Warren, J. Chem. Phys. 107, 4423 (1997)), a pure function
 /// of (seed, step, min(i,j), max(i,j)).
 ///
-/// The per-step key (k₀, k₁) = Philox4x32-10(seed, step) is mixed with the pair counter
-/// by two rounds of a 32-bit avalanche mix: h = m(m(lo ⊕ k₀) ⊕ hi ⊕ k₁), with m the
-/// "lowbias32" integer hash of C. Wellons ("Hash function prospector", 2018–2022: xorshift
-/// 16, ×0x21f0aaad, xorshift 15, ×0x735a2d97, xorshift 15; bias ≈ 0.11). For a fixed
-/// partner the map is a bijection of the other id, so no two pairs of one bead share a
-/// number. 32-bit multiplies vectorise on every SIMD level (AVX2 lacks a 64-bit one), and
-/// θ = √3 (h + ½)/2³¹ with h read as a signed integer is exact in `f64` and symmetric
-/// about zero. Mean, variance, fourth moment, lag correlations and uniformity are
-/// unit-tested below.
+/// The per-step key k = Philox4x32-10(seed, step) is mixed with the pair counter
+/// c = min(i,j) + 2³² max(i,j) by the SplitMix64 finaliser (Steele, Lea & Flood, "Fast
+/// splittable pseudorandom number generators", OOPSLA 2014; constants of Stafford's
+/// "Mix13"): h = mix64(c · φ ⊕ k), which passes BigCrush on a counter. θ is made from
+/// the top 32 bits read as a signed integer: θ = √3 (h₃₂ + ½)/2³¹ — exact in `f64`,
+/// symmetric about zero, and a single SIMD conversion (no 64-bit integer-to-float one).
+/// Mean, variance, fourth moment, lag correlations and uniformity are unit-tested
+/// below. (A cheaper two-round 32-bit hash was tried and dropped: with it the N = 8
+/// melt's Green–Kubo η₀ came out 4.97 ± 0.30 against 4.04 ± 0.15 with this one and a
+/// steady-shear η(0.05) of 3.7–3.9, see `tests/rheology_rheometer.rs`.)
 #[derive(Debug, Clone, Copy)]
 pub struct PairNoise {
-    k0: u32,
-    k1: u32,
+    key: u64,
 }
 
 /// √3 / 2³¹: θ = (h + ½) · THETA_SCALE for h a signed 32-bit integer.
 pub const THETA_SCALE: f64 = 1.732_050_807_568_877_2 / 2_147_483_648.0;
 
-/// The "lowbias32" mix of C. Wellons (a bijection of u32).
-#[inline(always)]
-pub fn mix32(mut x: u32) -> u32 {
-    x ^= x >> 16;
-    x = x.wrapping_mul(0x21f0_aaad);
-    x ^= x >> 15;
-    x = x.wrapping_mul(0x735a_2d97);
-    x ^ (x >> 15)
-}
+/// Golden-ratio increment of SplitMix64 (spreads the pair counter before mixing).
+pub const GOLDEN: u64 = 0x9E37_79B9_7F4A_7C15;
 
 impl PairNoise {
     /// The noise of time step `step` for `seed` (stream 0 of [`step_key`]).
     #[inline]
     pub fn new(seed: u64, step: u64) -> Self {
-        let k = step_key(seed, step, 0);
         PairNoise {
-            k0: k as u32,
-            k1: (k >> 32) as u32,
+            key: step_key(seed, step, 0),
         }
     }
 
-    /// The two 32-bit key words (k₀, k₁) of this step.
+    /// The 64-bit key of this step.
     #[inline(always)]
-    pub fn keys(&self) -> (u32, u32) {
-        (self.k0, self.k1)
+    pub fn key(&self) -> u64 {
+        self.key
     }
 
-    /// 32 random bits for the unordered pair {i, j}.
+    /// 64 random bits for the unordered pair {i, j}.
     #[inline(always)]
-    pub fn bits(&self, i: u32, j: u32) -> u32 {
+    pub fn bits(&self, i: u32, j: u32) -> u64 {
         let (lo, hi) = if i < j { (i, j) } else { (j, i) };
-        mix32(mix32(lo ^ self.k0) ^ hi ^ self.k1)
+        let counter = (lo as u64) | ((hi as u64) << 32);
+        mix64(counter.wrapping_mul(GOLDEN) ^ self.key)
     }
 
     /// θ_ij: uniform on (−√3, √3), symmetric in (i, j).
     #[inline(always)]
     pub fn theta(&self, i: u32, j: u32) -> f64 {
-        (self.bits(i, j) as i32 as f64 + 0.5) * THETA_SCALE
+        ((self.bits(i, j) >> 32) as u32 as i32 as f64 + 0.5) * THETA_SCALE
     }
 }
 
@@ -287,7 +279,7 @@ mod tests {
         let mut bins = [0u32; 64];
         let n = 1_000_000u32;
         for k in 0..n {
-            let u = noise.bits(k, k.wrapping_mul(7) + 1) as f64 / 4_294_967_296.0;
+            let u = (noise.bits(k, k.wrapping_mul(7) + 1) >> 32) as f64 / 4_294_967_296.0;
             bins[(u * 64.0) as usize] += 1;
         }
         let e = n as f64 / 64.0;

@@ -1,9 +1,16 @@
 #!/usr/bin/env bash
-# Side-by-side DPD speed: the LAMMPS reference melt (in.melt: rho=3, a=25, gamma=4.5,
-# kT=1, FENE K=30 R0=1.5, N=16, 24 000 beads, dt=0.01) and our criterion bench `dpd_step`
-# on the same system, in one invocation, both on one core. Prints bead-steps/s and the
-# ratio. Installs LAMMPS (pip wheel) into benches/peers/.venv if missing.
-# Usage: benches/peers/run.sh    (the machine is shared: quote the ratio of one run)
+# Side-by-side DPD speed, in one invocation (quote the ratios of one run: the machine is
+# shared). Both codes run the same systems (rho=3, a=25, gamma=4.5, kT=1, FENE K=30
+# R0=1.5, N=16, dt=0.01):
+#   1. the reference melt (in.melt, 24 000 beads): LAMMPS on 1 core and with 2 OpenMP
+#      threads; ours: criterion bench dpd_step/melt_24000_N16 (1 core) and
+#      melt_24000_N16_2threads (two independent melts on 2 threads);
+#   2. the coupling-style small-box loop (small_boxes.py, four ~3 000-bead boxes, each
+#      advanced K=10 steps then its stress read back): LAMMPS through its Python library
+#      on 1 core; ours: dpd_step/small_boxes_4x2992_K10 (1 core) and ..._2threads.
+# Prints bead-steps/s and the ratios. Installs LAMMPS (pip wheel) into
+# benches/peers/.venv if missing.
+# Usage: benches/peers/run.sh
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
 root="$(cd "$here/../.." && pwd)"
@@ -19,29 +26,64 @@ fi
 
 work="$(mktemp -d)"
 trap 'rm -rf "$work"' EXIT
-cp "$here/in.melt" "$here/make_melt.py" "$work/"
-(cd "$work" && python3 make_melt.py 20 16 >/dev/null)
+cp "$here/in.melt" "$here/make_melt.py" "$here/small_boxes.py" "$work/"
+(cd "$work" && python3 make_melt.py 10 16 >/dev/null && mv melt.data melt_small.data \
+  && python3 make_melt.py 20 16 >/dev/null)
 
-echo "== LAMMPS (1 core) ==" >&2
-lmp_out="$(cd "$work" && OMP_NUM_THREADS=1 LD_LIBRARY_PATH="$venv/lib" "${pin[@]}" "$venv/bin/lmp" -in in.melt -log none -nocite)"
-echo "$lmp_out" | grep -E "Loop time|Performance" >&2
-# The last Performance line is the 2000-step production run.
-lmp_katom="$(echo "$lmp_out" | grep 'Performance' | tail -1 | sed -E 's/.* ([0-9.]+) katom-step\/s.*/\1/')"
-lmp_rate="$(python3 -c "print($lmp_katom * 1e3)")"
+# "Performance: ... 988.069 katom-step/s" or "... 1.365 Matom-step/s" -> atom-steps/s
+perf_rate() {
+  grep 'Performance' | tail -1 | python3 -c "
+import re, sys
+m = re.search(r'([0-9.]+) ([kM]?)atom-step/s', sys.stdin.read())
+print(float(m.group(1)) * {'': 1, 'k': 1e3, 'M': 1e6}[m.group(2)])"
+}
 
-echo "== lhmm dpd_step (1 core) ==" >&2
-ours_out="$(cd "$root" && "${pin[@]}" cargo bench --bench dpd_step -- --noplot 2>&1)"
-echo "$ours_out" | grep -E "time:|thrpt:" >&2
-ours_rate="$(echo "$ours_out" | grep 'thrpt:' | tail -1 | python3 -c "
+echo "== LAMMPS melt, 1 core ==" >&2
+out="$(cd "$work" && OMP_NUM_THREADS=1 LD_LIBRARY_PATH="$venv/lib" "${pin[@]}" \
+  "$venv/bin/lmp" -in in.melt -log none -nocite)"
+echo "$out" | grep -E "Loop time|Performance" >&2
+lmp_melt1="$(echo "$out" | perf_rate)"
+
+echo "== LAMMPS melt, 2 OpenMP threads ==" >&2
+out="$(cd "$work" && OMP_NUM_THREADS=2 LD_LIBRARY_PATH="$venv/lib" \
+  "$venv/bin/lmp" -sf omp -pk omp 2 -in in.melt -log none -nocite)"
+echo "$out" | grep -E "Loop time|Performance" >&2
+lmp_melt2="$(echo "$out" | perf_rate)"
+
+echo "== LAMMPS small boxes (K=10), 1 core ==" >&2
+out="$(cd "$work" && OMP_NUM_THREADS=1 LD_LIBRARY_PATH="$venv/lib" "${pin[@]}" \
+  "$venv/bin/python" small_boxes.py 10)"
+echo "$out" >&2
+lmp_small1="$(echo "$out" | sed -nE 's/^K=10: .* ([0-9.]+) M bead-steps\/s.*/\1/p' \
+  | python3 -c "import sys; print(float(sys.stdin.read()) * 1e6)")"
+
+echo "== lhmm criterion bench dpd_step ==" >&2
+ours="$(cd "$root" && cargo bench --bench dpd_step -- --noplot 2>&1)"
+echo "$ours" | grep -E "^dpd_step|time:|thrpt:" >&2
+rate() {
+  echo "$ours" | grep -A3 "^dpd_step/$1\( \|$\)" | grep 'thrpt:' | head -1 | python3 -c "
 import re, sys
 m = re.search(r'\[\S+ \S+ (\S+) (\S+)/s', sys.stdin.read())
 v, unit = float(m.group(1)), m.group(2)
-print(v * {'elem': 1, 'Kelem': 1e3, 'Melem': 1e6, 'Gelem': 1e9}[unit])")"
+print(v * {'elem': 1, 'Kelem': 1e3, 'Melem': 1e6, 'Gelem': 1e9}[unit])"
+}
+# Criterion runs the benches in one process; the 1-core ones are not pinned (the
+# 2-thread ones need both cores), so run on an otherwise idle machine.
+ours_melt1="$(rate melt_24000_N16)"
+ours_melt2="$(rate melt_24000_N16_2threads)"
+ours_small1="$(rate small_boxes_4x2992_K10)"
+ours_small2="$(rate small_boxes_4x2992_K10_2threads)"
 
-python3 - "$lmp_rate" "$ours_rate" <<'PY'
+python3 - "$lmp_melt1" "$lmp_melt2" "$lmp_small1" "$ours_melt1" "$ours_melt2" \
+  "$ours_small1" "$ours_small2" <<'PY'
 import sys
-lmp, ours = map(float, sys.argv[1:])
-print(f"LAMMPS  : {lmp/1e6:8.3f} M bead-steps/s (1 core)")
-print(f"lhmm    : {ours/1e6:8.3f} M bead-steps/s (1 core)")
-print(f"ratio   : {ours/lmp:8.2f} x LAMMPS")
+lm1, lm2, ls1, om1, om2, os1, os2 = map(float, sys.argv[1:])
+M = 1e6
+print(f"{'':34s} {'LAMMPS':>10s} {'lhmm':>10s} {'ratio':>8s}")
+print(f"{'melt 24 000, 1 core (M/s)':34s} {lm1/M:10.3f} {om1/M:10.3f} {om1/lm1:7.2f}x")
+print(f"{'melt 24 000, 2 cores (M/s)':34s} {lm2/M:10.3f} {om2/M:10.3f} {om2/lm2:7.2f}x")
+print(f"{'small boxes K=10, 1 core (M/s)':34s} {ls1/M:10.3f} {os1/M:10.3f} {os1/ls1:7.2f}x")
+print(f"{'small boxes K=10, 2 cores (M/s)':34s} {'':>10s} {os2/M:10.3f}")
+print(f"parallel efficiency, 2 cores: lhmm melt {om2/(2*om1):.1%}, small boxes {os2/(2*os1):.1%};"
+      f" LAMMPS OpenMP melt {lm2/(2*lm1):.1%}")
 PY

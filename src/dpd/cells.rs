@@ -866,8 +866,7 @@ mod x86 {
         sigma_dt: __m256d,
         inv_rc: __m256d,
         rc2: __m256d,
-        k0: __m128i,
-        k1: __m128i,
+        key: __m256i,
     }
 
     impl Consts {
@@ -875,15 +874,13 @@ mod x86 {
         /// The CPU must support AVX2.
         #[target_feature(enable = "avx2")]
         pub(super) unsafe fn new(c: &DpdCoefficients, rc2: f64) -> Self {
-            let (k0, k1) = c.noise.keys();
             Consts {
                 a: _mm256_set1_pd(c.a),
                 gamma: _mm256_set1_pd(c.gamma),
                 sigma_dt: _mm256_set1_pd(c.sigma_dt),
                 inv_rc: _mm256_set1_pd(c.inv_rc),
                 rc2: _mm256_set1_pd(rc2),
-                k0: _mm_set1_epi32(k0 as i32),
-                k1: _mm_set1_epi32(k1 as i32),
+                key: _mm256_set1_epi64x(c.noise.key() as i64),
             }
         }
     }
@@ -939,7 +936,7 @@ mod x86 {
         let (vx, vy, vz) = (_mm256_set1_pd(v[0]), _mm256_set1_pd(v[1]), _mm256_set1_pd(v[2]));
         let one = _mm256_set1_pd(1.0);
         let (ca, cg, cs, crc) = (c.a, c.gamma, c.sigma_dt, c.inv_rc);
-        let (k0, k1) = (c.k0, c.k1);
+        let key = c.key;
         let half = _mm256_set1_pd(0.5);
         let scale = _mm256_set1_pd(crate::rng::THETA_SCALE);
         let idi = _mm_set1_epi32(id_i as i32);
@@ -1010,7 +1007,7 @@ mod x86 {
                 _mm256_add_pd(_mm256_mul_pd(dx, ux), _mm256_mul_pd(dy, uy)),
                 _mm256_mul_pd(dz, uz),
             );
-            // θ: two rounds of the 32-bit mix on (min id, max id).
+            // θ: mix64 of the pair counter (min id, max id), top 32 bits.
             // SAFETY: as for `gj`.
             let idj = unsafe {
                 _mm_setr_epi32(
@@ -1022,7 +1019,7 @@ mod x86 {
             };
             let lo = _mm_min_epu32(idi, idj);
             let hi = _mm_max_epu32(idi, idj);
-            let h = mix32(_mm_xor_si128(mix32(_mm_xor_si128(lo, k0)), _mm_xor_si128(hi, k1)));
+            let h = pair_bits(lo, hi, key);
             let theta = _mm256_mul_pd(_mm256_add_pd(_mm256_cvtepi32_pd(h), half), scale);
             let rr = _mm256_sqrt_pd(r2);
             let inv_r = _mm256_div_pd(one, rr);
@@ -1136,17 +1133,40 @@ mod x86 {
         cnt
     }
 
-    /// `crate::rng::mix32` on four lanes.
+    /// The low 64 bits of a · b for four u64 lanes, b a constant (AVX2 has no 64-bit
+    /// multiply: three 32×32 → 64-bit products).
     #[inline(always)]
-    fn mix32(x: __m128i) -> __m128i {
-        // SAFETY (all intrinsics here): SSE2/SSE4.1 register operations, available on
-        // every CPU with AVX2 (the only callers run with AVX2 enabled).
+    fn mul64(a: __m256i, b: u64) -> __m256i {
+        // SAFETY (all intrinsics here): AVX2 register operations; the only callers run
+        // with AVX2 enabled.
         unsafe {
-            let x = _mm_xor_si128(x, _mm_srli_epi32::<16>(x));
-            let x = _mm_mullo_epi32(x, _mm_set1_epi32(0x21f0_aaad));
-            let x = _mm_xor_si128(x, _mm_srli_epi32::<15>(x));
-            let x = _mm_mullo_epi32(x, _mm_set1_epi32(0x735a_2d97u32 as i32));
-            _mm_xor_si128(x, _mm_srli_epi32::<15>(x))
+            let b_lo = _mm256_set1_epi64x(b as i64);
+            let b_hi = _mm256_set1_epi64x((b >> 32) as i64);
+            let lo = _mm256_mul_epu32(a, b_lo);
+            let cross = _mm256_add_epi64(
+                _mm256_mul_epu32(_mm256_srli_epi64::<32>(a), b_lo),
+                _mm256_mul_epu32(a, b_hi),
+            );
+            _mm256_add_epi64(lo, _mm256_slli_epi64::<32>(cross))
+        }
+    }
+
+    /// `PairNoise::bits(lo, hi) >> 32` on four lanes (lo ≤ hi), as signed integers.
+    #[inline(always)]
+    fn pair_bits(lo: __m128i, hi: __m128i, key: __m256i) -> __m128i {
+        // SAFETY: as in `mul64`.
+        unsafe {
+            let c = _mm256_or_si256(
+                _mm256_cvtepu32_epi64(lo),
+                _mm256_slli_epi64::<32>(_mm256_cvtepu32_epi64(hi)),
+            );
+            let z = _mm256_xor_si256(mul64(c, crate::rng::GOLDEN), key);
+            let z = mul64(_mm256_xor_si256(z, _mm256_srli_epi64::<30>(z)), 0xBF58_476D_1CE4_E5B9);
+            let z = mul64(_mm256_xor_si256(z, _mm256_srli_epi64::<27>(z)), 0x94D0_49BB_1331_11EB);
+            let z = _mm256_xor_si256(z, _mm256_srli_epi64::<31>(z));
+            // The high halves of the four lanes, in order.
+            let hi32 = _mm256_permutevar8x32_epi32(z, _mm256_setr_epi32(1, 3, 5, 7, 1, 3, 5, 7));
+            _mm256_castsi256_si128(hi32)
         }
     }
 
