@@ -45,9 +45,9 @@ fn timed<F: Fn(usize) + Sync>(threads: usize, work: F) -> f64 {
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
-    if std::env::var_os("LHMM_PORTABLE").is_some() {
-        // The portable build of the pair loop (for comparisons with the SIMD build).
-        lhmm::dpd::cells::force_portable_pair_loop(true);
+    if let Some(level) = std::env::var("LHMM_SIMD").ok().and_then(|s| s.parse().ok()) {
+        // Cap the pair loop's instruction set: 0 portable, 1 AVX2, 2 AVX-512.
+        lhmm::dpd::cells::set_pair_loop_simd_level(level);
     }
     let mode = args.get(1).map_or("melt", |s| s.as_str());
     match mode {

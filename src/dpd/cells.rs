@@ -320,12 +320,33 @@ impl CellGrid {
     ) -> SymMat3 {
         #[cfg(all(feature = "std", target_arch = "x86_64"))]
         {
-            if simd_enabled() && std::is_x86_feature_detected!("avx2") {
+            if simd_level() >= 2
+                && std::is_x86_feature_detected!("avx512f")
+                && std::is_x86_feature_detected!("avx512vl")
+            {
+                // SAFETY: the CPU supports AVX2 and AVX-512 F/VL (checked just above).
+                return unsafe { self.pair_forces_avx512(a, b, kernel, virial) };
+            }
+            if simd_level() >= 1 && std::is_x86_feature_detected!("avx2") {
                 // SAFETY: the CPU supports AVX2 (checked just above).
                 return unsafe { self.pair_forces_avx2(a, b, kernel, virial) };
             }
         }
-        self.pair_forces_lanes::<K, V, false>(a, b, kernel, virial)
+        self.pair_forces_lanes::<K, V, 0>(a, b, kernel, virial)
+    }
+
+    /// [`Self::pair_forces_lanes`] compiled for AVX-512 (F, VL): the AVX2 kernels, with
+    /// the candidate test on 8 lanes and a compress of the hits.
+    #[cfg(all(feature = "std", target_arch = "x86_64"))]
+    #[target_feature(enable = "avx2,avx512f,avx512vl")]
+    fn pair_forces_avx512<K: PairKernel, V: VirialSink>(
+        &self,
+        a: &mut Arrays<'_>,
+        b: &Boundary,
+        kernel: &K,
+        virial: &mut V,
+    ) -> SymMat3 {
+        self.pair_forces_lanes::<K, V, 2>(a, b, kernel, virial)
     }
 
     /// [`Self::pair_forces_lanes`] compiled for AVX2, with the explicit AVX2 kernels.
@@ -338,11 +359,11 @@ impl CellGrid {
         kernel: &K,
         virial: &mut V,
     ) -> SymMat3 {
-        self.pair_forces_lanes::<K, V, true>(a, b, kernel, virial)
+        self.pair_forces_lanes::<K, V, 1>(a, b, kernel, virial)
     }
 
     #[inline(always)]
-    fn pair_forces_lanes<K: PairKernel, V: VirialSink, const SIMD: bool>(
+    fn pair_forces_lanes<K: PairKernel, V: VirialSink, const SIMD: u8>(
         &self,
         a: &mut Arrays<'_>,
         b: &Boundary,
@@ -380,8 +401,8 @@ impl CellGrid {
         // Broadcast constants of the SIMD kernels (built once, kept in place).
         #[cfg(all(feature = "std", target_arch = "x86_64"))]
         let simd = match (SIMD, kernel.dpd_coefficients()) {
-            // SAFETY: SIMD is true only in `pair_forces_avx2` (AVX2 present).
-            (true, Some(c)) => Some(unsafe { x86::Consts::new(&c, ctx.rc2) }),
+            // SAFETY: SIMD > 0 only in `pair_forces_avx2/512` (AVX2 present).
+            (1 | 2, Some(c)) => Some(unsafe { x86::Consts::new(&c, ctx.rc2) }),
             _ => None,
         };
         #[cfg(not(all(feature = "std", target_arch = "x86_64")))]
@@ -437,24 +458,25 @@ impl CellGrid {
     }
 }
 
-/// Whether the AVX2 build of the pair loop may be used (tests switch it off to compare
-/// it with the portable build).
+/// The widest build of the pair loop that may be used: 2 = AVX-512, 1 = AVX2, 0 =
+/// portable (tests and benchmarks lower it to compare the builds).
 #[cfg(all(feature = "std", target_arch = "x86_64"))]
-fn simd_enabled() -> bool {
-    !NO_SIMD.load(core::sync::atomic::Ordering::Relaxed)
+fn simd_level() -> u8 {
+    SIMD_LEVEL.load(core::sync::atomic::Ordering::Relaxed)
 }
 
 #[cfg(all(feature = "std", target_arch = "x86_64"))]
-static NO_SIMD: core::sync::atomic::AtomicBool = core::sync::atomic::AtomicBool::new(false);
+static SIMD_LEVEL: core::sync::atomic::AtomicU8 = core::sync::atomic::AtomicU8::new(2);
 
-/// Forces the portable build of the pair loop (`true`) or allows the AVX2 build
-/// (`false`, the default) — for tests that check the two give identical bits.
+/// Caps the instruction set of the pair loop: 0 = portable lane code, 1 = AVX2,
+/// 2 = AVX-512 (the default: the widest the CPU has). All builds give identical bits;
+/// this exists for the tests and benchmarks that show it.
 #[doc(hidden)]
-pub fn force_portable_pair_loop(on: bool) {
+pub fn set_pair_loop_simd_level(level: u8) {
     #[cfg(all(feature = "std", target_arch = "x86_64"))]
-    NO_SIMD.store(on, core::sync::atomic::Ordering::Relaxed);
+    SIMD_LEVEL.store(level, core::sync::atomic::Ordering::Relaxed);
     #[cfg(not(all(feature = "std", target_arch = "x86_64")))]
-    let _ = on;
+    let _ = level;
 }
 
 /// Lanes of the pair loop: candidates and hits are processed this many at a time.
@@ -522,18 +544,21 @@ struct Piece {
 /// Candidates packed per segment of a cell's candidate list (a cell has ~40 at DPD
 /// densities; longer lists are cut into segments of this many); a power of two.
 const PACK: usize = 256;
-/// Capacity of the hit list (≥ PACK + LANES).
-const HITS: usize = PACK + LANES;
+/// Padding after a packed segment (positions at infinity): the widest candidate test
+/// reads 8 entries at a time.
+const PAD: usize = 8;
+/// Capacity of the hit list (≥ PACK + PAD).
+const HITS: usize = PACK + PAD;
 
 /// The candidates of one segment of a cell, packed: image positions r_j + s and the
 /// slot j tagged with its piece (slot | piece << `TAG_SHIFT`; the piece gives the image
 /// velocity shift u_s). `LANES` entries past the end hold positions at infinity, so the
 /// last group of candidates needs no mask.
 struct Pack {
-    x: [f64; PACK + LANES],
-    y: [f64; PACK + LANES],
-    z: [f64; PACK + LANES],
-    slot: [u32; PACK + LANES],
+    x: [f64; PACK + PAD],
+    y: [f64; PACK + PAD],
+    z: [f64; PACK + PAD],
+    slot: [u32; PACK + PAD],
     /// Velocity shift u_s by piece.
     vshift: [[f64; 3]; MAX_RUNS + 2],
     /// `false` if every u_s of the cell is zero (then ṽ_j is used as it is, with no
@@ -549,10 +574,10 @@ const SLOT_MASK: u32 = (1 << TAG_SHIFT) - 1;
 impl Pack {
     fn new() -> Self {
         Pack {
-            x: [0.0; PACK + LANES],
-            y: [0.0; PACK + LANES],
-            z: [0.0; PACK + LANES],
-            slot: [0; PACK + LANES],
+            x: [0.0; PACK + PAD],
+            y: [0.0; PACK + PAD],
+            z: [0.0; PACK + PAD],
+            slot: [0; PACK + PAD],
             vshift: [[0.0; 3]; MAX_RUNS + 2],
             shifted: false,
         }
@@ -620,7 +645,7 @@ impl<K: PairKernel, V: VirialSink> PairCtx<'_, '_, K, V> {
     /// first piece starts with the cell itself: bead c0 + k pairs with the candidates
     /// after position k of the list). The list is packed in segments of ≤ `PACK`.
     #[inline(always)]
-    fn cell<const SIMD: bool>(
+    fn cell<const SIMD: u8>(
         &mut self,
         c0: usize,
         c1: usize,
@@ -633,14 +658,19 @@ impl<K: PairKernel, V: VirialSink> PairCtx<'_, '_, K, V> {
             let s1 = total.min(s0 + PACK);
             self.pack(pieces, s0, s1);
             #[cfg(all(feature = "std", target_arch = "x86_64"))]
-            if SIMD {
-                if let Some(c) = simd {
-                    // SAFETY: SIMD is true only in `pair_forces_avx2`, which runs after
-                    // the CPU was found to support AVX2.
-                    unsafe { x86::segment(self, c, c0, c1, s0, s1) };
-                    s0 = s1;
-                    continue;
-                }
+            if let (1 | 2, Some(c)) = (SIMD, simd) {
+                // SAFETY: SIMD = 1 only in `pair_forces_avx2`, SIMD = 2 only in
+                // `pair_forces_avx512`, which run after the CPU was found to support
+                // AVX2 (and AVX-512 F/VL).
+                unsafe {
+                    if SIMD == 2 {
+                        x86::segment_avx512(self, c, c0, c1, s0, s1)
+                    } else {
+                        x86::segment(self, c, c0, c1, s0, s1)
+                    }
+                };
+                s0 = s1;
+                continue;
             }
             for k in 0..c1 - c0 {
                 let start = s0.max(k + 1);
@@ -712,7 +742,7 @@ impl<K: PairKernel, V: VirialSink> PairCtx<'_, '_, K, V> {
         }
         // Padding: positions at infinity (never within the cut-off), slot 0 (so that
         // every slot entry ever in the pack is a valid slot).
-        for k in out..out + LANES {
+        for k in out..out + PAD {
             q.x[k] = f64::INFINITY;
             q.y[k] = f64::INFINITY;
             q.z[k] = f64::INFINITY;
@@ -762,10 +792,10 @@ impl<K: PairKernel, V: VirialSink> PairCtx<'_, '_, K, V> {
         while k < cnt {
             let m = (cnt - k).min(LANES);
             let e: [usize; LANES] =
-                core::array::from_fn(|l| (self.hits[k + l] as usize).min(PACK + LANES - 1));
+                core::array::from_fn(|l| (self.hits[k + l] as usize).min(PACK + PAD - 1));
             let q = &self.pack;
             // Padding lanes get d = 0 (their pack entries may lie at infinity).
-            let dl = |c: f64, a: &[f64; PACK + LANES]| -> [f64; LANES] {
+            let dl = |c: f64, a: &[f64; PACK + PAD]| -> [f64; LANES] {
                 core::array::from_fn(|l| if l < m { c - a[e[l]] } else { 0.0 })
             };
             let d: [[f64; LANES]; 3] = [dl(bead.r[0], &q.x), dl(bead.r[1], &q.y), dl(bead.r[2], &q.z)];
@@ -902,7 +932,28 @@ mod x86 {
         for k in 0..c1 - c0 {
             let start = s0.max(k + 1);
             if start < s1 {
-                bead_pairs(ctx, c, c0 + k, start - s0, s1 - s0);
+                bead_pairs::<K, V, false>(ctx, c, c0 + k, start - s0, s1 - s0);
+            }
+        }
+    }
+
+    /// [`segment`] with the 8-lane candidate test.
+    ///
+    /// # Safety
+    /// The CPU must support AVX2 and AVX-512 F/VL.
+    #[target_feature(enable = "avx2,avx512f,avx512vl")]
+    pub(super) unsafe fn segment_avx512<K: PairKernel, V: VirialSink>(
+        ctx: &mut PairCtx<'_, '_, K, V>,
+        c: &Consts,
+        c0: usize,
+        c1: usize,
+        s0: usize,
+        s1: usize,
+    ) {
+        for k in 0..c1 - c0 {
+            let start = s0.max(k + 1);
+            if start < s1 {
+                bead_pairs::<K, V, true>(ctx, c, c0 + k, start - s0, s1 - s0);
             }
         }
     }
@@ -911,7 +962,7 @@ mod x86 {
     /// bead's force and virial added to the arrays and accumulators.
     #[target_feature(enable = "avx2")]
     #[inline]
-    fn bead_pairs<K: PairKernel, V: VirialSink>(
+    fn bead_pairs<K: PairKernel, V: VirialSink, const WIDE: bool>(
         ctx: &mut PairCtx<'_, '_, K, V>,
         c: &Consts,
         i: usize,
@@ -921,7 +972,12 @@ mod x86 {
         let r = [ctx.p.x[i], ctx.p.y[i], ctx.p.z[i]];
         let v = [ctx.p.wx[i], ctx.p.wy[i], ctx.p.wz[i]];
         let id_i = ctx.p.id[i];
-        let cnt = candidates(&ctx.pack, &mut ctx.hits, r, c.rc2, q0, q1);
+        let cnt = if WIDE {
+            // SAFETY: WIDE only from `segment_avx512` (AVX-512 F/VL present).
+            unsafe { candidates8(&ctx.pack, &mut ctx.hits, r, c.rc2, q0, q1) }
+        } else {
+            candidates(&ctx.pack, &mut ctx.hits, r, c.rc2, q0, q1)
+        };
         // All arrays of the view have this length (`pair_forces_lanes` cut them).
         let n = ctx.p.x.len();
         let last = n - 1;
@@ -943,7 +999,7 @@ mod x86 {
         let neg_zero = _mm256_set1_pd(-0.0);
         let zero = _mm256_setzero_pd();
         let lane_ids = _mm_setr_epi32(0, 1, 2, 3);
-        let clamp = _mm_set1_epi32((PACK + LANES - 1) as i32);
+        let clamp = _mm_set1_epi32((PACK + PAD - 1) as i32);
         let mut fa = [zero; 3];
         let mut wa = [zero; 6];
         let q = &ctx.pack;
@@ -955,8 +1011,8 @@ mod x86 {
             let e = _mm_min_epu32(unsafe { _mm_loadu_si128(hk.as_ptr().cast()) }, clamp);
             let ev = to_array_u32(e).map(|e| e as usize);
             // Four scalar loads (cheaper than a gather instruction on current x86).
-            // SAFETY: ev[l] ≤ PACK + LANES − 1 (clamped above), inside the arrays.
-            let g = |a: &[f64; PACK + LANES]| unsafe {
+            // SAFETY: ev[l] ≤ PACK + PAD − 1 (clamped above), inside the arrays.
+            let g = |a: &[f64; PACK + PAD]| unsafe {
                 _mm256_setr_pd(
                     *a.get_unchecked(ev[0]),
                     *a.get_unchecked(ev[1]),
@@ -972,7 +1028,7 @@ mod x86 {
                 _mm256_and_pd(_mm256_sub_pd(ry, g(&q.y)), valid),
                 _mm256_and_pd(_mm256_sub_pd(rz, g(&q.z)), valid),
             );
-            // SAFETY: ev[l] ≤ PACK + LANES − 1 (clamped above).
+            // SAFETY: ev[l] ≤ PACK + PAD − 1 (clamped above).
             let sl = ev.map(|e| unsafe { *q.slot.get_unchecked(e) });
             let p = &ctx.p;
             let j = sl.map(|s| ((s & SLOT_MASK) as usize).min(last));
@@ -1105,7 +1161,7 @@ mod x86 {
         let mut cnt = 0;
         let mut k = q0;
         while k < q1 {
-            let ld = |a: &[f64; PACK + LANES]| {
+            let ld = |a: &[f64; PACK + PAD]| {
                 let s: &[f64; LANES] = a[k..k + LANES].try_into().expect("lanes");
                 // SAFETY: a 32-byte load from a 4-element f64 array.
                 unsafe { _mm256_loadu_pd(s.as_ptr()) }
@@ -1129,6 +1185,51 @@ mod x86 {
             unsafe { _mm_storeu_si128(dst.as_mut_ptr().cast(), lanes) };
             cnt += mask.count_ones() as usize;
             k += LANES;
+        }
+        cnt
+    }
+
+    /// Pass 1 on 8 lanes with AVX-512: the same r² and test as `candidates`, the hits
+    /// compacted by a register compress (the memory form is slow on some CPUs).
+    #[target_feature(enable = "avx2,avx512f,avx512vl")]
+    #[inline]
+    fn candidates8(
+        q: &Pack,
+        hits: &mut [u32; HITS],
+        r: [f64; 3],
+        rc: __m256d,
+        q0: usize,
+        q1: usize,
+    ) -> usize {
+        let (rx, ry, rz) = (_mm512_set1_pd(r[0]), _mm512_set1_pd(r[1]), _mm512_set1_pd(r[2]));
+        let rc = _mm512_broadcast_f64x4(rc);
+        let iota = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+        let mut cnt = 0;
+        let mut k = q0;
+        while k < q1 {
+            let ld = |a: &[f64; PACK + PAD]| {
+                let s: &[f64; 8] = a[k..k + 8].try_into().expect("lanes");
+                // SAFETY: a 64-byte load from an 8-element f64 array.
+                unsafe { _mm512_loadu_pd(s.as_ptr()) }
+            };
+            let (dx, dy, dz) = (
+                _mm512_sub_pd(rx, ld(&q.x)),
+                _mm512_sub_pd(ry, ld(&q.y)),
+                _mm512_sub_pd(rz, ld(&q.z)),
+            );
+            let r2 = _mm512_add_pd(
+                _mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy)),
+                _mm512_mul_pd(dz, dz),
+            );
+            let mask = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(r2, rc);
+            let idx = _mm256_add_epi32(iota, _mm256_set1_epi32(k as i32));
+            let packed = _mm256_maskz_compress_epi32(mask, idx);
+            let at = cnt & (PACK - 1);
+            let dst: &mut [u32; 8] = (&mut hits[at..at + 8]).try_into().expect("lanes");
+            // SAFETY: a 32-byte store into an 8-element u32 array.
+            unsafe { _mm256_storeu_si256(dst.as_mut_ptr().cast(), packed) };
+            cnt += mask.count_ones() as usize;
+            k += 8;
         }
         cnt
     }
