@@ -656,6 +656,14 @@ impl<K: PairKernel, V: VirialSink> PairCtx<'_, '_, K, V> {
         let mut s0 = 0;
         while s0 < total {
             let s1 = total.min(s0 + PACK);
+            #[cfg(all(feature = "std", target_arch = "x86_64"))]
+            if SIMD > 0 {
+                // SAFETY: SIMD > 0 only in `pair_forces_avx2/512` (AVX2 present).
+                unsafe { x86::pack(&self.p, &mut self.pack, pieces, s0, s1) };
+            } else {
+                self.pack(pieces, s0, s1);
+            }
+            #[cfg(not(all(feature = "std", target_arch = "x86_64")))]
             self.pack(pieces, s0, s1);
             #[cfg(all(feature = "std", target_arch = "x86_64"))]
             if let (1 | 2, Some(c)) = (SIMD, simd) {
@@ -718,18 +726,23 @@ impl<K: PairKernel, V: VirialSink> PairCtx<'_, '_, K, V> {
                 let tag = (t as u32) << TAG_SHIFT;
                 // LANES at a time over all arrays; a short last group writes past the
                 // piece, and the next piece (or the padding) overwrites it.
+                let (px, py, pz) = (p.x, p.y, p.z);
                 let mut j = a;
                 let mut o = out;
                 while j < b {
                     // o < out + (b − a) ≤ PACK, so the mask changes nothing.
                     let o_ = o & (PACK - 1);
-                    for (dst, src, sh) in [
-                        (&mut q.x, p.x, s[0]),
-                        (&mut q.y, p.y, s[1]),
-                        (&mut q.z, p.z, s[2]),
-                    ] {
-                        let v = load_lanes(src, j).map(|v| v + sh);
-                        dst[o_..o_ + LANES].copy_from_slice(&v);
+                    if j + LANES <= px.len() {
+                        add_lanes(&mut q.x[o_..o_ + LANES], &px[j..j + LANES], s[0]);
+                        add_lanes(&mut q.y[o_..o_ + LANES], &py[j..j + LANES], s[1]);
+                        add_lanes(&mut q.z[o_..o_ + LANES], &pz[j..j + LANES], s[2]);
+                    } else {
+                        for (dst, src, sh) in [(&mut q.x, px, s[0]), (&mut q.y, py, s[1]), (&mut q.z, pz, s[2])] {
+                            let v = load_lanes_at_end(src, j);
+                            for l in 0..LANES {
+                                dst[o_ + l] = v[l] + sh;
+                            }
+                        }
                     }
                     let slots: [u32; LANES] = core::array::from_fn(|l| (j + l) as u32 | tag);
                     q.slot[o_..o_ + LANES].copy_from_slice(&slots);
@@ -864,8 +877,19 @@ impl<K: PairKernel, V: VirialSink> PairCtx<'_, '_, K, V> {
     }
 }
 
+/// dst[l] = src[l] + sh for `LANES` values (one vector load, add, store).
+#[inline(always)]
+fn add_lanes(dst: &mut [f64], src: &[f64], sh: f64) {
+    let d: &mut [f64; LANES] = dst.try_into().expect("lanes");
+    let s: &[f64; LANES] = src.try_into().expect("lanes");
+    for l in 0..LANES {
+        d[l] = s[l] + sh;
+    }
+}
+
 /// `LANES` values of `a` from `j` (the last one repeated past the end of `a`).
 #[inline(always)]
+#[allow(dead_code)]
 fn load_lanes(a: &[f64], j: usize) -> [f64; LANES] {
     if j + LANES <= a.len() {
         let s: &[f64; LANES] = a[j..j + LANES].try_into().expect("LANES values");
@@ -1232,6 +1256,77 @@ mod x86 {
             k += 8;
         }
         cnt
+    }
+
+    /// `PairCtx::pack` with AVX2 loads, adds and stores (the same sums).
+    ///
+    /// # Safety
+    /// The CPU must support AVX2.
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn pack(p: &PairView<'_>, q: &mut Pack, pieces: &[Piece], s0: usize, s1: usize) {
+        let (px, py, pz) = (p.x, p.y, p.z);
+        let n = px.len();
+        assert!(py.len() == n && pz.len() == n);
+        let iota = _mm_setr_epi32(0, 1, 2, 3);
+        let mut at = 0;
+        let mut out = 0;
+        q.shifted = false;
+        for (t, pc) in pieces.iter().enumerate() {
+            q.vshift[t] = pc.vshift;
+            q.shifted |= pc.vshift != [0.0; 3];
+            let len = pc.j1 - pc.j0;
+            let (lo, hi) = (s0.max(at), s1.min(at + len));
+            if lo < hi {
+                let (a, b) = (pc.j0 + lo - at, pc.j0 + hi - at);
+                let (sx, sy, sz) = (
+                    _mm256_set1_pd(pc.shift[0]),
+                    _mm256_set1_pd(pc.shift[1]),
+                    _mm256_set1_pd(pc.shift[2]),
+                );
+                let tag = _mm_set1_epi32(((t as u32) << TAG_SHIFT) as i32);
+                let mut j = a;
+                let mut o = out;
+                while j < b {
+                    // o < out + (b − a) ≤ PACK, so the mask changes nothing.
+                    let o_ = o & (PACK - 1);
+                    let dst = |a: &mut [f64; PACK + PAD]| -> *mut f64 { a[o_..o_ + LANES].as_mut_ptr() };
+                    if j + LANES <= n {
+                        // SAFETY: loads of px/py/pz[j..j + 4] (j + 4 ≤ n) and stores to
+                        // q.*[o_..o_ + 4] (o_ + 4 ≤ PACK + PAD, checked by the slicing).
+                        unsafe {
+                            _mm256_storeu_pd(dst(&mut q.x), _mm256_add_pd(_mm256_loadu_pd(px.as_ptr().add(j)), sx));
+                            _mm256_storeu_pd(dst(&mut q.y), _mm256_add_pd(_mm256_loadu_pd(py.as_ptr().add(j)), sy));
+                            _mm256_storeu_pd(dst(&mut q.z), _mm256_add_pd(_mm256_loadu_pd(pz.as_ptr().add(j)), sz));
+                        }
+                    } else {
+                        let (vx, vy, vz) = (
+                            load_lanes_at_end(px, j),
+                            load_lanes_at_end(py, j),
+                            load_lanes_at_end(pz, j),
+                        );
+                        for l in 0..LANES {
+                            q.x[o_ + l] = vx[l] + pc.shift[0];
+                            q.y[o_ + l] = vy[l] + pc.shift[1];
+                            q.z[o_ + l] = vz[l] + pc.shift[2];
+                        }
+                    }
+                    let slots = _mm_or_si128(_mm_add_epi32(_mm_set1_epi32(j as i32), iota), tag);
+                    let d: &mut [u32; LANES] = (&mut q.slot[o_..o_ + LANES]).try_into().expect("lanes");
+                    // SAFETY: a 16-byte store into a 4-element u32 array.
+                    unsafe { _mm_storeu_si128(d.as_mut_ptr().cast(), slots) };
+                    j += LANES;
+                    o += LANES;
+                }
+                out += b - a;
+            }
+            at += len;
+        }
+        for k in out..out + PAD {
+            q.x[k] = f64::INFINITY;
+            q.y[k] = f64::INFINITY;
+            q.z[k] = f64::INFINITY;
+            q.slot[k] = 0;
+        }
     }
 
     /// The low 64 bits of a · b for four u64 lanes, b a constant (AVX2 has no 64-bit
