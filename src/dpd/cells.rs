@@ -11,7 +11,7 @@
 
 use super::boundary::Boundary;
 use super::forces::{DpdCoefficients, PairKernel};
-use super::soa::Arrays;
+use super::soa::{Arrays, NONE};
 use crate::error::Error;
 use crate::tensor::SymMat3;
 
@@ -149,8 +149,9 @@ impl CellGrid {
     }
 
     /// Re-sorts the first `n` slots into cell order (stable counting sort) and fills
-    /// `cell_start` (len ≥ cells + 1). The force arrays serve as scratch: call before
-    /// the forces are accumulated.
+    /// `cell_start` (len ≥ cells + 1); leaves in `scratch` the slot of each slot's bonded
+    /// successor (`NONE` if none). The force arrays serve as scratch: call before the
+    /// forces are accumulated.
     pub(crate) fn sort(&self, a: &mut Arrays<'_>, n: usize) {
         let nc = self.len();
         let cs = &mut a.cell_start[..nc + 1];
@@ -192,6 +193,16 @@ impl CellGrid {
         a.id[..n].copy_from_slice(tmp);
         for k in 0..n {
             a.slot[a.id[k] as usize] = k as u32;
+        }
+        // The scratch array now holds each slot's bonded successor's slot (or NONE), so
+        // the bond loop reads one array in slot order.
+        for k in 0..n {
+            let next = a.next[a.id[k] as usize];
+            a.scratch[k] = if next == NONE {
+                NONE
+            } else {
+                a.slot[next as usize]
+            };
         }
     }
 

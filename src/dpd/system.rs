@@ -591,17 +591,17 @@ impl<S: Storage> DpdBox<S> {
         total.pair = grid.pair_forces(a, &b, &kernel, virial);
         // Bonds in slot (cell) order: bead i streams through memory and its bonded
         // successor j lies in a nearby cell, so the loop stays in cache.
+        // `sort` left each slot's bonded successor's slot in `scratch`.
         for i in 0..n {
-            let id = a.id[i] as usize;
-            let j_id = a.next[id];
-            if j_id == NONE {
+            let j = a.scratch[i];
+            if j == NONE {
                 continue;
             }
-            let j = a.slot[j_id as usize] as usize;
+            let j = j as usize;
             let ri = [a.x[i], a.y[i], a.z[i]];
             let d = b.minimum_image_inside([ri[0] - a.x[j], ri[1] - a.y[j], ri[2] - a.z[j]]);
             let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-            let s = bond.scale(r2, id as u32, j_id)?;
+            let s = bond.scale(r2, a.id[i], a.id[j])?;
             let f = [s * d[0], s * d[1], s * d[2]];
             a.fx[i] += f[0];
             a.fy[i] += f[1];
