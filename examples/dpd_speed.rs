@@ -15,7 +15,9 @@
 //! together); parallel efficiency = rate(T) / (T · rate(1)). `fingerprint` prints a hash
 //! of the state after `steps` steps (bitwise reproducibility per seed).
 
-use lhmm::dpd::{build_melt, Boundary, BoundaryKind, DpdBox, DpdParams, FeneParams, HeapStorage, MeltSpec};
+use lhmm::dpd::{
+    build_melt, Boundary, BoundaryKind, DpdBox, DpdParams, FeneParams, HeapStorage, MeltSpec,
+};
 use std::time::Instant;
 
 fn melt(edge: f64, seed: u64) -> DpdBox<HeapStorage> {
@@ -23,12 +25,19 @@ fn melt(edge: f64, seed: u64) -> DpdBox<HeapStorage> {
     let mut spec = MeltSpec::new(16, seed);
     spec.equilibration_steps = 100;
     let n = (3.0 * edge * edge * edge) as usize;
-    build_melt(HeapStorage::new(n), DpdParams::STANDARD, FeneParams::DEFAULT, b, &spec)
-        .expect("melt")
+    build_melt(
+        HeapStorage::new(n),
+        DpdParams::STANDARD,
+        FeneParams::DEFAULT,
+        b,
+        &spec,
+    )
+    .expect("melt")
 }
 
 fn arg(args: &[String], k: usize, default: u64) -> u64 {
-    args.get(k).map_or(default, |s| s.parse().expect("integer argument"))
+    args.get(k)
+        .map_or(default, |s| s.parse().expect("integer argument"))
 }
 
 /// Runs `work(thread index)` on `threads` threads at once; returns the wall time.
@@ -54,7 +63,9 @@ fn main() {
         "melt" => {
             let steps = arg(&args, 2, 300);
             let threads = arg(&args, 3, 1) as usize;
-            let boxes: Vec<_> = (0..threads).map(|k| std::sync::Mutex::new(melt(20.0, 34387 + k as u64))).collect();
+            let boxes: Vec<_> = (0..threads)
+                .map(|k| std::sync::Mutex::new(melt(20.0, 34387 + k as u64)))
+                .collect();
             let n = boxes[0].lock().unwrap().len();
             let secs = timed(threads, |k| {
                 let mut b = boxes[k].lock().unwrap();
@@ -71,7 +82,11 @@ fn main() {
             let cycles = arg(&args, 3, 100);
             let threads = arg(&args, 4, 1) as usize;
             let boxes: Vec<Vec<_>> = (0..threads)
-                .map(|t| (0..4).map(|b| std::sync::Mutex::new(melt(10.0, 1000 + 4 * t as u64 + b))).collect())
+                .map(|t| {
+                    (0..4)
+                        .map(|b| std::sync::Mutex::new(melt(10.0, 1000 + 4 * t as u64 + b)))
+                        .collect()
+                })
                 .collect();
             let n = boxes[0][0].lock().unwrap().len();
             let sink = std::sync::Mutex::new(0.0);
@@ -103,7 +118,10 @@ fn main() {
                     h = (h ^ x.to_bits()).wrapping_mul(0x100_0000_01b3);
                 }
             }
-            println!("fingerprint after {steps} steps: {h:016x} (p = {:.6})", lhmm::dpd::pressure(&b));
+            println!(
+                "fingerprint after {steps} steps: {h:016x} (p = {:.6})",
+                lhmm::dpd::pressure(&b)
+            );
         }
         _ => panic!("modes: melt | small | fingerprint"),
     }

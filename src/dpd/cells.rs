@@ -10,7 +10,9 @@
 //! At least 3 cells per direction are required (so the 27 neighbours are distinct).
 
 use super::boundary::Boundary;
-use super::forces::{DpdCoefficients, PairKernel};
+#[cfg(all(feature = "std", target_arch = "x86_64"))]
+use super::forces::DpdCoefficients;
+use super::forces::PairKernel;
 use super::soa::{Arrays, NONE};
 use crate::error::Error;
 use crate::tensor::SymMat3;
@@ -663,6 +665,8 @@ impl<K: PairKernel, V: VirialSink> PairCtx<'_, '_, K, V> {
         pieces: &[Piece],
         simd: Option<&SimdConsts>,
     ) {
+        #[cfg(not(all(feature = "std", target_arch = "x86_64")))]
+        let _ = simd;
         let total: usize = pieces.iter().map(|p| p.j1 - p.j0).sum();
         let mut s0 = 0;
         while s0 < total {
@@ -748,7 +752,11 @@ impl<K: PairKernel, V: VirialSink> PairCtx<'_, '_, K, V> {
                         add_lanes(&mut q.y[o_..o_ + LANES], &py[j..j + LANES], s[1]);
                         add_lanes(&mut q.z[o_..o_ + LANES], &pz[j..j + LANES], s[2]);
                     } else {
-                        for (dst, src, sh) in [(&mut q.x, px, s[0]), (&mut q.y, py, s[1]), (&mut q.z, pz, s[2])] {
+                        for (dst, src, sh) in [
+                            (&mut q.x, px, s[0]),
+                            (&mut q.y, py, s[1]),
+                            (&mut q.z, pz, s[2]),
+                        ] {
                             let v = load_lanes_at_end(src, j);
                             for l in 0..LANES {
                                 dst[o_ + l] = v[l] + sh;
@@ -822,7 +830,11 @@ impl<K: PairKernel, V: VirialSink> PairCtx<'_, '_, K, V> {
             let dl = |c: f64, a: &[f64; PACK + PAD]| -> [f64; LANES] {
                 core::array::from_fn(|l| if l < m { c - a[e[l]] } else { 0.0 })
             };
-            let d: [[f64; LANES]; 3] = [dl(bead.r[0], &q.x), dl(bead.r[1], &q.y), dl(bead.r[2], &q.z)];
+            let d: [[f64; LANES]; 3] = [
+                dl(bead.r[0], &q.x),
+                dl(bead.r[1], &q.y),
+                dl(bead.r[2], &q.z),
+            ];
             let p = &self.p;
             let last = p.x.len() - 1;
             let slot = e.map(|e| ((q.slot[e] & SLOT_MASK) as usize).min(last));
@@ -839,9 +851,8 @@ impl<K: PairKernel, V: VirialSink> PairCtx<'_, '_, K, V> {
                 core::array::from_fn(|l| bead.v[1] - wj(p.wy, l, 1)),
                 core::array::from_fn(|l| bead.v[2] - wj(p.wz, l, 2)),
             ];
-            let r2: [f64; LANES] = core::array::from_fn(|l| {
-                d[0][l] * d[0][l] + d[1][l] * d[1][l] + d[2][l] * d[2][l]
-            });
+            let r2: [f64; LANES] =
+                core::array::from_fn(|l| d[0][l] * d[0][l] + d[1][l] * d[1][l] + d[2][l] * d[2][l]);
             let idj = slot.map(|j| p.id[j]);
             let s = self.kernel.scale_lanes(&r2, &d, &dv, bead.id, &idj);
             // Padding lanes and coincident beads (no direction) get no force.
@@ -852,9 +863,9 @@ impl<K: PairKernel, V: VirialSink> PairCtx<'_, '_, K, V> {
                 core::array::from_fn(|l| s[l] * d[1][l]),
                 core::array::from_fn(|l| s[l] * d[2][l]),
             ];
-            for c in 0..3 {
-                for l in 0..LANES {
-                    bead.f[c][l] += f[c][l];
+            for (bf, f) in bead.f.iter_mut().zip(&f) {
+                for (a, b) in bf.iter_mut().zip(f) {
+                    *a += b;
                 }
             }
             for l in 0..LANES {
@@ -1016,15 +1027,32 @@ mod x86 {
         // All arrays of the view have this length (`pair_forces_lanes` cut them).
         let n = ctx.p.x.len();
         let last = n - 1;
-        assert!(
-            [ctx.p.y.len(), ctx.p.z.len(), ctx.p.wx.len(), ctx.p.wy.len(), ctx.p.wz.len()]
-                .iter()
-                .chain(&[ctx.p.id.len(), ctx.p.fx.len(), ctx.p.fy.len(), ctx.p.fz.len()])
-                .all(|&l| l == n)
-        );
+        assert!([
+            ctx.p.y.len(),
+            ctx.p.z.len(),
+            ctx.p.wx.len(),
+            ctx.p.wy.len(),
+            ctx.p.wz.len()
+        ]
+        .iter()
+        .chain(&[
+            ctx.p.id.len(),
+            ctx.p.fx.len(),
+            ctx.p.fy.len(),
+            ctx.p.fz.len()
+        ])
+        .all(|&l| l == n));
 
-        let (rx, ry, rz) = (_mm256_set1_pd(r[0]), _mm256_set1_pd(r[1]), _mm256_set1_pd(r[2]));
-        let (vx, vy, vz) = (_mm256_set1_pd(v[0]), _mm256_set1_pd(v[1]), _mm256_set1_pd(v[2]));
+        let (rx, ry, rz) = (
+            _mm256_set1_pd(r[0]),
+            _mm256_set1_pd(r[1]),
+            _mm256_set1_pd(r[2]),
+        );
+        let (vx, vy, vz) = (
+            _mm256_set1_pd(v[0]),
+            _mm256_set1_pd(v[1]),
+            _mm256_set1_pd(v[2]),
+        );
         let one = _mm256_set1_pd(1.0);
         let (ca, cg, cs, crc) = (c.a, c.gamma, c.sigma_dt, c.inv_rc);
         let key = c.key;
@@ -1080,7 +1108,10 @@ mod x86 {
             let gv = |a: &[f64], c: usize| {
                 if q.shifted {
                     let us = sl.map(|s| &q.vshift[(s >> TAG_SHIFT) as usize]);
-                    _mm256_add_pd(gj(a), _mm256_setr_pd(us[0][c], us[1][c], us[2][c], us[3][c]))
+                    _mm256_add_pd(
+                        gj(a),
+                        _mm256_setr_pd(us[0][c], us[1][c], us[2][c], us[3][c]),
+                    )
                 } else {
                     gj(a)
                 }
@@ -1130,7 +1161,11 @@ mod x86 {
             // Valid lanes with r² > 0.
             let keep = _mm256_and_pd(valid, _mm256_cmp_pd::<_CMP_GT_OQ>(r2, zero));
             let s = _mm256_and_pd(s, keep);
-            let f = [_mm256_mul_pd(s, dx), _mm256_mul_pd(s, dy), _mm256_mul_pd(s, dz)];
+            let f = [
+                _mm256_mul_pd(s, dx),
+                _mm256_mul_pd(s, dy),
+                _mm256_mul_pd(s, dz),
+            ];
             for c in 0..3 {
                 fa[c] = _mm256_add_pd(fa[c], f[c]);
             }
@@ -1141,10 +1176,12 @@ mod x86 {
             wa[4] = _mm256_add_pd(wa[4], _mm256_mul_pd(dy, f[2]));
             wa[5] = _mm256_add_pd(wa[5], _mm256_mul_pd(dz, f[2]));
             // −f on valid lanes, −0 on padding lanes.
-            let neg = |x: __m256d| {
-                _mm256_blendv_pd(neg_zero, _mm256_xor_pd(x, neg_zero), valid)
-            };
-            let nf = [to_array(neg(f[0])), to_array(neg(f[1])), to_array(neg(f[2]))];
+            let neg = |x: __m256d| _mm256_blendv_pd(neg_zero, _mm256_xor_pd(x, neg_zero), valid);
+            let nf = [
+                to_array(neg(f[0])),
+                to_array(neg(f[1])),
+                to_array(neg(f[2])),
+            ];
             for l in 0..LANES {
                 // SAFETY: as for `gj`.
                 unsafe {
@@ -1192,7 +1229,11 @@ mod x86 {
         q0: usize,
         q1: usize,
     ) -> usize {
-        let (rx, ry, rz) = (_mm256_set1_pd(r[0]), _mm256_set1_pd(r[1]), _mm256_set1_pd(r[2]));
+        let (rx, ry, rz) = (
+            _mm256_set1_pd(r[0]),
+            _mm256_set1_pd(r[1]),
+            _mm256_set1_pd(r[2]),
+        );
         let mut cnt = 0;
         let mut k = q0;
         while k < q1 {
@@ -1236,7 +1277,11 @@ mod x86 {
         q0: usize,
         q1: usize,
     ) -> usize {
-        let (rx, ry, rz) = (_mm512_set1_pd(r[0]), _mm512_set1_pd(r[1]), _mm512_set1_pd(r[2]));
+        let (rx, ry, rz) = (
+            _mm512_set1_pd(r[0]),
+            _mm512_set1_pd(r[1]),
+            _mm512_set1_pd(r[2]),
+        );
         let rc = _mm512_broadcast_f64x4(rc);
         let iota = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
         let mut cnt = 0;
@@ -1274,7 +1319,13 @@ mod x86 {
     /// # Safety
     /// The CPU must support AVX2.
     #[target_feature(enable = "avx2")]
-    pub(super) unsafe fn pack(p: &PairView<'_>, q: &mut Pack, pieces: &[Piece], s0: usize, s1: usize) {
+    pub(super) unsafe fn pack(
+        p: &PairView<'_>,
+        q: &mut Pack,
+        pieces: &[Piece],
+        s0: usize,
+        s1: usize,
+    ) {
         let (px, py, pz) = (p.x, p.y, p.z);
         let n = px.len();
         assert!(py.len() == n && pz.len() == n);
@@ -1300,14 +1351,24 @@ mod x86 {
                 while j < b {
                     // o < out + (b − a) ≤ PACK, so the mask changes nothing.
                     let o_ = o & (PACK - 1);
-                    let dst = |a: &mut [f64; PACK + PAD]| -> *mut f64 { a[o_..o_ + LANES].as_mut_ptr() };
+                    let dst =
+                        |a: &mut [f64; PACK + PAD]| -> *mut f64 { a[o_..o_ + LANES].as_mut_ptr() };
                     if j + LANES <= n {
                         // SAFETY: loads of px/py/pz[j..j + 4] (j + 4 ≤ n) and stores to
                         // q.*[o_..o_ + 4] (o_ + 4 ≤ PACK + PAD, checked by the slicing).
                         unsafe {
-                            _mm256_storeu_pd(dst(&mut q.x), _mm256_add_pd(_mm256_loadu_pd(px.as_ptr().add(j)), sx));
-                            _mm256_storeu_pd(dst(&mut q.y), _mm256_add_pd(_mm256_loadu_pd(py.as_ptr().add(j)), sy));
-                            _mm256_storeu_pd(dst(&mut q.z), _mm256_add_pd(_mm256_loadu_pd(pz.as_ptr().add(j)), sz));
+                            _mm256_storeu_pd(
+                                dst(&mut q.x),
+                                _mm256_add_pd(_mm256_loadu_pd(px.as_ptr().add(j)), sx),
+                            );
+                            _mm256_storeu_pd(
+                                dst(&mut q.y),
+                                _mm256_add_pd(_mm256_loadu_pd(py.as_ptr().add(j)), sy),
+                            );
+                            _mm256_storeu_pd(
+                                dst(&mut q.z),
+                                _mm256_add_pd(_mm256_loadu_pd(pz.as_ptr().add(j)), sz),
+                            );
                         }
                     } else {
                         let (vx, vy, vz) = (
@@ -1322,7 +1383,8 @@ mod x86 {
                         }
                     }
                     let slots = _mm_or_si128(_mm_add_epi32(_mm_set1_epi32(j as i32), iota), tag);
-                    let d: &mut [u32; LANES] = (&mut q.slot[o_..o_ + LANES]).try_into().expect("lanes");
+                    let d: &mut [u32; LANES] =
+                        (&mut q.slot[o_..o_ + LANES]).try_into().expect("lanes");
                     // SAFETY: a 16-byte store into a 4-element u32 array.
                     unsafe { _mm_storeu_si128(d.as_mut_ptr().cast(), slots) };
                     j += LANES;
@@ -1368,8 +1430,14 @@ mod x86 {
                 _mm256_slli_epi64::<32>(_mm256_cvtepu32_epi64(hi)),
             );
             let z = _mm256_xor_si256(mul64(c, crate::rng::GOLDEN), key);
-            let z = mul64(_mm256_xor_si256(z, _mm256_srli_epi64::<30>(z)), 0xBF58_476D_1CE4_E5B9);
-            let z = mul64(_mm256_xor_si256(z, _mm256_srli_epi64::<27>(z)), 0x94D0_49BB_1331_11EB);
+            let z = mul64(
+                _mm256_xor_si256(z, _mm256_srli_epi64::<30>(z)),
+                0xBF58_476D_1CE4_E5B9,
+            );
+            let z = mul64(
+                _mm256_xor_si256(z, _mm256_srli_epi64::<27>(z)),
+                0x94D0_49BB_1331_11EB,
+            );
             let z = _mm256_xor_si256(z, _mm256_srli_epi64::<31>(z));
             // The high halves of the four lanes, in order.
             let hi32 = _mm256_permutevar8x32_epi32(z, _mm256_setr_epi32(1, 3, 5, 7, 1, 3, 5, 7));

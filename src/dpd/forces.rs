@@ -1,9 +1,9 @@
 //! Force evaluators: the physics of one DPD pair and of one FENE bond, nothing else
 //! (the loops that visit pairs and bonds live in `dpd::cells` and `dpd::system`).
 
+use super::cells::LANES;
 use super::params::{DpdParams, FeneParams};
 use crate::error::Error;
-use super::cells::LANES;
 use crate::rng::PairNoise;
 
 /// A pair interaction: given the minimum-image separation d = r_i − r_j (|d|² = r2 <

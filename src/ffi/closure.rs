@@ -577,7 +577,7 @@ pub unsafe extern "C" fn lhmm_closure_init(
         non_null(out)?;
         // SAFETY: the contract of this function is that of `prepare`.
         let (proto, block) = unsafe { prepare(params, n)? };
-        if (mem as usize) % block.layout.align() != 0 {
+        if !(mem as usize).is_multiple_of(block.layout.align()) {
             return Err(Failure(LHMM_STATUS_INVALID_ARGUMENT));
         }
         if len < block.layout.size() {

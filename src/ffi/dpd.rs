@@ -310,7 +310,7 @@ pub unsafe extern "C" fn lhmm_dpd_box_init(
         // SAFETY: readable by the contract.
         let recipe = Recipe::new(unsafe { &*params }, seed)?;
         let (layout, _, _) = recipe.layout()?;
-        if (mem as usize) % layout.align() != 0 {
+        if !(mem as usize).is_multiple_of(layout.align()) {
             return Err(Failure(LHMM_STATUS_INVALID_ARGUMENT));
         }
         if len < layout.size() {

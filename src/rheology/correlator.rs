@@ -46,7 +46,7 @@ impl<const C: usize, const L: usize, const P: usize> MultipleTau<C, L, P> {
                 reason: "a correlator needs at least one channel and one level",
             });
         }
-        if P < M || P % M != 0 {
+        if P < M || !P.is_multiple_of(M) {
             return Err(Error::InvalidParameter {
                 name: "P",
                 reason: "points per level must be a positive multiple of 2",
