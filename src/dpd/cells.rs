@@ -154,7 +154,10 @@ impl CellGrid {
     /// `cell_start` (len ≥ cells + 1); leaves in `scratch` the slot of each slot's bonded
     /// successor (`NONE` if none). The force arrays serve as scratch: call before the
     /// forces are accumulated.
-    pub(crate) fn sort(&self, a: &mut Arrays<'_>, n: usize) {
+    ///
+    /// The predicted velocities ṽ are only carried if `with_w` (λ ≠ ½; for λ = ½, ṽ = v
+    /// and the `w` arrays are not used).
+    pub(crate) fn sort(&self, a: &mut Arrays<'_>, n: usize, with_w: bool) {
         let nc = self.len();
         let cs = &mut a.cell_start[..nc + 1];
         cs.fill(0);
@@ -178,10 +181,11 @@ impl CellGrid {
         }
         cs[0] = 0;
         let tmp = &mut a.fx[..n];
-        for arr in [
+        let arrays = [
             &mut *a.x, &mut *a.y, &mut *a.z, &mut *a.vx, &mut *a.vy, &mut *a.vz, &mut *a.wx,
             &mut *a.wy, &mut *a.wz,
-        ] {
+        ];
+        for arr in arrays.into_iter().take(if with_w { 9 } else { 6 }) {
             let arr = &mut arr[..n];
             for (k, &d) in dest.iter().enumerate() {
                 tmp[d as usize] = arr[k];
@@ -324,12 +328,15 @@ impl CellGrid {
     /// code is compiled for it (runtime detection under `std`), so results are bitwise
     /// identical on every x86-64 (a test checks the two builds against each other).
     /// The order of accumulation is fixed, so results are deterministic.
+    ///
+    /// With `with_w == false` (λ = ½) the velocities v are used for ṽ.
     pub(crate) fn pair_forces<K: PairKernel, V: VirialSink>(
         &self,
         a: &mut Arrays<'_>,
         b: &Boundary,
         kernel: &K,
         virial: &mut V,
+        with_w: bool,
     ) -> SymMat3 {
         #[cfg(all(feature = "std", target_arch = "x86_64"))]
         {
@@ -338,14 +345,14 @@ impl CellGrid {
                 && std::is_x86_feature_detected!("avx512vl")
             {
                 // SAFETY: the CPU supports AVX2 and AVX-512 F/VL (checked just above).
-                return unsafe { self.pair_forces_avx512(a, b, kernel, virial) };
+                return unsafe { self.pair_forces_avx512(a, b, kernel, virial, with_w) };
             }
             if simd_level() >= 1 && std::is_x86_feature_detected!("avx2") {
                 // SAFETY: the CPU supports AVX2 (checked just above).
-                return unsafe { self.pair_forces_avx2(a, b, kernel, virial) };
+                return unsafe { self.pair_forces_avx2(a, b, kernel, virial, with_w) };
             }
         }
-        self.pair_forces_lanes::<K, V, 0>(a, b, kernel, virial)
+        self.pair_forces_lanes::<K, V, 0>(a, b, kernel, virial, with_w)
     }
 
     /// [`Self::pair_forces_lanes`] compiled for AVX-512 (F, VL): the AVX2 kernels, with
@@ -358,8 +365,9 @@ impl CellGrid {
         b: &Boundary,
         kernel: &K,
         virial: &mut V,
+        with_w: bool,
     ) -> SymMat3 {
-        self.pair_forces_lanes::<K, V, 2>(a, b, kernel, virial)
+        self.pair_forces_lanes::<K, V, 2>(a, b, kernel, virial, with_w)
     }
 
     /// [`Self::pair_forces_lanes`] compiled for AVX2, with the explicit AVX2 kernels.
@@ -371,8 +379,9 @@ impl CellGrid {
         b: &Boundary,
         kernel: &K,
         virial: &mut V,
+        with_w: bool,
     ) -> SymMat3 {
-        self.pair_forces_lanes::<K, V, 1>(a, b, kernel, virial)
+        self.pair_forces_lanes::<K, V, 1>(a, b, kernel, virial, with_w)
     }
 
     #[inline(always)]
@@ -382,6 +391,7 @@ impl CellGrid {
         b: &Boundary,
         kernel: &K,
         virial: &mut V,
+        with_w: bool,
     ) -> SymMat3 {
         let [nx, ny, nz] = self.n;
         let open_x = b.open()[0];
@@ -396,9 +406,9 @@ impl CellGrid {
                 x: &a.x[..n],
                 y: &a.y[..n],
                 z: &a.z[..n],
-                wx: &a.wx[..n],
-                wy: &a.wy[..n],
-                wz: &a.wz[..n],
+                wx: if with_w { &a.wx[..n] } else { &a.vx[..n] },
+                wy: if with_w { &a.wy[..n] } else { &a.vy[..n] },
+                wz: if with_w { &a.wz[..n] } else { &a.vz[..n] },
                 id: &a.id[..n],
                 fx: &mut a.fx[..n],
                 fy: &mut a.fy[..n],

@@ -26,6 +26,8 @@ pub(crate) fn drift(
     let h = 0.5 * dt;
     let h2 = 0.5 * dt * dt;
     let p = (lambda - 0.5) * dt;
+    // λ = ½: ṽ = v, the w arrays are not used.
+    let with_w = lambda != 0.5;
     let [lx, ly, lz] = b.lengths();
     let mut finite = true;
     for k in 0..n {
@@ -57,9 +59,11 @@ pub(crate) fn drift(
         a.vx[k] = vxs[0];
         a.vy[k] = vy;
         a.vz[k] = vz;
-        a.wx[k] = vxs[1];
-        a.wy[k] = vy + p * fy;
-        a.wz[k] = vz + p * fz;
+        if with_w {
+            a.wx[k] = vxs[1];
+            a.wy[k] = vy + p * fy;
+            a.wz[k] = vz + p * fz;
+        }
     }
     if finite {
         Ok(())

@@ -584,11 +584,13 @@ impl<S: Storage> DpdBox<S> {
         let mut total = TotalVirial::default();
         let cap = self.cap;
         let a = &mut split(&mut self.storage, cap);
-        grid.sort(a, n);
+        // λ = ½: ṽ = v, the w arrays are neither written nor sorted.
+        let with_w = self.params.lambda != 0.5;
+        grid.sort(a, n, with_w);
         a.fx[..n].fill(0.0);
         a.fy[..n].fill(0.0);
         a.fz[..n].fill(0.0);
-        total.pair = grid.pair_forces(a, &b, &kernel, virial);
+        total.pair = grid.pair_forces(a, &b, &kernel, virial, with_w);
         // Bonds in slot (cell) order: bead i streams through memory and its bonded
         // successor j lies in a nearby cell, so the loop stays in cache.
         // `sort` left each slot's bonded successor's slot in `scratch`.
@@ -617,7 +619,11 @@ impl<S: Storage> DpdBox<S> {
             let f = ext.force(
                 a.id[k],
                 [a.x[k], a.y[k], a.z[k]],
-                [a.wx[k], a.wy[k], a.wz[k]],
+                if with_w {
+                    [a.wx[k], a.wy[k], a.wz[k]]
+                } else {
+                    [a.vx[k], a.vy[k], a.vz[k]]
+                },
             );
             a.fx[k] += f[0];
             a.fy[k] += f[1];
