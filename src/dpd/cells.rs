@@ -267,20 +267,29 @@ impl CellGrid {
         k
     }
 
-    /// The stencil rows of cell cx cut into *runs* of cells consecutive in memory (a row
-    /// is one run unless it wraps in x), each with the position shift s of its image and
+    /// Appends to `out` (from `k`) the stencil rows of cell cx as pieces of the candidate
+    /// list: *runs* of cells consecutive in memory (a row is one run unless it wraps in
+    /// x), each with its slot range (from `cs`), the position shift s of its image and
     /// the velocity shift of the image (γ̇L_y x̂ across the Lees–Edwards y face plus G·s,
-    /// [`Boundary::image_velocity_shift`]). Returns how many runs were written.
+    /// [`Boundary::image_velocity_shift`]). Returns the new count.
     #[inline(always)]
-    fn runs(&self, b: &Boundary, rows: &[Row], cx: usize, out: &mut [Run; MAX_RUNS]) -> usize {
+    fn runs(
+        &self,
+        b: &Boundary,
+        rows: &[Row],
+        cx: usize,
+        cs: &[u32],
+        out: &mut [Piece; MAX_RUNS + 2],
+        mut k: usize,
+    ) -> usize {
         let nx = self.n[0];
-        let mut k = 0;
         for r in rows {
             let lo = cx as isize + r.x_lo;
             if lo >= 0 && lo as usize + r.count <= nx {
-                out[k] = Run {
-                    cell: r.base + lo as usize,
-                    cells: r.count,
+                let cell = r.base + lo as usize;
+                out[k] = Piece {
+                    j0: cs[cell] as usize,
+                    j1: cs[cell + r.count] as usize,
                     shift: r.shift,
                     vshift: r.vshift,
                 };
@@ -301,9 +310,10 @@ impl CellGrid {
                     len += 1;
                 }
                 let shift = [r.shift[0] + mx * lx, r.shift[1], r.shift[2]];
-                out[k] = Run {
-                    cell: r.base + jx,
-                    cells: len as usize,
+                let cell = r.base + jx;
+                out[k] = Piece {
+                    j0: cs[cell] as usize,
+                    j1: cs[cell + len as usize] as usize,
                     shift,
                     vshift: b.image_velocity_shift(shift, r.my),
                 };
@@ -397,7 +407,6 @@ impl CellGrid {
         let open_x = b.open()[0];
         let lx = b.lengths()[0];
         let mut rows = [Row::default(); 4];
-        let mut nb = [Run::default(); MAX_RUNS];
         let cs = &*a.cell_start;
         // All arrays cut to one length, so that one bounds check covers them all.
         let n = a.x.len();
@@ -462,16 +471,7 @@ impl CellGrid {
                         };
                         np += 1;
                     }
-                    let m = self.runs(b, &rows[..n_rows], cx, &mut nb);
-                    for r in &nb[..m] {
-                        pieces[np] = Piece {
-                            j0: cs[r.cell] as usize,
-                            j1: cs[r.cell + r.cells] as usize,
-                            shift: r.shift,
-                            vshift: r.vshift,
-                        };
-                        np += 1;
-                    }
+                    let np = self.runs(b, &rows[..n_rows], cx, cs, &mut pieces, np);
                     ctx.cell::<SIMD>(c0, c1, &pieces[..np], simd.as_ref());
                 }
             }
@@ -533,15 +533,6 @@ struct Row {
     count: usize,
     shift: [f64; 3],
     my: f64,
-    vshift: [f64; 3],
-}
-
-/// A run of cells consecutive in memory, with the image shift of its beads.
-#[derive(Debug, Clone, Copy, Default)]
-struct Run {
-    cell: usize,
-    cells: usize,
-    shift: [f64; 3],
     vshift: [f64; 3],
 }
 
