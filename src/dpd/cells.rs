@@ -425,6 +425,8 @@ impl CellGrid {
             },
             pack: Pack::new(),
             hits: [0; HITS],
+            hit_d: [[0.0; HITS]; 3],
+            hit_slot: [0; HITS],
             rc2: kernel.cutoff2(),
             w: [[0.0; LANES]; 6],
             kernel,
@@ -637,6 +639,10 @@ struct PairCtx<'a, 'k, K, V> {
     p: PairView<'a>,
     pack: Pack,
     hits: [u32; HITS],
+    /// The AVX-512 build also keeps each hit's d = r_i − r_j and slot (compressed with
+    /// the hit), so its force pass gathers no positions.
+    hit_d: [[f64; HITS]; 3],
+    hit_slot: [u32; HITS],
     rc2: f64,
     /// Σ d ⊗ f per lane: xx xy xz yy yz zz.
     w: [[f64; LANES]; 6],
@@ -1021,7 +1027,18 @@ mod x86 {
         let id_i = ctx.p.id[i];
         let cnt = if WIDE {
             // SAFETY: WIDE only from `segment_avx512` (AVX-512 F/VL present).
-            unsafe { candidates8(&ctx.pack, &mut ctx.hits, r, c.rc2, q0, q1) }
+            unsafe {
+                candidates8(
+                    &ctx.pack,
+                    &mut ctx.hits,
+                    &mut ctx.hit_d,
+                    &mut ctx.hit_slot,
+                    r,
+                    c.rc2,
+                    q0,
+                    q1,
+                )
+            }
         } else {
             candidates(&ctx.pack, &mut ctx.hits, r, c.rc2, q0, q1)
         };
@@ -1087,13 +1104,24 @@ mod x86 {
             // Valid lanes (l < m); padding lanes get d = 0.
             let valid = _mm_cmpgt_epi32(_mm_set1_epi32(m as i32), lane_ids);
             let valid = _mm256_castsi256_pd(_mm256_cvtepi32_epi64(valid));
-            let (dx, dy, dz) = (
-                _mm256_and_pd(_mm256_sub_pd(rx, g(&q.x)), valid),
-                _mm256_and_pd(_mm256_sub_pd(ry, g(&q.y)), valid),
-                _mm256_and_pd(_mm256_sub_pd(rz, g(&q.z)), valid),
-            );
-            // SAFETY: ev[l] ≤ PACK + PAD − 1 (clamped above).
-            let sl = ev.map(|e| unsafe { *q.slot.get_unchecked(e) });
+            let (dx, dy, dz, sl) = if WIDE {
+                // d and the slot as the candidate pass computed and compressed them.
+                let ld = |h: &[f64; HITS]| {
+                    let s: &[f64; LANES] = h[k..k + LANES].try_into().expect("lanes");
+                    // SAFETY: a 32-byte load from a 4-element f64 array.
+                    _mm256_and_pd(unsafe { _mm256_loadu_pd(s.as_ptr()) }, valid)
+                };
+                let sl: [u32; LANES] = ctx.hit_slot[k..k + LANES].try_into().expect("lanes");
+                (ld(&ctx.hit_d[0]), ld(&ctx.hit_d[1]), ld(&ctx.hit_d[2]), sl)
+            } else {
+                (
+                    _mm256_and_pd(_mm256_sub_pd(rx, g(&q.x)), valid),
+                    _mm256_and_pd(_mm256_sub_pd(ry, g(&q.y)), valid),
+                    _mm256_and_pd(_mm256_sub_pd(rz, g(&q.z)), valid),
+                    // SAFETY: ev[l] ≤ PACK + PAD − 1 (clamped above).
+                    ev.map(|e| unsafe { *q.slot.get_unchecked(e) }),
+                )
+            };
             let p = &ctx.p;
             let j = sl.map(|s| ((s & SLOT_MASK) as usize).min(last));
             // SAFETY (every `get_unchecked(j[l])` below): j[l] ≤ last = n − 1, clamped
@@ -1270,9 +1298,12 @@ mod x86 {
     /// compacted by a register compress (the memory form is slow on some CPUs).
     #[target_feature(enable = "avx2,avx512f,avx512vl")]
     #[inline]
+    #[allow(clippy::too_many_arguments)]
     fn candidates8(
         q: &Pack,
         hits: &mut [u32; HITS],
+        hit_d: &mut [[f64; HITS]; 3],
+        hit_slot: &mut [u32; HITS],
         r: [f64; 3],
         rc: __m256d,
         q0: usize,
@@ -1309,6 +1340,18 @@ mod x86 {
             let dst: &mut [u32; 8] = (&mut hits[at..at + 8]).try_into().expect("lanes");
             // SAFETY: a 32-byte store into an 8-element u32 array.
             unsafe { _mm256_storeu_si256(dst.as_mut_ptr().cast(), packed) };
+            for (h, d) in hit_d.iter_mut().zip([dx, dy, dz]) {
+                let dst: &mut [f64; 8] = (&mut h[at..at + 8]).try_into().expect("lanes");
+                // SAFETY: a 64-byte store into an 8-element f64 array.
+                unsafe { _mm512_storeu_pd(dst.as_mut_ptr(), _mm512_maskz_compress_pd(mask, d)) };
+            }
+            let sl: &[u32; 8] = q.slot[k..k + 8].try_into().expect("lanes");
+            let dst: &mut [u32; 8] = (&mut hit_slot[at..at + 8]).try_into().expect("lanes");
+            // SAFETY: a 32-byte load and store of 8-element u32 arrays.
+            unsafe {
+                let sl = _mm256_loadu_si256(sl.as_ptr().cast());
+                _mm256_storeu_si256(dst.as_mut_ptr().cast(), _mm256_maskz_compress_epi32(mask, sl));
+            }
             cnt += mask.count_ones() as usize;
             k += 8;
         }
