@@ -40,9 +40,14 @@ fn arg(args: &[String], k: usize, default: u64) -> u64 {
         .map_or(default, |s| s.parse().expect("integer argument"))
 }
 
-/// Runs `work(thread index)` on `threads` threads at once; returns the wall time.
+/// Runs `work(thread index)` on `threads` threads at once (one thread: the calling
+/// thread); returns the wall time.
 fn timed<F: Fn(usize) + Sync>(threads: usize, work: F) -> f64 {
     let t = Instant::now();
+    if threads == 1 {
+        work(0);
+        return t.elapsed().as_secs_f64();
+    }
     std::thread::scope(|s| {
         for k in 0..threads {
             let w = &work;
