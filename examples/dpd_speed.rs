@@ -8,6 +8,7 @@
 //! cargo run --release --example dpd_speed -- melt  [steps] [threads]
 //! cargo run --release --example dpd_speed -- small [K] [cycles] [threads]
 //! cargo run --release --example dpd_speed -- fingerprint [steps]
+//! cargo run --release --example dpd_speed -- pairs
 //! ```
 //!
 //! `melt` with threads = T runs T independent 24 000-bead melts side by side;
@@ -128,6 +129,26 @@ fn main() {
                 lhmm::dpd::pressure(&b)
             );
         }
-        _ => panic!("modes: melt | small | fingerprint"),
+        "pairs" => {
+            // Pairs within r_c per bead in an equilibrated 10³ melt (brute force, minimum
+            // image): the work per bead-step of the pair loop.
+            let b = melt(10.0, 5);
+            let (n, l) = (b.len(), 10.0);
+            let p = b.positions();
+            let mut pairs = 0u64;
+            for i in 0..n {
+                for j in i + 1..n {
+                    let mut r2 = 0.0;
+                    for d in p.iter() {
+                        let mut x = d[i] - d[j];
+                        x -= l * (x / l).round();
+                        r2 += x * x;
+                    }
+                    pairs += (r2 < 1.0) as u64;
+                }
+            }
+            println!("pairs within r_c: {pairs} for {n} beads = {:.3} per bead", pairs as f64 / n as f64);
+        }
+        _ => panic!("modes: melt | small | pairs | fingerprint"),
     }
 }

@@ -44,11 +44,18 @@
 //! ([`Boundary::set_open`]); the IK stress of a region relative to an affine field
 //! v₀ = L·(r − c) ([`RegionVirial`], [`stress::irving_kirkwood_stress_in_region`]).
 //!
-//! **Speed.** Beads are re-sorted into cell order every step (a counting sort), the pair
-//! loop visits a half-shell stencil whose rows are contiguous runs of cells, compacts the
-//! candidates within the cut-off without branching, and evaluates each pair once
-//! (Newton's third law); the pair noise is one keyed 64-bit hash per pair. See
-//! `benches/dpd_step.rs` and `benches/peers/run.sh` for the comparison with LAMMPS.
+//! **Speed.** Beads are re-sorted into cell order every step (a counting sort). For each
+//! cell the pair loop packs the candidates of its half-shell stencil (13 neighbour cells
+//! + the cell itself, image shifts applied) into one contiguous list, tests them several
+//! at a time without branching, compacts the hits and evaluates each pair once (Newton's
+//! third law); the pair noise is one keyed 64-bit hash per pair. The loop has a portable
+//! build (lane arrays) and AVX2 / AVX-512 builds chosen at run time, which give the same
+//! bits. See `BENCHMARKS.md`, `benches/dpd_step.rs` and `benches/peers/run.sh`.
+//!
+//! **Compatibility.** Trajectories are reproducible per seed across builds and CPUs of
+//! one crate version; this version's pair loop differs from 0.1's first release in the
+//! order of its sums and in the noise's 32-bit conversion, so its trajectories differ
+//! (the statistics do not).
 
 pub mod abc;
 pub mod boundary;
