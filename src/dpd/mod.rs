@@ -52,10 +52,8 @@
 //! build (lane arrays) and AVX2 / AVX-512 builds chosen at run time, which give the same
 //! bits. See `BENCHMARKS.md`, `benches/dpd_step.rs` and `benches/peers/run.sh`.
 //!
-//! **Compatibility.** Trajectories are reproducible per seed across builds and CPUs of
-//! one crate version; this version's pair loop differs from 0.1's first release in the
-//! order of its sums and in the noise's 32-bit conversion, so its trajectories differ
-//! (the statistics do not).
+//! Changing the order of operations of the pair loop changes trajectories (not their
+//! statistics); within one version every build and CPU gives the same bits.
 
 pub mod abc;
 pub mod boundary;
