@@ -132,13 +132,12 @@ impl CellGrid {
 
     #[inline(always)]
     fn index_1d(&self, x: f64, d: usize) -> usize {
+        // Beads outside the box (open faces, or x = L after rounding) go to the edge cell;
+        // truncation toward zero then clamping is ⌊k⌋ for k ≥ 0 and 0 below (NaN → 0).
+        // Branch-free, and through i32 (a single conversion instruction; at most 10⁶
+        // cells per direction).
         let k = x * self.inv_w[d];
-        // Beads outside the box (open faces, or x = L after rounding) go to the edge cell.
-        if k <= 0.0 {
-            0
-        } else {
-            (k as usize).min(self.n[d] - 1)
-        }
+        (k as i32).clamp(0, self.n[d] as i32 - 1) as usize
     }
 
     /// The cell of a position.
