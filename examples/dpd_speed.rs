@@ -147,7 +147,10 @@ fn main() {
                     pairs += (r2 < 1.0) as u64;
                 }
             }
-            println!("pairs within r_c: {pairs} for {n} beads = {:.3} per bead", pairs as f64 / n as f64);
+            println!(
+                "pairs within r_c: {pairs} for {n} beads = {:.3} per bead",
+                pairs as f64 / n as f64
+            );
         }
         _ => panic!("modes: melt | small | pairs | fingerprint"),
     }

@@ -1349,7 +1349,10 @@ mod x86 {
             // SAFETY: a 32-byte load and store of 8-element u32 arrays.
             unsafe {
                 let sl = _mm256_loadu_si256(sl.as_ptr().cast());
-                _mm256_storeu_si256(dst.as_mut_ptr().cast(), _mm256_maskz_compress_epi32(mask, sl));
+                _mm256_storeu_si256(
+                    dst.as_mut_ptr().cast(),
+                    _mm256_maskz_compress_epi32(mask, sl),
+                );
             }
             cnt += mask.count_ones() as usize;
             k += 8;

@@ -45,8 +45,8 @@
 //! v₀ = L·(r − c) ([`RegionVirial`], [`stress::irving_kirkwood_stress_in_region`]).
 //!
 //! **Speed.** Beads are re-sorted into cell order every step (a counting sort). For each
-//! cell the pair loop packs the candidates of its half-shell stencil (13 neighbour cells
-//! + the cell itself, image shifts applied) into one contiguous list, tests them several
+//! cell the pair loop packs the candidates of its half-shell stencil (the cell itself and
+//! 13 neighbour cells, image shifts applied) into one contiguous list, tests them several
 //! at a time without branching, compacts the hits and evaluates each pair once (Newton's
 //! third law); the pair noise is one keyed 64-bit hash per pair. The loop has a portable
 //! build (lane arrays) and AVX2 / AVX-512 builds chosen at run time, which give the same
