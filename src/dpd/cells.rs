@@ -8,6 +8,17 @@
 //! face under Lees–Edwards the image layer is shifted by δ in x, so the (·, +1, ·) part of
 //! the stencil of the top layer spans four image cells in x instead of three.
 //! At least 3 cells per direction are required (so the 27 neighbours are distinct).
+//!
+//! Per cell, the beads of its stencil — the cell itself and its +x neighbour, then the
+//! neighbour rows as runs of cells contiguous in memory — are *packed* into one list
+//! (positions plus the image shift, slots tagged with their run), padded with positions
+//! at infinity. Each bead k of the cell then tests the list from position k + 1 on,
+//! several candidates at a time and without a branch on the cut-off, compacts the hits
+//! and evaluates their forces 4 lanes at a time, adding −F to each partner. The
+//! portable build is lane-array code; on x86-64 with `std`, explicit AVX2 and AVX-512
+//! builds are chosen at run time. All builds perform the same IEEE operations in the
+//! same order (no FMA), so a trajectory is the same bits whichever runs it
+//! (`tests/dpd_simd.rs`).
 
 use super::boundary::Boundary;
 #[cfg(all(feature = "std", target_arch = "x86_64"))]
@@ -916,17 +927,6 @@ fn add_lanes(dst: &mut [f64], src: &[f64], sh: f64) {
 }
 
 /// `LANES` values of `a` from `j` (the last one repeated past the end of `a`).
-#[inline(always)]
-#[allow(dead_code)]
-fn load_lanes(a: &[f64], j: usize) -> [f64; LANES] {
-    if j + LANES <= a.len() {
-        let s: &[f64; LANES] = a[j..j + LANES].try_into().expect("LANES values");
-        *s
-    } else {
-        load_lanes_at_end(a, j)
-    }
-}
-
 #[cold]
 #[inline(never)]
 fn load_lanes_at_end(a: &[f64], j: usize) -> [f64; LANES] {
