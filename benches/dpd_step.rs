@@ -8,14 +8,16 @@
 //!   steps.
 //! - `small_boxes_4x2992_K10`: the coupling-style loop of `small_boxes.py`: four 10³
 //!   boxes, each advanced 10 steps and its stress tensor read back.
-//! - `*_2threads`: the same on two threads, one independent set of boxes per thread
-//!   (the LHMM pattern: boxes of different fluid particles never interact); parallel
-//!   efficiency = rate(2 threads) / (2 · rate(1 thread)).
+//! - `*_2threads`: the same on two persistent threads, one independent set of boxes per
+//!   thread (the LHMM pattern: boxes of different fluid particles never interact);
+//!   parallel efficiency = rate(2 threads) / (2 · rate(1 thread)).
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use lhmm::dpd::{
     build_melt, Boundary, BoundaryKind, DpdBox, DpdParams, FeneParams, HeapStorage, MeltSpec,
 };
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Barrier};
 
 fn melt(edge: f64, seed: u64) -> DpdBox<HeapStorage> {
     let b = Boundary::new([edge; 3], BoundaryKind::Periodic).unwrap();
@@ -30,6 +32,56 @@ fn melt(edge: f64, seed: u64) -> DpdBox<HeapStorage> {
         &spec,
     )
     .unwrap()
+}
+
+/// Runs `work` on two persistent worker threads, one iteration per `iter()` call (a
+/// barrier starts and ends each iteration), so thread start-up is not timed.
+struct Pair {
+    start: Arc<Barrier>,
+    end: Arc<Barrier>,
+    stop: Arc<AtomicBool>,
+    handles: Vec<std::thread::JoinHandle<()>>,
+}
+
+impl Pair {
+    fn new<T: Send + 'static>(items: [T; 2], work: fn(&mut T)) -> Self {
+        let (start, end) = (Arc::new(Barrier::new(3)), Arc::new(Barrier::new(3)));
+        let stop = Arc::new(AtomicBool::new(false));
+        let handles = items
+            .into_iter()
+            .map(|mut item| {
+                let (start, end, stop) = (start.clone(), end.clone(), stop.clone());
+                std::thread::spawn(move || loop {
+                    start.wait();
+                    if stop.load(Ordering::Relaxed) {
+                        break;
+                    }
+                    work(&mut item);
+                    end.wait();
+                })
+            })
+            .collect();
+        Pair {
+            start,
+            end,
+            stop,
+            handles,
+        }
+    }
+    fn iter(&self) {
+        self.start.wait();
+        self.end.wait();
+    }
+}
+
+impl Drop for Pair {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        self.start.wait();
+        for h in self.handles.drain(..) {
+            h.join().unwrap();
+        }
+    }
 }
 
 /// One coupling cycle of a set of small boxes: K = 10 steps each, then the stress.
@@ -51,17 +103,14 @@ fn dpd_step(c: &mut Criterion) {
     g.throughput(Throughput::Elements(bx.len() as u64));
     g.bench_function("melt_24000_N16", |bench| bench.iter(|| bx.step().unwrap()));
 
-    let mut pair = [melt(20.0, 34387), melt(20.0, 34388)];
+    let pair = Pair::new([melt(20.0, 34387), melt(20.0, 34388)], |b| {
+        b.run(10).unwrap()
+    });
     g.throughput(Throughput::Elements(2 * 10 * 24_000));
     g.bench_function("melt_24000_N16_2threads", |bench| {
-        bench.iter(|| {
-            std::thread::scope(|s| {
-                for b in pair.iter_mut() {
-                    s.spawn(move || b.run(10).unwrap());
-                }
-            })
-        })
+        bench.iter(|| pair.iter())
     });
+    drop(pair);
 
     let mut small: Vec<_> = (0..4).map(|k| melt(10.0, 1000 + k)).collect();
     let n_small = small[0].len() as u64;
@@ -70,19 +119,21 @@ fn dpd_step(c: &mut Criterion) {
         bench.iter(|| cycle(&mut small))
     });
 
-    let mut sets: Vec<Vec<_>> = (0..2)
-        .map(|t| (0..4).map(|k| melt(10.0, 2000 + 4 * t + k)).collect())
-        .collect();
+    let sets = Pair::new(
+        [0u64, 1].map(|t| {
+            (0..4)
+                .map(|k| melt(10.0, 2000 + 4 * t + k))
+                .collect::<Vec<_>>()
+        }),
+        |set| {
+            cycle(set);
+        },
+    );
     g.throughput(Throughput::Elements(2 * 4 * 10 * n_small));
     g.bench_function("small_boxes_4x2992_K10_2threads", |bench| {
-        bench.iter(|| {
-            std::thread::scope(|s| {
-                for set in sets.iter_mut() {
-                    s.spawn(move || cycle(set));
-                }
-            })
-        })
+        bench.iter(|| sets.iter())
     });
+    drop(sets);
     g.finish();
 }
 
