@@ -435,7 +435,9 @@ impl CellGrid {
             },
             pack: Pack::new(),
             hits: [0; HITS],
+            #[cfg(all(feature = "std", target_arch = "x86_64"))]
             hit_d: [[0.0; HITS]; 3],
+            #[cfg(all(feature = "std", target_arch = "x86_64"))]
             hit_slot: [0; HITS],
             rc2: kernel.cutoff2(),
             w: [[0.0; LANES]; 6],
@@ -610,6 +612,69 @@ impl Pack {
     }
 }
 
+impl Pack {
+    /// Lays out positions s0..s1 of the candidate list `pieces`: for each slot range
+    /// a..b of a piece that falls in it, `copy(self, shift, tag, a, b, out)` writes the
+    /// beads from pack position `out` on; records the velocity shifts, then pads with
+    /// positions at infinity (never within the cut-off) and slot 0 (so that every slot
+    /// entry ever in the pack is a valid slot).
+    #[inline(always)]
+    fn fill(
+        &mut self,
+        pieces: &[Piece],
+        s0: usize,
+        s1: usize,
+        mut copy: impl FnMut(&mut Pack, [f64; 3], u32, usize, usize, usize),
+    ) {
+        let mut at = 0; // list position of the current piece's first slot
+        let mut out = 0;
+        self.shifted = false;
+        for (t, pc) in pieces.iter().enumerate() {
+            self.vshift[t] = pc.vshift;
+            self.shifted |= pc.vshift != [0.0; 3];
+            let len = pc.j1 - pc.j0;
+            let (lo, hi) = (s0.max(at), s1.min(at + len));
+            if lo < hi {
+                let (a, b) = (pc.j0 + lo - at, pc.j0 + hi - at);
+                copy(self, pc.shift, (t as u32) << TAG_SHIFT, a, b, out);
+                out += b - a;
+            }
+            at += len;
+        }
+        for k in out..out + PAD {
+            self.x[k] = f64::INFINITY;
+            self.y[k] = f64::INFINITY;
+            self.z[k] = f64::INFINITY;
+            self.slot[k] = 0;
+        }
+    }
+
+    /// One group of `LANES` beads from slot j to pack position o: r + s and the tagged
+    /// slot (past the end of the arrays the last bead is repeated).
+    #[inline(always)]
+    fn pack_group(&mut self, p: &PairView<'_>, j: usize, o: usize, s: [f64; 3], tag: u32) {
+        let (px, py, pz) = (p.x, p.y, p.z);
+        if j + LANES <= px.len() {
+            add_lanes(&mut self.x[o..o + LANES], &px[j..j + LANES], s[0]);
+            add_lanes(&mut self.y[o..o + LANES], &py[j..j + LANES], s[1]);
+            add_lanes(&mut self.z[o..o + LANES], &pz[j..j + LANES], s[2]);
+        } else {
+            for (dst, src, sh) in [
+                (&mut self.x, px, s[0]),
+                (&mut self.y, py, s[1]),
+                (&mut self.z, pz, s[2]),
+            ] {
+                let v = load_lanes_at_end(src, j);
+                for l in 0..LANES {
+                    dst[o + l] = v[l] + sh;
+                }
+            }
+        }
+        let slots: [u32; LANES] = core::array::from_fn(|l| (j + l) as u32 | tag);
+        self.slot[o..o + LANES].copy_from_slice(&slots);
+    }
+}
+
 /// For each 4-bit hit mask, the lanes that hit, in order (the rest are don't-care).
 const COMPACT: [[u32; LANES]; 16] = {
     let mut t = [[0u32; LANES]; 16];
@@ -651,7 +716,9 @@ struct PairCtx<'a, 'k, K, V> {
     hits: [u32; HITS],
     /// The AVX-512 build also keeps each hit's d = r_i − r_j and slot (compressed with
     /// the hit), so its force pass gathers no positions.
+    #[cfg(all(feature = "std", target_arch = "x86_64"))]
     hit_d: [[f64; HITS]; 3],
+    #[cfg(all(feature = "std", target_arch = "x86_64"))]
     hit_slot: [u32; HITS],
     rc2: f64,
     /// Σ d ⊗ f per lane: xx xy xz yy yz zz.
@@ -740,63 +807,21 @@ impl<K: PairKernel, V: VirialSink> PairCtx<'_, '_, K, V> {
         }
     }
 
-    /// Packs positions s0..s1 of the candidate list `pieces` (images: r + s, ṽ + u_s).
+    /// Packs positions s0..s1 of the candidate list `pieces` (images r + s, tagged slots).
     #[inline(always)]
     fn pack(&mut self, pieces: &[Piece], s0: usize, s1: usize) {
-        let (p, q) = (&self.p, &mut self.pack);
-        let mut at = 0; // list position of the current piece's first slot
-        let mut out = 0;
-        q.shifted = false;
-        for (t, pc) in pieces.iter().enumerate() {
-            q.vshift[t] = pc.vshift;
-            q.shifted |= pc.vshift != [0.0; 3];
-            let len = pc.j1 - pc.j0;
-            let (lo, hi) = (s0.max(at), s1.min(at + len));
-            if lo < hi {
-                let (a, b) = (pc.j0 + lo - at, pc.j0 + hi - at);
-                let s = pc.shift;
-                let tag = (t as u32) << TAG_SHIFT;
-                // LANES at a time over all arrays; a short last group writes past the
-                // piece, and the next piece (or the padding) overwrites it.
-                let (px, py, pz) = (p.x, p.y, p.z);
-                let mut j = a;
-                let mut o = out;
-                while j < b {
-                    // o < out + (b − a) ≤ PACK, so the mask changes nothing.
-                    let o_ = o & (PACK - 1);
-                    if j + LANES <= px.len() {
-                        add_lanes(&mut q.x[o_..o_ + LANES], &px[j..j + LANES], s[0]);
-                        add_lanes(&mut q.y[o_..o_ + LANES], &py[j..j + LANES], s[1]);
-                        add_lanes(&mut q.z[o_..o_ + LANES], &pz[j..j + LANES], s[2]);
-                    } else {
-                        for (dst, src, sh) in [
-                            (&mut q.x, px, s[0]),
-                            (&mut q.y, py, s[1]),
-                            (&mut q.z, pz, s[2]),
-                        ] {
-                            let v = load_lanes_at_end(src, j);
-                            for l in 0..LANES {
-                                dst[o_ + l] = v[l] + sh;
-                            }
-                        }
-                    }
-                    let slots: [u32; LANES] = core::array::from_fn(|l| (j + l) as u32 | tag);
-                    q.slot[o_..o_ + LANES].copy_from_slice(&slots);
-                    j += LANES;
-                    o += LANES;
-                }
-                out += b - a;
+        let p = &self.p;
+        self.pack.fill(pieces, s0, s1, |q, shift, tag, a, b, out| {
+            // LANES at a time; a short last group writes past the range, and the next
+            // range (or the padding) overwrites it.
+            let (mut j, mut o) = (a, out);
+            while j < b {
+                // o < out + (b − a) ≤ PACK, so the mask changes nothing.
+                q.pack_group(p, j, o & (PACK - 1), shift, tag);
+                j += LANES;
+                o += LANES;
             }
-            at += len;
-        }
-        // Padding: positions at infinity (never within the cut-off), slot 0 (so that
-        // every slot entry ever in the pack is a valid slot).
-        for k in out..out + PAD {
-            q.x[k] = f64::INFINITY;
-            q.y[k] = f64::INFINITY;
-            q.z[k] = f64::INFINITY;
-            q.slot[k] = 0;
-        }
+        });
     }
 
     /// Pass 1: the packed candidates q0..q1 within the cut-off of bead i, `LANES` at a
@@ -1376,76 +1401,49 @@ mod x86 {
         let n = px.len();
         assert!(py.len() == n && pz.len() == n);
         let iota = _mm_setr_epi32(0, 1, 2, 3);
-        let mut at = 0;
-        let mut out = 0;
-        q.shifted = false;
-        for (t, pc) in pieces.iter().enumerate() {
-            q.vshift[t] = pc.vshift;
-            q.shifted |= pc.vshift != [0.0; 3];
-            let len = pc.j1 - pc.j0;
-            let (lo, hi) = (s0.max(at), s1.min(at + len));
-            if lo < hi {
-                let (a, b) = (pc.j0 + lo - at, pc.j0 + hi - at);
-                let (sx, sy, sz) = (
-                    _mm256_set1_pd(pc.shift[0]),
-                    _mm256_set1_pd(pc.shift[1]),
-                    _mm256_set1_pd(pc.shift[2]),
-                );
-                let tag = _mm_set1_epi32(((t as u32) << TAG_SHIFT) as i32);
-                let mut j = a;
-                let mut o = out;
-                while j < b {
-                    // o < out + (b − a) ≤ PACK, so the mask changes nothing.
-                    let o_ = o & (PACK - 1);
-                    let dst =
-                        |a: &mut [f64; PACK + PAD]| -> *mut f64 { a[o_..o_ + LANES].as_mut_ptr() };
-                    if j + LANES <= n {
-                        // SAFETY: loads of px/py/pz[j..j + 4] (j + 4 ≤ n) and stores to
-                        // q.*[o_..o_ + 4] (o_ + 4 ≤ PACK + PAD, checked by the slicing).
-                        unsafe {
-                            _mm256_storeu_pd(
-                                dst(&mut q.x),
-                                _mm256_add_pd(_mm256_loadu_pd(px.as_ptr().add(j)), sx),
-                            );
-                            _mm256_storeu_pd(
-                                dst(&mut q.y),
-                                _mm256_add_pd(_mm256_loadu_pd(py.as_ptr().add(j)), sy),
-                            );
-                            _mm256_storeu_pd(
-                                dst(&mut q.z),
-                                _mm256_add_pd(_mm256_loadu_pd(pz.as_ptr().add(j)), sz),
-                            );
-                        }
-                    } else {
-                        let (vx, vy, vz) = (
-                            load_lanes_at_end(px, j),
-                            load_lanes_at_end(py, j),
-                            load_lanes_at_end(pz, j),
-                        );
-                        for l in 0..LANES {
-                            q.x[o_ + l] = vx[l] + pc.shift[0];
-                            q.y[o_ + l] = vy[l] + pc.shift[1];
-                            q.z[o_ + l] = vz[l] + pc.shift[2];
-                        }
-                    }
-                    let slots = _mm_or_si128(_mm_add_epi32(_mm_set1_epi32(j as i32), iota), tag);
-                    let d: &mut [u32; LANES] =
-                        (&mut q.slot[o_..o_ + LANES]).try_into().expect("lanes");
-                    // SAFETY: a 16-byte store into a 4-element u32 array.
-                    unsafe { _mm_storeu_si128(d.as_mut_ptr().cast(), slots) };
+        q.fill(pieces, s0, s1, |q, shift, tag, a, b, out| {
+            let (sx, sy, sz) = (
+                _mm256_set1_pd(shift[0]),
+                _mm256_set1_pd(shift[1]),
+                _mm256_set1_pd(shift[2]),
+            );
+            let tagv = _mm_set1_epi32(tag as i32);
+            let (mut j, mut o) = (a, out);
+            while j < b {
+                // o < out + (b − a) ≤ PACK, so the mask changes nothing.
+                let o_ = o & (PACK - 1);
+                if j + LANES > n {
+                    q.pack_group(p, j, o_, shift, tag);
                     j += LANES;
                     o += LANES;
+                    continue;
                 }
-                out += b - a;
+                let dst =
+                    |a: &mut [f64; PACK + PAD]| -> *mut f64 { a[o_..o_ + LANES].as_mut_ptr() };
+                // SAFETY: loads of px/py/pz[j..j + 4] (j + 4 ≤ n) and stores to
+                // q.*[o_..o_ + 4] (o_ + 4 ≤ PACK + PAD, checked by the slicing).
+                unsafe {
+                    _mm256_storeu_pd(
+                        dst(&mut q.x),
+                        _mm256_add_pd(_mm256_loadu_pd(px.as_ptr().add(j)), sx),
+                    );
+                    _mm256_storeu_pd(
+                        dst(&mut q.y),
+                        _mm256_add_pd(_mm256_loadu_pd(py.as_ptr().add(j)), sy),
+                    );
+                    _mm256_storeu_pd(
+                        dst(&mut q.z),
+                        _mm256_add_pd(_mm256_loadu_pd(pz.as_ptr().add(j)), sz),
+                    );
+                }
+                let slots = _mm_or_si128(_mm_add_epi32(_mm_set1_epi32(j as i32), iota), tagv);
+                let d: &mut [u32; LANES] = (&mut q.slot[o_..o_ + LANES]).try_into().expect("lanes");
+                // SAFETY: a 16-byte store into a 4-element u32 array.
+                unsafe { _mm_storeu_si128(d.as_mut_ptr().cast(), slots) };
+                j += LANES;
+                o += LANES;
             }
-            at += len;
-        }
-        for k in out..out + PAD {
-            q.x[k] = f64::INFINITY;
-            q.y[k] = f64::INFINITY;
-            q.z[k] = f64::INFINITY;
-            q.slot[k] = 0;
-        }
+        });
     }
 
     /// The low 64 bits of a · b for four u64 lanes, b a constant (AVX2 has no 64-bit
