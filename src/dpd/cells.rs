@@ -363,8 +363,9 @@ impl CellGrid {
             if simd_level() >= 2
                 && std::is_x86_feature_detected!("avx512f")
                 && std::is_x86_feature_detected!("avx512vl")
+                && std::is_x86_feature_detected!("avx512dq")
             {
-                // SAFETY: the CPU supports AVX2 and AVX-512 F/VL (checked just above).
+                // SAFETY: the CPU supports AVX2 and AVX-512 F/VL/DQ (checked just above).
                 return unsafe { self.pair_forces_avx512(a, b, kernel, virial, with_w) };
             }
             if simd_level() >= 1 && std::is_x86_feature_detected!("avx2") {
@@ -378,7 +379,7 @@ impl CellGrid {
     /// [`Self::pair_forces_lanes`] compiled for AVX-512 (F, VL): the AVX2 kernels, with
     /// the candidate test on 8 lanes and a compress of the hits.
     #[cfg(all(feature = "std", target_arch = "x86_64"))]
-    #[target_feature(enable = "avx2,avx512f,avx512vl")]
+    #[target_feature(enable = "avx2,avx512f,avx512vl,avx512dq")]
     fn pair_forces_avx512<K: PairKernel, V: VirialSink>(
         &self,
         a: &mut Arrays<'_>,
@@ -1018,7 +1019,7 @@ mod x86 {
     ///
     /// # Safety
     /// The CPU must support AVX2 and AVX-512 F/VL.
-    #[target_feature(enable = "avx2,avx512f,avx512vl")]
+    #[target_feature(enable = "avx2,avx512f,avx512vl,avx512dq")]
     pub(super) unsafe fn segment_avx512<K: PairKernel, V: VirialSink>(
         ctx: &mut PairCtx<'_, '_, K, V>,
         c: &Consts,
@@ -1050,7 +1051,7 @@ mod x86 {
         let v = [ctx.p.wx[i], ctx.p.wy[i], ctx.p.wz[i]];
         let id_i = ctx.p.id[i];
         let cnt = if WIDE {
-            // SAFETY: WIDE only from `segment_avx512` (AVX-512 F/VL present).
+            // SAFETY: WIDE only from `segment_avx512` (AVX-512 F/VL/DQ present).
             unsafe {
                 candidates8(
                     &ctx.pack,
@@ -1194,7 +1195,7 @@ mod x86 {
             };
             let lo = _mm_min_epu32(idi, idj);
             let hi = _mm_max_epu32(idi, idj);
-            let h = pair_bits(lo, hi, key);
+            let h = pair_bits::<WIDE>(lo, hi, key);
             let theta = _mm256_mul_pd(_mm256_add_pd(_mm256_cvtepi32_pd(h), half), scale);
             let rr = _mm256_sqrt_pd(r2);
             let inv_r = _mm256_div_pd(one, rr);
@@ -1464,21 +1465,41 @@ mod x86 {
         }
     }
 
-    /// `PairNoise::bits(lo, hi) >> 32` on four lanes (lo ≤ hi), as signed integers.
+    /// [`mul64`] with the AVX-512 DQ 64-bit multiply (same bits, one instruction).
+    ///
+    /// # Safety
+    /// The CPU must support AVX-512 DQ and VL.
+    #[target_feature(enable = "avx2,avx512f,avx512vl,avx512dq")]
+    #[inline]
+    unsafe fn mul64_dq(a: __m256i, b: u64) -> __m256i {
+        _mm256_mullo_epi64(a, _mm256_set1_epi64x(b as i64))
+    }
+
+    /// `PairNoise::bits(lo, hi) >> 32` on four lanes (lo ≤ hi), as signed integers;
+    /// `DQ`: with the AVX-512 DQ multiply (only from the AVX-512 build).
     #[inline(always)]
-    fn pair_bits(lo: __m128i, hi: __m128i, key: __m256i) -> __m128i {
+    fn pair_bits<const DQ: bool>(lo: __m128i, hi: __m128i, key: __m256i) -> __m128i {
+        let mul = |a: __m256i, b: u64| {
+            if DQ {
+                // SAFETY: DQ is set only in the AVX-512 build (`segment_avx512`), which
+                // runs after AVX-512 F/VL/DQ were detected.
+                unsafe { mul64_dq(a, b) }
+            } else {
+                mul64(a, b)
+            }
+        };
         // SAFETY: as in `mul64`.
         unsafe {
             let c = _mm256_or_si256(
                 _mm256_cvtepu32_epi64(lo),
                 _mm256_slli_epi64::<32>(_mm256_cvtepu32_epi64(hi)),
             );
-            let z = _mm256_xor_si256(mul64(c, crate::rng::GOLDEN), key);
-            let z = mul64(
+            let z = _mm256_xor_si256(mul(c, crate::rng::GOLDEN), key);
+            let z = mul(
                 _mm256_xor_si256(z, _mm256_srli_epi64::<30>(z)),
                 0xBF58_476D_1CE4_E5B9,
             );
-            let z = mul64(
+            let z = mul(
                 _mm256_xor_si256(z, _mm256_srli_epi64::<27>(z)),
                 0x94D0_49BB_1331_11EB,
             );
