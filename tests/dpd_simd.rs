@@ -1,4 +1,4 @@
-//! The pair loop has three builds — portable lane code, AVX2, AVX-512 (F/VL) — chosen at
+//! The pair loop has three builds — portable lane code, AVX2, AVX-512 (F/VL/DQ) — chosen at
 //! run time by what the CPU has. They perform the same IEEE operations in the same order
 //! (no FMA), so a trajectory must be bitwise the same whichever build ran it. Reference:
 //! the portable build (`set_pair_loop_simd_level(0)`). On a CPU without AVX2/AVX-512

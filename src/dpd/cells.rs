@@ -376,8 +376,8 @@ impl CellGrid {
         self.pair_forces_lanes::<K, V, 0>(a, b, kernel, virial, with_w)
     }
 
-    /// [`Self::pair_forces_lanes`] compiled for AVX-512 (F, VL): the AVX2 kernels, with
-    /// the candidate test on 8 lanes and a compress of the hits.
+    /// [`Self::pair_forces_lanes`] compiled for AVX-512 (F, VL, DQ): the AVX2 kernels, with
+    /// the candidate test on 8 lanes, a compress of the hits and the DQ 64-bit multiply.
     #[cfg(all(feature = "std", target_arch = "x86_64"))]
     #[target_feature(enable = "avx2,avx512f,avx512vl,avx512dq")]
     fn pair_forces_avx512<K: PairKernel, V: VirialSink>(
@@ -769,7 +769,7 @@ impl<K: PairKernel, V: VirialSink> PairCtx<'_, '_, K, V> {
             if let (1 | 2, Some(c)) = (SIMD, simd) {
                 // SAFETY: SIMD = 1 only in `pair_forces_avx2`, SIMD = 2 only in
                 // `pair_forces_avx512`, which run after the CPU was found to support
-                // AVX2 (and AVX-512 F/VL).
+                // AVX2 (and AVX-512 F/VL/DQ).
                 unsafe {
                     if SIMD == 2 {
                         x86::segment_avx512(self, c, c0, c1, s0, s1)
@@ -1018,7 +1018,7 @@ mod x86 {
     /// [`segment`] with the 8-lane candidate test.
     ///
     /// # Safety
-    /// The CPU must support AVX2 and AVX-512 F/VL.
+    /// The CPU must support AVX2 and AVX-512 F/VL/DQ.
     #[target_feature(enable = "avx2,avx512f,avx512vl,avx512dq")]
     pub(super) unsafe fn segment_avx512<K: PairKernel, V: VirialSink>(
         ctx: &mut PairCtx<'_, '_, K, V>,
