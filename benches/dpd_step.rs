@@ -100,8 +100,10 @@ fn dpd_step(c: &mut Criterion) {
 
     let mut bx = melt(20.0, 34387);
     assert_eq!(bx.len(), 24_000);
-    g.throughput(Throughput::Elements(bx.len() as u64));
-    g.bench_function("melt_24000_N16", |bench| bench.iter(|| bx.step().unwrap()));
+    // Ten steps per iteration, as in the 2-thread case (`run` accumulates the total
+    // virial on its last step only, as LAMMPS computes it only on thermo steps).
+    g.throughput(Throughput::Elements(10 * bx.len() as u64));
+    g.bench_function("melt_24000_N16", |bench| bench.iter(|| bx.run(10).unwrap()));
 
     let pair = Pair::new([melt(20.0, 34387), melt(20.0, 34388)], |b| {
         b.run(10).unwrap()

@@ -331,3 +331,47 @@ fn clone_and_reseed() {
     assert_eq!(bits(&a), bits(&b));
     assert_ne!(bits(&a), bits(&c));
 }
+
+/// `run(k)` skips the total virial on all but its last step (it is not observable
+/// there); reference: k calls of `step()`, which compute it every step. The state and
+/// the final virial must be the same bits (chains, Lees–Edwards: bonds and shifted
+/// images contribute).
+#[test]
+fn run_equals_repeated_steps_bit_for_bit() {
+    let make = || {
+        let p = DpdParams::STANDARD;
+        let b = Boundary::new(
+            [5.0, 6.0, 4.0],
+            BoundaryKind::LeesEdwards { shear_rate: 0.7 },
+        )
+        .unwrap();
+        let spec = MeltSpec::new(8, 5);
+        build_melt(HeapStorage::new(400), p, FeneParams::DEFAULT, b, &spec).unwrap()
+    };
+    let bits = |b: &DpdBox<HeapStorage>| {
+        let mut out = Vec::new();
+        for id in 0..b.len() as u32 {
+            let (r, v) = b.bead(id).unwrap();
+            out.extend(r.iter().chain(v.iter()).map(|x| x.to_bits()));
+        }
+        let w = b.virial();
+        out.extend(
+            w.pair
+                .to_array()
+                .iter()
+                .chain(&w.bond.to_array())
+                .map(|x| x.to_bits()),
+        );
+        out.extend(b.stress().to_array().iter().map(|x| x.to_bits()));
+        out
+    };
+    let (mut a, mut b) = (make(), make());
+    a.run(37).unwrap();
+    for _ in 0..37 {
+        b.step().unwrap();
+    }
+    assert_eq!(bits(&a), bits(&b));
+    // The virial is the real one, not zero.
+    assert!(a.virial().pair.to_array().iter().any(|&x| x.abs() > 1.0));
+    assert!(a.virial().bond.to_array().iter().any(|&x| x.abs() > 1e-3));
+}

@@ -349,8 +349,9 @@ impl CellGrid {
     /// identical on every x86-64 (a test checks the two builds against each other).
     /// The order of accumulation is fixed, so results are deterministic.
     ///
-    /// With `with_w == false` (λ = ½) the velocities v are used for ṽ.
-    pub(crate) fn pair_forces<K: PairKernel, V: VirialSink>(
+    /// With `with_w == false` (λ = ½) the velocities v are used for ṽ. With
+    /// `TOTAL == false` the total pair virial is not accumulated (zero is returned).
+    pub(crate) fn pair_forces<K: PairKernel, V: VirialSink, const TOTAL: bool>(
         &self,
         a: &mut Arrays<'_>,
         b: &Boundary,
@@ -366,21 +367,25 @@ impl CellGrid {
                 && std::is_x86_feature_detected!("avx512dq")
             {
                 // SAFETY: the CPU supports AVX2 and AVX-512 F/VL/DQ (checked just above).
-                return unsafe { self.pair_forces_avx512(a, b, kernel, virial, with_w) };
+                return unsafe {
+                    self.pair_forces_avx512::<K, V, TOTAL>(a, b, kernel, virial, with_w)
+                };
             }
             if simd_level() >= 1 && std::is_x86_feature_detected!("avx2") {
                 // SAFETY: the CPU supports AVX2 (checked just above).
-                return unsafe { self.pair_forces_avx2(a, b, kernel, virial, with_w) };
+                return unsafe {
+                    self.pair_forces_avx2::<K, V, TOTAL>(a, b, kernel, virial, with_w)
+                };
             }
         }
-        self.pair_forces_lanes::<K, V, 0>(a, b, kernel, virial, with_w)
+        self.pair_forces_lanes::<K, V, 0, TOTAL>(a, b, kernel, virial, with_w)
     }
 
     /// [`Self::pair_forces_lanes`] compiled for AVX-512 (F, VL, DQ): the AVX2 kernels, with
     /// the candidate test on 8 lanes, a compress of the hits and the DQ 64-bit multiply.
     #[cfg(all(feature = "std", target_arch = "x86_64"))]
     #[target_feature(enable = "avx2,avx512f,avx512vl,avx512dq")]
-    fn pair_forces_avx512<K: PairKernel, V: VirialSink>(
+    fn pair_forces_avx512<K: PairKernel, V: VirialSink, const TOTAL: bool>(
         &self,
         a: &mut Arrays<'_>,
         b: &Boundary,
@@ -388,13 +393,13 @@ impl CellGrid {
         virial: &mut V,
         with_w: bool,
     ) -> SymMat3 {
-        self.pair_forces_lanes::<K, V, 2>(a, b, kernel, virial, with_w)
+        self.pair_forces_lanes::<K, V, 2, TOTAL>(a, b, kernel, virial, with_w)
     }
 
     /// [`Self::pair_forces_lanes`] compiled for AVX2, with the explicit AVX2 kernels.
     #[cfg(all(feature = "std", target_arch = "x86_64"))]
     #[target_feature(enable = "avx2")]
-    fn pair_forces_avx2<K: PairKernel, V: VirialSink>(
+    fn pair_forces_avx2<K: PairKernel, V: VirialSink, const TOTAL: bool>(
         &self,
         a: &mut Arrays<'_>,
         b: &Boundary,
@@ -402,11 +407,11 @@ impl CellGrid {
         virial: &mut V,
         with_w: bool,
     ) -> SymMat3 {
-        self.pair_forces_lanes::<K, V, 1>(a, b, kernel, virial, with_w)
+        self.pair_forces_lanes::<K, V, 1, TOTAL>(a, b, kernel, virial, with_w)
     }
 
     #[inline(always)]
-    fn pair_forces_lanes<K: PairKernel, V: VirialSink, const SIMD: u8>(
+    fn pair_forces_lanes<K: PairKernel, V: VirialSink, const SIMD: u8, const TOTAL: bool>(
         &self,
         a: &mut Arrays<'_>,
         b: &Boundary,
@@ -421,7 +426,7 @@ impl CellGrid {
         let cs = &*a.cell_start;
         // All arrays cut to one length, so that one bounds check covers them all.
         let n = a.x.len();
-        let mut ctx = PairCtx {
+        let mut ctx: PairCtx<K, V, TOTAL> = PairCtx {
             p: PairView {
                 x: &a.x[..n],
                 y: &a.y[..n],
@@ -711,7 +716,7 @@ struct PairView<'a> {
 
 /// The state of the pair loop: arrays, the packed candidates of the current cell, the
 /// hit list, the lane accumulators of the virial.
-struct PairCtx<'a, 'k, K, V> {
+struct PairCtx<'a, 'k, K, V, const TOTAL: bool> {
     p: PairView<'a>,
     pack: Pack,
     hits: [u32; HITS],
@@ -738,7 +743,7 @@ struct Bead {
     w: [[f64; LANES]; 6],
 }
 
-impl<K: PairKernel, V: VirialSink> PairCtx<'_, '_, K, V> {
+impl<K: PairKernel, V: VirialSink, const TOTAL: bool> PairCtx<'_, '_, K, V, TOTAL> {
     /// All pairs of the beads c0..c1 of one cell with their candidates `pieces` (the
     /// first piece starts with the cell itself: bead c0 + k pairs with the candidates
     /// after position k of the list). The list is packed in segments of ≤ `PACK`.
@@ -799,7 +804,7 @@ impl<K: PairKernel, V: VirialSink> PairCtx<'_, '_, K, V> {
                 self.p.fy[i] += lane_sum(bead.f[1]);
                 self.p.fz[i] += lane_sum(bead.f[2]);
                 for (w, bw) in self.w.iter_mut().zip(&bead.w) {
-                    for l in 0..LANES {
+                    for l in 0..if TOTAL { LANES } else { 0 } {
                         w[l] += bw[l];
                     }
                 }
@@ -911,7 +916,7 @@ impl<K: PairKernel, V: VirialSink> PairCtx<'_, '_, K, V> {
                     *a += b;
                 }
             }
-            for l in 0..LANES {
+            for l in 0..if TOTAL { LANES } else { 0 } {
                 bead.w[0][l] += d[0][l] * f[0][l];
                 bead.w[1][l] += d[0][l] * f[1][l];
                 bead.w[2][l] += d[0][l] * f[2][l];
@@ -999,8 +1004,8 @@ mod x86 {
     /// # Safety
     /// The CPU must support AVX2.
     #[target_feature(enable = "avx2")]
-    pub(super) unsafe fn segment<K: PairKernel, V: VirialSink>(
-        ctx: &mut PairCtx<'_, '_, K, V>,
+    pub(super) unsafe fn segment<K: PairKernel, V: VirialSink, const TOTAL: bool>(
+        ctx: &mut PairCtx<'_, '_, K, V, TOTAL>,
         c: &Consts,
         c0: usize,
         c1: usize,
@@ -1010,7 +1015,7 @@ mod x86 {
         for k in 0..c1 - c0 {
             let start = s0.max(k + 1);
             if start < s1 {
-                bead_pairs::<K, V, false>(ctx, c, c0 + k, start - s0, s1 - s0);
+                bead_pairs::<K, V, TOTAL, false>(ctx, c, c0 + k, start - s0, s1 - s0);
             }
         }
     }
@@ -1020,8 +1025,8 @@ mod x86 {
     /// # Safety
     /// The CPU must support AVX2 and AVX-512 F/VL/DQ.
     #[target_feature(enable = "avx2,avx512f,avx512vl,avx512dq")]
-    pub(super) unsafe fn segment_avx512<K: PairKernel, V: VirialSink>(
-        ctx: &mut PairCtx<'_, '_, K, V>,
+    pub(super) unsafe fn segment_avx512<K: PairKernel, V: VirialSink, const TOTAL: bool>(
+        ctx: &mut PairCtx<'_, '_, K, V, TOTAL>,
         c: &Consts,
         c0: usize,
         c1: usize,
@@ -1031,7 +1036,7 @@ mod x86 {
         for k in 0..c1 - c0 {
             let start = s0.max(k + 1);
             if start < s1 {
-                bead_pairs::<K, V, true>(ctx, c, c0 + k, start - s0, s1 - s0);
+                bead_pairs::<K, V, TOTAL, true>(ctx, c, c0 + k, start - s0, s1 - s0);
             }
         }
     }
@@ -1040,8 +1045,8 @@ mod x86 {
     /// bead's force and virial added to the arrays and accumulators.
     #[target_feature(enable = "avx2")]
     #[inline]
-    fn bead_pairs<K: PairKernel, V: VirialSink, const WIDE: bool>(
-        ctx: &mut PairCtx<'_, '_, K, V>,
+    fn bead_pairs<K: PairKernel, V: VirialSink, const TOTAL: bool, const WIDE: bool>(
+        ctx: &mut PairCtx<'_, '_, K, V, TOTAL>,
         c: &Consts,
         i: usize,
         q0: usize,
@@ -1223,12 +1228,14 @@ mod x86 {
             for c in 0..3 {
                 fa[c] = _mm256_add_pd(fa[c], f[c]);
             }
-            wa[0] = _mm256_add_pd(wa[0], _mm256_mul_pd(dx, f[0]));
-            wa[1] = _mm256_add_pd(wa[1], _mm256_mul_pd(dx, f[1]));
-            wa[2] = _mm256_add_pd(wa[2], _mm256_mul_pd(dx, f[2]));
-            wa[3] = _mm256_add_pd(wa[3], _mm256_mul_pd(dy, f[1]));
-            wa[4] = _mm256_add_pd(wa[4], _mm256_mul_pd(dy, f[2]));
-            wa[5] = _mm256_add_pd(wa[5], _mm256_mul_pd(dz, f[2]));
+            if TOTAL {
+                wa[0] = _mm256_add_pd(wa[0], _mm256_mul_pd(dx, f[0]));
+                wa[1] = _mm256_add_pd(wa[1], _mm256_mul_pd(dx, f[1]));
+                wa[2] = _mm256_add_pd(wa[2], _mm256_mul_pd(dx, f[2]));
+                wa[3] = _mm256_add_pd(wa[3], _mm256_mul_pd(dy, f[1]));
+                wa[4] = _mm256_add_pd(wa[4], _mm256_mul_pd(dy, f[2]));
+                wa[5] = _mm256_add_pd(wa[5], _mm256_mul_pd(dz, f[2]));
+            }
             // −f on valid lanes, −0 on padding lanes.
             let neg = |x: __m256d| _mm256_blendv_pd(neg_zero, _mm256_xor_pd(x, neg_zero), valid);
             let nf = [
@@ -1264,10 +1271,12 @@ mod x86 {
         ctx.p.fx[i] += lane_sum(to_array(fa[0]));
         ctx.p.fy[i] += lane_sum(to_array(fa[1]));
         ctx.p.fz[i] += lane_sum(to_array(fa[2]));
-        for (w, bw) in ctx.w.iter_mut().zip(wa) {
-            let bw = to_array(bw);
-            for l in 0..LANES {
-                w[l] += bw[l];
+        if TOTAL {
+            for (w, bw) in ctx.w.iter_mut().zip(wa) {
+                let bw = to_array(bw);
+                for l in 0..LANES {
+                    w[l] += bw[l];
+                }
             }
         }
     }

@@ -513,10 +513,17 @@ impl<S: Storage> DpdBox<S> {
         self.step_with(&mut NoExternal, &mut NoVirial)
     }
 
-    /// `steps` steps of [`Self::step`].
+    /// `steps` steps of [`Self::step`]. Only the last step's total virial is observable
+    /// ([`Self::virial`], [`Self::stress`]), so the steps before it skip accumulating it
+    /// (as LAMMPS computes the virial only on output steps); the trajectory is the same
+    /// bits as `steps` calls of [`Self::step`].
     pub fn run(&mut self, steps: u64) -> Result<(), Error> {
-        for _ in 0..steps {
-            self.step()?;
+        for s in 0..steps {
+            if s + 1 < steps {
+                self.advance::<_, _, false>(&mut NoExternal, &mut NoVirial)?;
+            } else {
+                self.step()?;
+            }
         }
         Ok(())
     }
@@ -528,6 +535,16 @@ impl<S: Storage> DpdBox<S> {
     /// Allocation-free. On error (a bond reaching R₀, a non-finite state) the box is left
     /// mid-step: restore it from a saved state before going on.
     pub fn step_with<E: ExternalForce, V: VirialSink>(
+        &mut self,
+        ext: &mut E,
+        virial: &mut V,
+    ) -> Result<(), Error> {
+        self.advance::<E, V, true>(ext, virial)
+    }
+
+    /// [`Self::step_with`]; with `TOTAL == false` the box's total virial is not
+    /// accumulated (left zero until a step that does).
+    fn advance<E: ExternalForce, V: VirialSink, const TOTAL: bool>(
         &mut self,
         ext: &mut E,
         virial: &mut V,
@@ -554,7 +571,7 @@ impl<S: Storage> DpdBox<S> {
                 a.wz[k] = a.vz[k];
             }
             let step = self.step;
-            self.compute_forces(step, ext, &mut NoVirial)?;
+            self.compute_forces::<E, NoVirial, false>(step, ext, &mut NoVirial)?;
             self.forces_valid = true;
         }
         let dt = self.params.dt;
@@ -564,13 +581,13 @@ impl<S: Storage> DpdBox<S> {
         self.step += 1;
         self.time += dt;
         let step = self.step;
-        self.compute_forces(step, ext, virial)?;
+        self.compute_forces::<E, V, TOTAL>(step, ext, virial)?;
         integrator::kick(&mut self.arrays(), n, dt)
     }
 
     /// Sorts into cells and evaluates all forces at the stored positions and ṽ,
     /// keyed on `step`.
-    fn compute_forces<E: ExternalForce, V: VirialSink>(
+    fn compute_forces<E: ExternalForce, V: VirialSink, const TOTAL: bool>(
         &mut self,
         step: u64,
         ext: &mut E,
@@ -590,7 +607,7 @@ impl<S: Storage> DpdBox<S> {
         a.fx[..n].fill(0.0);
         a.fy[..n].fill(0.0);
         a.fz[..n].fill(0.0);
-        total.pair = grid.pair_forces(a, &b, &kernel, virial, with_w);
+        total.pair = grid.pair_forces::<_, _, TOTAL>(a, &b, &kernel, virial, with_w);
         // Bonds in slot (cell) order: bead i streams through memory and its bonded
         // successor j lies in a nearby cell, so the loop stays in cache.
         // `sort` left each slot's bonded successor's slot in `scratch`.
@@ -612,7 +629,9 @@ impl<S: Storage> DpdBox<S> {
             a.fy[j] -= f[1];
             a.fz[j] -= f[2];
             let rj = [a.x[j], a.y[j], a.z[j]];
-            total.bond(ri, rj, d, f);
+            if TOTAL {
+                total.bond(ri, rj, d, f);
+            }
             virial.bond(ri, rj, d, f);
         }
         for k in 0..if ext.is_active() { n } else { 0 } {
