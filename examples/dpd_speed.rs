@@ -7,12 +7,15 @@
 //! ```text
 //! cargo run --release --example dpd_speed -- melt  [steps] [threads]
 //! cargo run --release --example dpd_speed -- small [K] [cycles] [threads]
+//! cargo run --release --example dpd_speed -- abc [K] [cycles]
 //! cargo run --release --example dpd_speed -- fingerprint [steps]
 //! cargo run --release --example dpd_speed -- pairs
 //! ```
 //!
 //! `melt` with threads = T runs T independent 24 000-bead melts side by side;
-//! `small` runs 4 boxes per thread. Each line prints bead-steps/s (all threads
+//! `small` runs 4 boxes per thread; `abc` runs 4 LHMM-style ABC boxes (~3 000 beads,
+//! N = 16, a general gradient with shear, extension and rotation: buffer drive, image
+//! gradient, re-insertion), each advanced K steps per cycle. Each line prints bead-steps/s (all threads
 //! together); parallel efficiency = rate(T) / (T · rate(1)). `fingerprint` prints a hash
 //! of the state after `steps` steps (bitwise reproducibility per seed).
 
@@ -113,6 +116,50 @@ fn main() {
                 rate / 1e6
             );
         }
+        "abc" => {
+            use lhmm::dpd::abc::{AbcAverages, AbcBox, AbcParams};
+            let k_steps = arg(&args, 2, 10);
+            let cycles = arg(&args, 3, 60);
+            let mut boxes: Vec<_> = (0..4)
+                .map(|b| {
+                    let mut abc =
+                        AbcBox::new(melt(10.0, 3000 + b), AbcParams::DEFAULT).expect("abc box");
+                    abc.set_gradient_general(&lhmm::tensor::mat3_from_rows([
+                        [0.05, 0.3, 0.0],
+                        [-0.1, -0.05, 0.0],
+                        [0.0, 0.0, 0.0],
+                    ]))
+                    .expect("gradient");
+                    abc
+                })
+                .collect();
+            let n = boxes[0].dpd().len();
+            let t = Instant::now();
+            for _ in 0..cycles {
+                for b in boxes.iter_mut() {
+                    let mut avg = AbcAverages::default();
+                    b.run(k_steps, &mut avg).expect("step");
+                    std::hint::black_box(avg.stress());
+                }
+            }
+            let secs = t.elapsed().as_secs_f64();
+            let rate = (4 * cycles * k_steps * n as u64) as f64 / secs;
+            // A hash of the final states (bitwise reproducibility).
+            let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+            for b in &boxes {
+                for id in 0..n as u32 {
+                    let (r, v) = b.dpd().bead(id).expect("bead");
+                    for x in r.iter().chain(v.iter()) {
+                        h = (h ^ x.to_bits()).wrapping_mul(0x100_0000_01b3);
+                    }
+                }
+            }
+            let moved: u64 = boxes.iter().map(|b| b.reinsertions()).sum();
+            println!(
+                "abc: 4 boxes x {n} beads, K = {k_steps}, {cycles} cycles: {:.3} M bead-steps/s ({moved} chains re-inserted; state {h:016x})",
+                rate / 1e6
+            );
+        }
         "fingerprint" => {
             let steps = arg(&args, 2, 200);
             let mut b = melt(10.0, 7);
@@ -152,6 +199,6 @@ fn main() {
                 pairs as f64 / n as f64
             );
         }
-        _ => panic!("modes: melt | small | pairs | fingerprint"),
+        _ => panic!("modes: melt | small | abc | pairs | fingerprint"),
     }
 }

@@ -375,3 +375,63 @@ fn run_equals_repeated_steps_bit_for_bit() {
     assert!(a.virial().pair.to_array().iter().any(|&x| x.abs() > 1.0));
     assert!(a.virial().bond.to_array().iter().any(|&x| x.abs() > 1e-3));
 }
+
+/// The same for an ABC box under a general gradient (buffer drive, re-insertion, image
+/// gradient): `AbcBox::run(k)` against k calls of `AbcBox::step`, state, core averages
+/// and the final total virial bit for bit.
+#[test]
+fn abc_run_equals_repeated_steps_bit_for_bit() {
+    use lhmm::dpd::abc::{AbcAverages, AbcBox, AbcParams};
+    let make = || {
+        let b = Boundary::new([9.0, 9.0, 4.0], BoundaryKind::Periodic).unwrap();
+        let spec = MeltSpec::new(8, 21);
+        let dpd = build_melt(
+            HeapStorage::new(1100),
+            DpdParams::STANDARD,
+            FeneParams::DEFAULT,
+            b,
+            &spec,
+        )
+        .unwrap();
+        let mut abc = AbcBox::new(dpd, AbcParams::DEFAULT).unwrap();
+        abc.set_gradient_general(&lhmm::tensor::mat3_from_rows([
+            [0.1, 0.6, 0.0],
+            [-0.3, -0.1, 0.0],
+            [0.0, 0.0, 0.0],
+        ]))
+        .unwrap();
+        abc
+    };
+    let bits = |abc: &AbcBox<HeapStorage>, avg: &AbcAverages| {
+        let b = abc.dpd();
+        let mut out = Vec::new();
+        for id in 0..b.len() as u32 {
+            let (r, v) = b.bead(id).unwrap();
+            out.extend(r.iter().chain(v.iter()).map(|x| x.to_bits()));
+        }
+        let w = b.virial();
+        out.extend(
+            w.pair
+                .to_array()
+                .iter()
+                .chain(&w.bond.to_array())
+                .map(|x| x.to_bits()),
+        );
+        out.extend(avg.stress().to_array().iter().map(|x| x.to_bits()));
+        out
+    };
+    let (mut a, mut b) = (make(), make());
+    let (mut avg_a, mut avg_b) = (AbcAverages::default(), AbcAverages::default());
+    a.run(60, &mut avg_a).unwrap();
+    for _ in 0..60 {
+        b.step(&mut avg_b).unwrap();
+    }
+    assert_eq!(bits(&a, &avg_a), bits(&b, &avg_b));
+    assert!(a
+        .dpd()
+        .virial()
+        .pair
+        .to_array()
+        .iter()
+        .any(|&x| x.abs() > 1.0));
+}

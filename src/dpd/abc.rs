@@ -425,6 +425,12 @@ impl<S: Storage> AbcBox<S> {
     /// then the re-insertion of outflowing chains. Allocation-free. On error (a bond
     /// reaching R₀, an unstable state) the box is left mid-step: restore a checkpoint.
     pub fn step(&mut self, avg: &mut AbcAverages) -> Result<(), Error> {
+        self.advance::<true>(avg)
+    }
+
+    /// [`Self::step`]; with `TOTAL == false` the DPD box's total virial is not
+    /// accumulated (see [`DpdBox::run`]).
+    fn advance<const TOTAL: bool>(&mut self, avg: &mut AbcAverages) -> Result<(), Error> {
         let p = *self.dpd.params();
         let drive = BufferDrive::new(
             self.flow,
@@ -437,15 +443,21 @@ impl<S: Storage> AbcBox<S> {
         );
         let mut ext = |id: u32, r: [f64; 3], v: [f64; 3]| drive.force(id, r, v);
         let mut virial = CoreVirial::new(self.geometry);
-        self.dpd.step_with(&mut ext, &mut virial)?;
+        self.dpd.advance::<_, _, TOTAL>(&mut ext, &mut virial)?;
         self.sample(&virial, avg);
         self.reinsert()
     }
 
-    /// `steps` steps of [`Self::step`].
+    /// `steps` steps of [`Self::step`]. The core observables go to `avg` every step; the
+    /// whole box's total virial (`self.dpd().virial()`) is only observable after the
+    /// last step, so the steps before it skip accumulating it (same bits otherwise).
     pub fn run(&mut self, steps: u64, avg: &mut AbcAverages) -> Result<(), Error> {
-        for _ in 0..steps {
-            self.step(avg)?;
+        for s in 0..steps {
+            if s + 1 < steps {
+                self.advance::<false>(avg)?;
+            } else {
+                self.step(avg)?;
+            }
         }
         Ok(())
     }
@@ -560,50 +572,76 @@ impl<S: Storage> AbcBox<S> {
         let bd = *self.dpd.boundary();
         let [x, y, z] = self.dpd.positions();
         let ids = self.dpd.ids();
-        for j in 0..self.dpd.len() {
-            let rj = [x[j], y[j], z[j]];
-            let near = (0..3).any(|d| inflow[d] && (rj[d] < reach || rj[d] > lengths[d] - reach));
-            if !near {
+        let rc2 = p.rc * p.rc;
+        let plain_images = bd.kind() == BoundaryKind::Periodic;
+        // Chain by chain (each candidate's sum still runs over the beads j in slot order,
+        // so the energies are the bits of a bead-by-bead loop): the chain's relative bead
+        // positions are walked once, not once per (bead, site).
+        let mut rel_buf = [[0.0f64; 3]; CHAIN_BUFFER];
+        for (i, &(dist, id, com)) in best[..k].iter().enumerate() {
+            if !dist.is_finite() {
                 continue;
             }
-            let head_j = self.dpd.chain_head(ids[j]);
-            for (i, &(dist, id, _)) in best[..k].iter().enumerate() {
-                if !dist.is_finite() || head_j == Some(id) {
+            let Some((r_head, _)) = self.dpd.bead(id) else {
+                continue;
+            };
+            let len = self.dpd.walk_chain(id, |q, rel| {
+                if q < CHAIN_BUFFER {
+                    rel_buf[q] = rel;
+                }
+            });
+            let rel = &rel_buf[..len.min(CHAIN_BUFFER)];
+            for j in 0..self.dpd.len() {
+                let rj = [x[j], y[j], z[j]];
+                let near =
+                    (0..3).any(|d| inflow[d] && (rj[d] < reach || rj[d] > lengths[d] - reach));
+                if !near || self.dpd.chain_head(ids[j]) == Some(id) {
                     continue;
                 }
-                let Some((r_head, _)) = self.dpd.bead(id) else {
-                    continue;
-                };
                 for t in 0..T {
                     let c = i * T + t;
                     if !energy[c].is_finite() {
                         continue;
                     }
                     let s = shift[c];
-                    // Cheap rejection: bead j farther than extent + r_c from the site.
-                    let far = (0..3).any(|q| {
-                        let mut dq = rj[q] - (best[i].2[q] + s[q]);
+                    // Cheap rejection: bead j farther than extent + r_c from the site, per
+                    // direction; with plain periodic images (no Lees–Edwards offset, so
+                    // this is the metric of the energy below) also in distance: then no
+                    // bead of the chain is within r_c of j (triangle inequality) and the
+                    // rejected pairs are exactly pairs of zero energy.
+                    let dq: [f64; 3] = core::array::from_fn(|q| {
+                        let mut dq = rj[q] - (com[q] + s[q]);
                         if dq > 0.5 * lengths[q] {
                             dq -= lengths[q];
                         } else if dq < -0.5 * lengths[q] {
                             dq += lengths[q];
                         }
-                        libm::fabs(dq) > extent + p.rc
+                        dq
                     });
-                    if far {
+                    // (A relative margin of 1e-9 keeps rounding at the boundary out.)
+                    let reach_j = (extent + p.rc) * (1.0 + 1e-9);
+                    if dq.iter().any(|&d| libm::fabs(d) > extent + p.rc)
+                        || (plain_images
+                            && dq[0] * dq[0] + dq[1] * dq[1] + dq[2] * dq[2] > reach_j * reach_j)
+                    {
                         continue;
                     }
                     let mut e = 0.0;
-                    self.dpd.walk_chain(id, |_, rel| {
+                    let mut add = |rel: [f64; 3]| {
                         let d: [f64; 3] =
                             core::array::from_fn(|q| rj[q] - (r_head[q] + rel[q] + s[q]));
-                        let (d, _) = bd.minimum_image(d);
+                        let d = bd.minimum_image_within(d, p.rc);
                         let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-                        if r2 < p.rc * p.rc {
+                        if r2 < rc2 {
                             let w = 1.0 - libm::sqrt(r2) / p.rc;
                             e += 0.5 * p.a * p.rc * w * w;
                         }
-                    });
+                    };
+                    if len <= CHAIN_BUFFER {
+                        rel.iter().for_each(|&r| add(r));
+                    } else {
+                        self.dpd.walk_chain(id, |_, r| add(r));
+                    }
                     energy[c] += e;
                 }
             }
@@ -1222,6 +1260,10 @@ pub fn sample_inflow(
 /// Candidate sites drawn per re-inserted chain; the chain goes to the one of least
 /// overlap energy with its new neighbours (module docs, step 3).
 pub const INSERTION_TRIALS: usize = 16;
+
+/// Chains up to this length have their relative bead positions buffered during the
+/// insertion-site search (longer ones are walked again per site).
+const CHAIN_BUFFER: usize = 128;
 
 #[cfg(test)]
 mod tests {

@@ -219,6 +219,33 @@ impl Boundary {
         (d, ny)
     }
 
+    /// [`Self::minimum_image`] where only separations shorter than `rc` matter
+    /// (rc < L/3 along periodic directions, as the cell grid guarantees): the image
+    /// numbers come from multiplications by 1/L instead of divisions. Wherever either
+    /// result is shorter than rc both are the same bits (the image number is then
+    /// unambiguous: d/L is ≥ 1/6 from a half-integer); elsewhere both are ≥ rc long.
+    #[inline(always)]
+    pub fn minimum_image_within(&self, d: [f64; 3], rc: f64) -> [f64; 3] {
+        debug_assert!(
+            (0..3).all(|k| self.open[k] || rc < self.lengths[k] / 3.0),
+            "rc must be below L/3"
+        );
+        let [lx, ly, lz] = self.lengths;
+        let mut d = d;
+        if !self.open[1] {
+            let ny = nearest_integer(d[1] * (1.0 / ly));
+            d[1] -= ny * ly;
+            d[0] -= ny * self.offset;
+        }
+        if !self.open[0] {
+            d[0] -= nearest_integer(d[0] * (1.0 / lx)) * lx;
+        }
+        if !self.open[2] {
+            d[2] -= nearest_integer(d[2] * (1.0 / lz)) * lz;
+        }
+        d
+    }
+
     /// [`Self::minimum_image`] for two beads inside the box (|d_k| < L_k along periodic
     /// directions, as after every wrap): compare-and-shift instead of divisions.
     #[inline(always)]

@@ -544,7 +544,7 @@ impl<S: Storage> DpdBox<S> {
 
     /// [`Self::step_with`]; with `TOTAL == false` the box's total virial is not
     /// accumulated (left zero until a step that does).
-    fn advance<E: ExternalForce, V: VirialSink, const TOTAL: bool>(
+    pub(crate) fn advance<E: ExternalForce, V: VirialSink, const TOTAL: bool>(
         &mut self,
         ext: &mut E,
         virial: &mut V,
