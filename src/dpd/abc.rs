@@ -99,7 +99,7 @@
 #![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 
 use super::boundary::{wrap_into, BoundaryKind};
-use super::cells::VirialSink;
+use super::cells::{VirialSink, LANES};
 use super::soa::Storage;
 use super::stress::Region;
 use super::system::DpdBox;
@@ -444,6 +444,7 @@ impl<S: Storage> AbcBox<S> {
         let mut ext = |id: u32, r: [f64; 3], v: [f64; 3]| drive.force(id, r, v);
         let mut virial = CoreVirial::new(self.geometry);
         self.dpd.advance::<_, _, TOTAL>(&mut ext, &mut virial)?;
+        virial.finish();
         self.sample(&virial, avg);
         self.reinsert()
     }
@@ -1011,6 +1012,8 @@ pub struct CoreVirial {
     pub pair: SymMat3,
     /// Σ over FENE bonds (weighted).
     pub bond: SymMat3,
+    /// Pair sums by lane (xx xy xz yy yz zz) from the pair loop, not yet in `pair`.
+    lanes: [[f64; LANES]; 6],
 }
 
 impl CoreVirial {
@@ -1020,7 +1023,22 @@ impl CoreVirial {
             geometry,
             pair: SymMat3::ZERO,
             bond: SymMat3::ZERO,
+            lanes: [[0.0; LANES]; 6],
         }
+    }
+
+    /// Adds the lane sums of the pair loop to `pair` (lane order fixed: (l₀ + l₁) +
+    /// (l₂ + l₃)); call once the step is done, before reading `pair`.
+    pub fn finish(&mut self) {
+        let s = self.lanes.map(|w| (w[0] + w[1]) + (w[2] + w[3]));
+        let p = &mut self.pair;
+        p.xx += s[0];
+        p.xy += s[1];
+        p.xz += s[2];
+        p.yy += s[3];
+        p.yz += s[4];
+        p.zz += s[5];
+        self.lanes = [[0.0; LANES]; 6];
     }
 
     #[inline(always)]
@@ -1047,6 +1065,49 @@ impl VirialSink for CoreVirial {
         if w > 0.0 {
             Self::add(&mut self.pair, w, d, f);
         }
+    }
+    /// The pairs of the pair loop into lane accumulators, branch-free (weight 0 adds
+    /// ±0); [`CoreVirial::finish`] folds them into `pair`.
+    #[inline(always)]
+    fn pair_lanes(
+        &mut self,
+        ri: [f64; 3],
+        rj: &[[f64; LANES]; 3],
+        d: &[[f64; LANES]; 3],
+        f: &[[f64; LANES]; 3],
+        m: usize,
+    ) {
+        let g = &self.geometry;
+        let wi = g.in_core(ri) as u8 as f64;
+        // in_core of the partners, per direction (unbuffered directions: always in).
+        let e = g.delta + g.margin;
+        let mut inside = [true; LANES];
+        for c in 0..3 {
+            if g.buffered[c] {
+                let hi = g.lengths[c] - e;
+                for l in 0..LANES {
+                    inside[l] &= rj[c][l] >= e && rj[c][l] < hi;
+                }
+            }
+        }
+        let mut w = [0.0; LANES];
+        for l in 0..LANES {
+            let wj = inside[l] as u8 as f64;
+            w[l] = if l < m { 0.5 * (wi + wj) } else { 0.0 };
+        }
+        let a = &mut self.lanes;
+        let mut acc = *a;
+        for l in 0..LANES {
+            let (d0, d1, d2) = (d[0][l], d[1][l], d[2][l]);
+            let (f0, f1, f2) = (f[0][l], f[1][l], f[2][l]);
+            acc[0][l] += w[l] * d0 * f0;
+            acc[1][l] += w[l] * 0.5 * (d0 * f1 + d1 * f0);
+            acc[2][l] += w[l] * 0.5 * (d0 * f2 + d2 * f0);
+            acc[3][l] += w[l] * d1 * f1;
+            acc[4][l] += w[l] * 0.5 * (d1 * f2 + d2 * f1);
+            acc[5][l] += w[l] * d2 * f2;
+        }
+        *a = acc;
     }
     #[inline(always)]
     fn bond(&mut self, ri: [f64; 3], rj: [f64; 3], d: [f64; 3], f: [f64; 3]) {

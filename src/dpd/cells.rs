@@ -37,6 +37,29 @@ pub trait VirialSink {
     fn pair(&mut self, ri: [f64; 3], rj: [f64; 3], d: [f64; 3], f: [f64; 3]);
     /// One bond, same convention.
     fn bond(&mut self, ri: [f64; 3], rj: [f64; 3], d: [f64; 3], f: [f64; 3]);
+    /// `LANES` pairs of bead i at once, as the pair loop (every build of it) hands them
+    /// over: lane l has the partner at `rj[c][l]`, separation `d[c][l]` and force
+    /// `f[c][l]`; only lanes l < `m` are pairs (the others carry d = f = 0). The default
+    /// calls [`Self::pair`] lane by lane, in order; an override (lane accumulators) fixes
+    /// its own summation order.
+    #[inline(always)]
+    fn pair_lanes(
+        &mut self,
+        ri: [f64; 3],
+        rj: &[[f64; LANES]; 3],
+        d: &[[f64; LANES]; 3],
+        f: &[[f64; LANES]; 3],
+        m: usize,
+    ) {
+        for l in 0..m {
+            self.pair(
+                ri,
+                [rj[0][l], rj[1][l], rj[2][l]],
+                [d[0][l], d[1][l], d[2][l]],
+                [f[0][l], f[1][l], f[2][l]],
+            );
+        }
+    }
 }
 
 /// A sink that discards everything.
@@ -63,6 +86,18 @@ impl<A: VirialSink, B: VirialSink> VirialSink for (A, B) {
         self.0.bond(ri, rj, d, f);
         self.1.bond(ri, rj, d, f);
     }
+    #[inline(always)]
+    fn pair_lanes(
+        &mut self,
+        ri: [f64; 3],
+        rj: &[[f64; LANES]; 3],
+        d: &[[f64; LANES]; 3],
+        f: &[[f64; LANES]; 3],
+        m: usize,
+    ) {
+        self.0.pair_lanes(ri, rj, d, f, m);
+        self.1.pair_lanes(ri, rj, d, f, m);
+    }
 }
 
 impl<T: VirialSink + ?Sized> VirialSink for &mut T {
@@ -74,6 +109,17 @@ impl<T: VirialSink + ?Sized> VirialSink for &mut T {
     #[inline(always)]
     fn bond(&mut self, ri: [f64; 3], rj: [f64; 3], d: [f64; 3], f: [f64; 3]) {
         (**self).bond(ri, rj, d, f)
+    }
+    #[inline(always)]
+    fn pair_lanes(
+        &mut self,
+        ri: [f64; 3],
+        rj: &[[f64; LANES]; 3],
+        d: &[[f64; LANES]; 3],
+        f: &[[f64; LANES]; 3],
+        m: usize,
+    ) {
+        (**self).pair_lanes(ri, rj, d, f, m)
     }
 }
 
@@ -932,15 +978,13 @@ impl<K: PairKernel, V: VirialSink, const TOTAL: bool> PairCtx<'_, '_, K, V, TOTA
                 self.p.fz[j] += neg(f[2][l]);
             }
             if V::ACTIVE {
-                for l in 0..m {
-                    let j = slot[l];
-                    self.virial.pair(
-                        bead.r,
-                        [self.p.x[j], self.p.y[j], self.p.z[j]],
-                        [d[0][l], d[1][l], d[2][l]],
-                        [f[0][l], f[1][l], f[2][l]],
-                    );
-                }
+                let p = &self.p;
+                let rj = [
+                    slot.map(|j| p.x[j]),
+                    slot.map(|j| p.y[j]),
+                    slot.map(|j| p.z[j]),
+                ];
+                self.virial.pair_lanes(bead.r, &rj, &d, &f, m);
             }
             k += m;
         }
@@ -1256,15 +1300,9 @@ mod x86 {
                     [to_array(dx), to_array(dy), to_array(dz)],
                     [to_array(f[0]), to_array(f[1]), to_array(f[2])],
                 );
-                for l in 0..m {
-                    let j = j[l];
-                    ctx.virial.pair(
-                        r,
-                        [ctx.p.x[j], ctx.p.y[j], ctx.p.z[j]],
-                        [d[0][l], d[1][l], d[2][l]],
-                        [f[0][l], f[1][l], f[2][l]],
-                    );
-                }
+                let p = &ctx.p;
+                let rj = [j.map(|j| p.x[j]), j.map(|j| p.y[j]), j.map(|j| p.z[j])];
+                ctx.virial.pair_lanes(r, &rj, &d, &f, m);
             }
             k += m;
         }
