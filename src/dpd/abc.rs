@@ -578,7 +578,11 @@ impl<S: Storage> AbcBox<S> {
         // Chain by chain (each candidate's sum still runs over the beads j in slot order,
         // so the energies are the bits of a bead-by-bead loop): the chain's relative bead
         // positions are walked once, not once per (bead, site).
-        let mut rel_buf = [[0.0f64; 3]; CHAIN_BUFFER];
+        // r_head + rel of each bead, by component (SoA, for the lane loop below).
+        let mut base = [[0.0f64; CHAIN_BUFFER]; 3];
+        let periodic = bd.open().map(|o| !o);
+        let box_l = bd.lengths();
+        let inv_l = box_l.map(|l| 1.0 / l);
         for (i, &(dist, id, com)) in best[..k].iter().enumerate() {
             if !dist.is_finite() {
                 continue;
@@ -588,10 +592,11 @@ impl<S: Storage> AbcBox<S> {
             };
             let len = self.dpd.walk_chain(id, |q, rel| {
                 if q < CHAIN_BUFFER {
-                    rel_buf[q] = rel;
+                    for c in 0..3 {
+                        base[c][q] = r_head[c] + rel[c];
+                    }
                 }
             });
-            let rel = &rel_buf[..len.min(CHAIN_BUFFER)];
             for j in 0..self.dpd.len() {
                 let rj = [x[j], y[j], z[j]];
                 let near =
@@ -628,20 +633,40 @@ impl<S: Storage> AbcBox<S> {
                         continue;
                     }
                     let mut e = 0.0;
-                    let mut add = |rel: [f64; 3]| {
-                        let d: [f64; 3] =
-                            core::array::from_fn(|q| rj[q] - (r_head[q] + rel[q] + s[q]));
-                        let d = bd.minimum_image_within(d, p.rc);
-                        let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-                        if r2 < rc2 {
-                            let w = 1.0 - libm::sqrt(r2) / p.rc;
-                            e += 0.5 * p.a * p.rc * w * w;
-                        }
-                    };
                     if len <= CHAIN_BUFFER {
-                        rel.iter().for_each(|&r| add(r));
+                        // Four beads at a time, branch-free; the terms are then summed in
+                        // bead order (terms of beads beyond r_c are +0: no-ops).
+                        let mut b0 = 0;
+                        while b0 < len {
+                            let t = overlap_lanes(
+                                &base,
+                                b0,
+                                len,
+                                rj,
+                                s,
+                                &periodic,
+                                box_l,
+                                inv_l,
+                                bd.offset(),
+                                p.rc,
+                                p.a,
+                            );
+                            for x in t {
+                                e += x;
+                            }
+                            b0 += LANES;
+                        }
                     } else {
-                        self.dpd.walk_chain(id, |_, r| add(r));
+                        self.dpd.walk_chain(id, |_, rel| {
+                            let d: [f64; 3] =
+                                core::array::from_fn(|q| rj[q] - (r_head[q] + rel[q] + s[q]));
+                            let d = bd.minimum_image_within(d, p.rc);
+                            let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                            if r2 < rc2 {
+                                let w = 1.0 - libm::sqrt(r2) / p.rc;
+                                e += 0.5 * p.a * p.rc * w * w;
+                            }
+                        });
                     }
                     energy[c] += e;
                 }
@@ -991,6 +1016,61 @@ impl BufferDrive {
         }
         f
     }
+}
+
+/// The overlap energy terms (a r_c/2)(1 − r/r_c)² of bead j at `rj` with chain beads
+/// b0..b0 + 4 (`base` + the site shift `s`; lanes past `len` and pairs beyond r_c give
+/// +0), branch-free. The same bits as
+/// [`super::boundary::Boundary::minimum_image_within`] and the scalar
+/// formula for every pair within r_c: the image numbers are rounded to nearest by the
+/// 1.5 · 2⁵² trick (ties to even, not away from zero — a tie puts the pair L/2 > r_c
+/// apart, so it never matters).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn overlap_lanes(
+    base: &[[f64; CHAIN_BUFFER]; 3],
+    b0: usize,
+    len: usize,
+    rj: [f64; 3],
+    s: [f64; 3],
+    periodic: &[bool; 3],
+    lengths: [f64; 3],
+    inv_l: [f64; 3],
+    offset: f64,
+    rc: f64,
+    a: f64,
+) -> [f64; LANES] {
+    const MAGIC: f64 = 6_755_399_441_055_744.0; // 1.5 · 2⁵²
+    let round = |x: f64| (x + MAGIC) - MAGIC;
+    let at = |c: usize, l: usize| base[c][(b0 + l).min(CHAIN_BUFFER - 1)];
+    let mut d: [[f64; LANES]; 3] =
+        core::array::from_fn(|c| core::array::from_fn(|l| rj[c] - (at(c, l) + s[c])));
+    if periodic[1] {
+        for l in 0..LANES {
+            let ny = round(d[1][l] * inv_l[1]);
+            d[1][l] -= ny * lengths[1];
+            d[0][l] -= ny * offset;
+        }
+    }
+    for c in [0, 2] {
+        if periodic[c] {
+            for l in 0..LANES {
+                d[c][l] -= round(d[c][l] * inv_l[c]) * lengths[c];
+            }
+        }
+    }
+    let mut t = [0.0; LANES];
+    for l in 0..LANES {
+        let r2 = d[0][l] * d[0][l] + d[1][l] * d[1][l] + d[2][l] * d[2][l];
+        let w = 1.0 - libm::sqrt(r2) / rc;
+        let term = 0.5 * a * rc * w * w;
+        t[l] = if b0 + l < len && r2 < rc * rc {
+            term
+        } else {
+            0.0
+        };
+    }
+    t
 }
 
 /// Stream of [`crate::rng::step_key`] used by the buffer noise (the pair noise uses 0).
