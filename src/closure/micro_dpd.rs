@@ -75,7 +75,9 @@ impl<S: Storage> MicroDpd<S> {
         })
     }
 
-    /// The ABC box.
+    /// The ABC box. [`StressClosure::advance`] reads only its core observables, so it
+    /// does not maintain the inner DPD box's total virial (`abc().dpd().virial()` reads
+    /// zero after an advance); the core stress is in [`Self::last_averages`].
     pub fn abc(&self) -> &AbcBox<S> {
         &self.abc
     }
@@ -128,7 +130,7 @@ impl<S: Storage> StressClosure for MicroDpd<S> {
             return Ok(self.last);
         }
         let mut avg = AbcAverages::default();
-        self.abc.run(steps as u64, &mut avg)?;
+        self.abc.run_core_only(steps as u64, &mut avg)?;
         self.last = self.units.stress_to_macro(&avg.stress());
         self.last_averages = avg;
         Ok(self.last)

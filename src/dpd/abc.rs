@@ -449,6 +449,16 @@ impl<S: Storage> AbcBox<S> {
         self.reinsert()
     }
 
+    /// `steps` steps of [`Self::step`] for a caller that only reads the core observables
+    /// (`avg`): the box's total virial is never accumulated (`self.dpd().virial()` is
+    /// left zero). Same trajectory bits.
+    pub(crate) fn run_core_only(&mut self, steps: u64, avg: &mut AbcAverages) -> Result<(), Error> {
+        for _ in 0..steps {
+            self.advance::<false>(avg)?;
+        }
+        Ok(())
+    }
+
     /// `steps` steps of [`Self::step`]. The core observables go to `avg` every step; the
     /// whole box's total virial (`self.dpd().virial()`) is only observable after the
     /// last step, so the steps before it skip accumulating it (same bits otherwise).
