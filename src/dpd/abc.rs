@@ -584,7 +584,6 @@ impl<S: Storage> AbcBox<S> {
         let [x, y, z] = self.dpd.positions();
         let ids = self.dpd.ids();
         let rc2 = p.rc * p.rc;
-        let plain_images = bd.kind() == BoundaryKind::Periodic;
         // Chain by chain (each candidate's sum still runs over the beads j in slot order,
         // so the energies are the bits of a bead-by-bead loop): the chain's relative bead
         // positions are walked once, not once per (bead, site).
@@ -620,25 +619,17 @@ impl<S: Storage> AbcBox<S> {
                         continue;
                     }
                     let s = shift[c];
-                    // Cheap rejection: bead j farther than extent + r_c from the site, per
-                    // direction; with plain periodic images (no Lees–Edwards offset, so
-                    // this is the metric of the energy below) also in distance: then no
-                    // bead of the chain is within r_c of j (triangle inequality) and the
-                    // rejected pairs are exactly pairs of zero energy.
-                    let dq: [f64; 3] = core::array::from_fn(|q| {
-                        let mut dq = rj[q] - (com[q] + s[q]);
-                        if dq > 0.5 * lengths[q] {
-                            dq -= lengths[q];
-                        } else if dq < -0.5 * lengths[q] {
-                            dq += lengths[q];
-                        }
-                        dq
-                    });
+                    // Cheap rejection: bead j farther than extent + r_c from the site
+                    // (minimum image with the Lees–Edwards offset, the metric of the
+                    // energy below; site and bead lie in the box): then no bead of the
+                    // chain is within r_c of j (triangle inequality), so the rejected
+                    // pairs are exactly pairs of zero energy.
+                    let dq =
+                        bd.minimum_image_inside(core::array::from_fn(|q| rj[q] - (com[q] + s[q])));
                     // (A relative margin of 1e-9 keeps rounding at the boundary out.)
                     let reach_j = (extent + p.rc) * (1.0 + 1e-9);
                     if dq.iter().any(|&d| libm::fabs(d) > extent + p.rc)
-                        || (plain_images
-                            && dq[0] * dq[0] + dq[1] * dq[1] + dq[2] * dq[2] > reach_j * reach_j)
+                        || dq[0] * dq[0] + dq[1] * dq[1] + dq[2] * dq[2] > reach_j * reach_j
                     {
                         continue;
                     }
