@@ -1559,4 +1559,98 @@ mod tests {
         );
         assert!(g.in_buffer([1.0, 4.0, 1.0]) && !g.in_buffer([2.0, 4.0, 1.0]));
     }
+
+    /// The lane form of the re-insertion overlap energy against its definition (the
+    /// scalar term with `Boundary::minimum_image_within`): bit for bit on every pair,
+    /// for separations around r_c, across the faces (wrapped by up to two lengths) and
+    /// under a Lees–Edwards offset; lanes past the chain's end give +0.
+    #[test]
+    fn overlap_lanes_matches_the_scalar_energy_bit_for_bit() {
+        use crate::rng::CounterRng;
+        let lengths = [10.0, 9.0, 3.0];
+        let (rc, a) = (1.0, 25.0);
+        for kind in [
+            BoundaryKind::Periodic,
+            BoundaryKind::LeesEdwards { shear_rate: 0.3 },
+        ] {
+            let mut bd = super::super::boundary::Boundary::new(lengths, kind).unwrap();
+            if kind != BoundaryKind::Periodic {
+                bd.set_offset(3.7).unwrap();
+            }
+            let periodic = bd.open().map(|o| !o);
+            let inv_l = lengths.map(|l| 1.0 / l);
+            let mut rng = CounterRng::new(9, 1);
+            let mut base = [[0.0f64; CHAIN_BUFFER]; 3];
+            let (mut hits, mut total) = (0, 0);
+            for trial in 0..400 {
+                let len = 1 + trial % 7;
+                let rj: [f64; 3] = core::array::from_fn(|c| rng.uniform() * lengths[c]);
+                let s: [f64; 3] = core::array::from_fn(|c| (rng.uniform() - 0.5) * lengths[c]);
+                for b in 0..len {
+                    // Near an image of r_j: ±1.2 r_c per component, then shifted by
+                    // −2..2 lengths per direction (and by the Lees–Edwards offset per
+                    // y crossing, as the images are).
+                    let k: [f64; 3] = core::array::from_fn(|_| (rng.uniform() * 5.0).floor() - 2.0);
+                    for c in 0..3 {
+                        base[c][b] = rj[c] - s[c] + (rng.uniform() - 0.5) * 2.4 + k[c] * lengths[c];
+                    }
+                    base[0][b] += k[1] * bd.offset();
+                }
+                let t = overlap_lanes(
+                    &base,
+                    0,
+                    len,
+                    rj,
+                    s,
+                    &periodic,
+                    lengths,
+                    inv_l,
+                    bd.offset(),
+                    rc,
+                    a,
+                );
+                let t2 = overlap_lanes(
+                    &base,
+                    4,
+                    len,
+                    rj,
+                    s,
+                    &periodic,
+                    lengths,
+                    inv_l,
+                    bd.offset(),
+                    rc,
+                    a,
+                );
+                for b in 0..8 {
+                    let got = if b < 4 { t[b] } else { t2[b - 4] };
+                    let want = if b < len {
+                        let d: [f64; 3] = core::array::from_fn(|q| rj[q] - (base[q][b] + s[q]));
+                        let d = bd.minimum_image_within(d, rc);
+                        let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                        if r2 < rc * rc {
+                            hits += 1;
+                            let w = 1.0 - libm::sqrt(r2) / rc;
+                            0.5 * a * rc * w * w
+                        } else {
+                            0.0
+                        }
+                    } else {
+                        0.0
+                    };
+                    total += (b < len) as usize;
+                    assert_eq!(
+                        got.to_bits(),
+                        want.to_bits(),
+                        "{kind:?} trial {trial} bead {b}"
+                    );
+                }
+            }
+            // Both branches are exercised.
+            assert!(
+                hits > total / 10 && hits < total * 9 / 10,
+                "{hits} of {total}"
+            );
+        }
+    }
 }

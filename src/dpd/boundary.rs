@@ -220,15 +220,15 @@ impl Boundary {
     }
 
     /// [`Self::minimum_image`] where only separations shorter than `rc` matter
-    /// (rc < L/3 along periodic directions, as the cell grid guarantees): the image
+    /// (rc ≤ L/3 along periodic directions, as the cell grid guarantees): the image
     /// numbers come from multiplications by 1/L instead of divisions. Wherever either
     /// result is shorter than rc both are the same bits (the image number is then
     /// unambiguous: d/L is ≥ 1/6 from a half-integer); elsewhere both are ≥ rc long.
     #[inline(always)]
     pub fn minimum_image_within(&self, d: [f64; 3], rc: f64) -> [f64; 3] {
         debug_assert!(
-            (0..3).all(|k| self.open[k] || rc < self.lengths[k] / 3.0),
-            "rc must be below L/3"
+            (0..3).all(|k| self.open[k] || rc <= self.lengths[k] / 3.0),
+            "rc must be at most L/3"
         );
         let [lx, ly, lz] = self.lengths;
         let mut d = d;
