@@ -347,6 +347,37 @@ pub fn wrap_into(x: f64, l: f64) -> f64 {
 mod tests {
     use super::*;
 
+    /// `minimum_image_within` (multiplications) against `minimum_image` (divisions):
+    /// the same bits wherever either result is shorter than r_c, for separations of up
+    /// to several box lengths, with and without a Lees–Edwards offset, at r_c = L_z/3.
+    #[test]
+    fn minimum_image_within_matches_minimum_image_inside_the_cutoff() {
+        let mut rng = crate::rng::CounterRng::new(3, 2);
+        for kind in [
+            BoundaryKind::Periodic,
+            BoundaryKind::LeesEdwards { shear_rate: 0.7 },
+        ] {
+            let mut b = Boundary::new([7.0, 9.0, 3.0], kind).unwrap();
+            if kind != BoundaryKind::Periodic {
+                b.set_offset(2.9).unwrap();
+            }
+            let rc = 1.0;
+            let mut inside = 0;
+            for _ in 0..20_000 {
+                let d: [f64; 3] =
+                    core::array::from_fn(|c| (rng.uniform() - 0.5) * 5.0 * b.lengths()[c]);
+                let (exact, _) = b.minimum_image(d);
+                let fast = b.minimum_image_within(d, rc);
+                let len2 = |v: [f64; 3]| v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
+                if len2(exact) < rc * rc || len2(fast) < rc * rc {
+                    inside += 1;
+                    assert_eq!(exact.map(f64::to_bits), fast.map(f64::to_bits), "{d:?}");
+                }
+            }
+            assert!(inside > 100, "{inside}");
+        }
+    }
+
     #[test]
     fn lees_edwards_wrap_matches_minimum_image() {
         let mut b = Boundary::new(
