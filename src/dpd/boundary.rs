@@ -117,6 +117,13 @@ impl Boundary {
         }
     }
 
+    /// `true` if images move relative to the box (a Lees–Edwards shear rate or an image
+    /// gradient G): only then does [`Self::image_velocity_shift`] give non-zero shifts.
+    #[inline]
+    pub fn has_image_velocities(&self) -> bool {
+        self.shear_rate() != 0.0 || self.image_gradient != [[0.0; 3]; 3]
+    }
+
     /// The image velocity gradient G (zero unless set by [`Self::set_image_gradient`]).
     #[inline]
     pub fn image_gradient(&self) -> [[f64; 3]; 3] {

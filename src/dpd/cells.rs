@@ -485,7 +485,10 @@ impl CellGrid {
                 fy: &mut a.fy[..n],
                 fz: &mut a.fz[..n],
             },
-            pack: Pack::new(),
+            pack: Pack {
+                may_shift: b.has_image_velocities(),
+                ..Pack::new()
+            },
             hits: [0; HITS],
             #[cfg(all(feature = "std", target_arch = "x86_64"))]
             hit_d: [[0.0; HITS]; 3],
@@ -644,6 +647,9 @@ struct Pack {
     /// `false` if every u_s of the cell is zero (then ṽ_j is used as it is, with no
     /// `+ 0.0`).
     shifted: bool,
+    /// `false` if the boundary has no image velocities at all (periodic, no image
+    /// gradient): then no u_s is ever recorded.
+    may_shift: bool,
 }
 
 /// Packed slots: slot j in the low bits, piece in the top 5 (so at most 2²⁷ − 1 slots,
@@ -660,6 +666,7 @@ impl Pack {
             slot: [0; PACK + PAD],
             vshift: [[0.0; 3]; MAX_RUNS + 2],
             shifted: false,
+            may_shift: true,
         }
     }
 }
@@ -682,8 +689,10 @@ impl Pack {
         let mut out = 0;
         self.shifted = false;
         for (t, pc) in pieces.iter().enumerate() {
-            self.vshift[t] = pc.vshift;
-            self.shifted |= pc.vshift != [0.0; 3];
+            if self.may_shift {
+                self.vshift[t] = pc.vshift;
+                self.shifted |= pc.vshift != [0.0; 3];
+            }
             let len = pc.j1 - pc.j0;
             let (lo, hi) = (s0.max(at), s1.min(at + len));
             if lo < hi {
