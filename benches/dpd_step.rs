@@ -3,16 +3,21 @@
 //! a = 25, γ = 4.5, k_BT = 1, r_c = 1, FENE K = 30, R₀ = 1.5 (no LJ term), N = 16,
 //! Δt = 0.01. Throughput is in bead-steps per second (criterion `Throughput::Elements`).
 //!
-//! - `melt_24000_N16`: one Groot–Warren step of the 24 000-bead reference melt (20³ box,
-//!   `in.melt`). The step includes the IK virial, which LAMMPS only computes on thermo
-//!   steps.
+//! - `melt_24000_N16`: ten Groot–Warren steps (`run(10)`) of the 24 000-bead reference
+//!   melt (20³ box, `in.melt`); the IK virial of the last one (LAMMPS computes it only on
+//!   thermo steps).
 //! - `small_boxes_4x2992_K10`: the coupling-style loop of `small_boxes.py`: four 10³
 //!   boxes, each advanced 10 steps and its stress tensor read back.
+//! - `abc_boxes_4x2992_K10`: the LHMM micro boxes — four 10³ ABC boxes (`dpd::abc`)
+//!   under a general gradient (shear, extension, rotation: buffer drive, image velocity
+//!   shifts, core virial, chain re-insertion), each advanced 10 steps and its core stress
+//!   read back (no LAMMPS counterpart; `dpd_speed abc` is the same set-up).
 //! - `*_2threads`: the same on two persistent threads, one independent set of boxes per
 //!   thread (the LHMM pattern: boxes of different fluid particles never interact);
 //!   parallel efficiency = rate(2 threads) / (2 · rate(1 thread)).
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use lhmm::dpd::abc::{AbcAverages, AbcBox, AbcParams};
 use lhmm::dpd::{
     build_melt, Boundary, BoundaryKind, DpdBox, DpdParams, FeneParams, HeapStorage, MeltSpec,
 };
@@ -119,6 +124,31 @@ fn dpd_step(c: &mut Criterion) {
     g.throughput(Throughput::Elements(4 * 10 * n_small));
     g.bench_function("small_boxes_4x2992_K10", |bench| {
         bench.iter(|| cycle(&mut small))
+    });
+
+    let mut abc: Vec<_> = (0..4)
+        .map(|k| {
+            let mut a = AbcBox::new(melt(10.0, 3000 + k), AbcParams::DEFAULT).unwrap();
+            a.set_gradient_general(&lhmm::tensor::mat3_from_rows([
+                [0.05, 0.3, 0.0],
+                [-0.1, -0.05, 0.0],
+                [0.0, 0.0, 0.0],
+            ]))
+            .unwrap();
+            a
+        })
+        .collect();
+    g.throughput(Throughput::Elements(4 * 10 * n_small));
+    g.bench_function("abc_boxes_4x2992_K10", |bench| {
+        bench.iter(|| {
+            let mut acc = 0.0;
+            for a in abc.iter_mut() {
+                let mut avg = AbcAverages::default();
+                a.run(10, &mut avg).unwrap();
+                acc += avg.stress().get(0, 1);
+            }
+            acc
+        })
     });
 
     let sets = Pair::new(

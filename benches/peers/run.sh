@@ -73,17 +73,19 @@ ours_melt1="$(rate melt_24000_N16)"
 ours_melt2="$(rate melt_24000_N16_2threads)"
 ours_small1="$(rate small_boxes_4x2992_K10)"
 ours_small2="$(rate small_boxes_4x2992_K10_2threads)"
+ours_abc1="$(rate abc_boxes_4x2992_K10)"
 
 python3 - "$lmp_melt1" "$lmp_melt2" "$lmp_small1" "$ours_melt1" "$ours_melt2" \
-  "$ours_small1" "$ours_small2" <<'PY'
+  "$ours_small1" "$ours_small2" "$ours_abc1" <<'PY'
 import sys
-lm1, lm2, ls1, om1, om2, os1, os2 = map(float, sys.argv[1:])
+lm1, lm2, ls1, om1, om2, os1, os2, oa1 = map(float, sys.argv[1:])
 M = 1e6
 print(f"{'':34s} {'LAMMPS':>10s} {'lhmm':>10s} {'ratio':>8s}")
 print(f"{'melt 24 000, 1 core (M/s)':34s} {lm1/M:10.3f} {om1/M:10.3f} {om1/lm1:7.2f}x")
 print(f"{'melt 24 000, 2 cores (M/s)':34s} {lm2/M:10.3f} {om2/M:10.3f} {om2/lm2:7.2f}x")
 print(f"{'small boxes K=10, 1 core (M/s)':34s} {ls1/M:10.3f} {os1/M:10.3f} {os1/ls1:7.2f}x")
 print(f"{'small boxes K=10, 2 cores (M/s)':34s} {'':>10s} {os2/M:10.3f}")
+print(f"{'ABC (LHMM) boxes, 1 core (M/s)':34s} {'':>10s} {oa1/M:10.3f}")
 print(f"parallel efficiency, 2 cores: lhmm melt {om2/(2*om1):.1%}, small boxes {os2/(2*os1):.1%};"
       f" LAMMPS OpenMP melt {lm2/(2*lm1):.1%}")
 PY
