@@ -332,6 +332,24 @@ fn clone_and_reseed() {
     assert_ne!(bits(&a), bits(&c));
 }
 
+/// Every bit of positions and velocities by id, then of the total virial.
+fn state_and_virial_bits(b: &DpdBox<HeapStorage>) -> Vec<u64> {
+    let mut out = Vec::new();
+    for id in 0..b.len() as u32 {
+        let (r, v) = b.bead(id).unwrap();
+        out.extend(r.iter().chain(v.iter()).map(|x| x.to_bits()));
+    }
+    let w = b.virial();
+    out.extend(
+        w.pair
+            .to_array()
+            .iter()
+            .chain(&w.bond.to_array())
+            .map(|x| x.to_bits()),
+    );
+    out
+}
+
 /// `run(k)` skips the total virial on all but its last step (it is not observable
 /// there); reference: k calls of `step()`, which compute it every step. The state and
 /// the final virial must be the same bits (chains, Lees–Edwards: bonds and shifted
@@ -349,19 +367,7 @@ fn run_equals_repeated_steps_bit_for_bit() {
         build_melt(HeapStorage::new(400), p, FeneParams::DEFAULT, b, &spec).unwrap()
     };
     let bits = |b: &DpdBox<HeapStorage>| {
-        let mut out = Vec::new();
-        for id in 0..b.len() as u32 {
-            let (r, v) = b.bead(id).unwrap();
-            out.extend(r.iter().chain(v.iter()).map(|x| x.to_bits()));
-        }
-        let w = b.virial();
-        out.extend(
-            w.pair
-                .to_array()
-                .iter()
-                .chain(&w.bond.to_array())
-                .map(|x| x.to_bits()),
-        );
+        let mut out = state_and_virial_bits(b);
         out.extend(b.stress().to_array().iter().map(|x| x.to_bits()));
         out
     };
@@ -403,20 +409,7 @@ fn abc_run_equals_repeated_steps_bit_for_bit() {
         abc
     };
     let bits = |abc: &AbcBox<HeapStorage>, avg: &AbcAverages| {
-        let b = abc.dpd();
-        let mut out = Vec::new();
-        for id in 0..b.len() as u32 {
-            let (r, v) = b.bead(id).unwrap();
-            out.extend(r.iter().chain(v.iter()).map(|x| x.to_bits()));
-        }
-        let w = b.virial();
-        out.extend(
-            w.pair
-                .to_array()
-                .iter()
-                .chain(&w.bond.to_array())
-                .map(|x| x.to_bits()),
-        );
+        let mut out = state_and_virial_bits(abc.dpd());
         out.extend(avg.stress().to_array().iter().map(|x| x.to_bits()));
         out
     };

@@ -1160,7 +1160,8 @@ impl VirialSink for CoreVirial {
     ) {
         let g = &self.geometry;
         let wi = g.in_core(ri) as u8 as f64;
-        // in_core of the partners, per direction (unbuffered directions: always in).
+        // `AbcGeometry::in_core` of the partners, written per direction so that it
+        // vectorises (calling it lane by lane measured ~10 % slower on ABC boxes).
         let e = g.delta + g.margin;
         let mut inside = [true; LANES];
         for c in 0..3 {
