@@ -39,6 +39,19 @@ fn melt(edge: f64, seed: u64) -> DpdBox<HeapStorage> {
     .expect("melt")
 }
 
+const FNV_OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
+
+/// FNV-1a over the bits of every position and velocity by id, continuing from `h`.
+fn state_hash(mut h: u64, b: &DpdBox<HeapStorage>) -> u64 {
+    for id in 0..b.len() as u32 {
+        let (r, v) = b.bead(id).expect("bead");
+        for x in r.iter().chain(v.iter()) {
+            h = (h ^ x.to_bits()).wrapping_mul(0x100_0000_01b3);
+        }
+    }
+    h
+}
+
 fn arg(args: &[String], k: usize, default: u64) -> u64 {
     args.get(k)
         .map_or(default, |s| s.parse().expect("integer argument"))
@@ -145,15 +158,7 @@ fn main() {
             let secs = t.elapsed().as_secs_f64();
             let rate = (4 * cycles * k_steps * n as u64) as f64 / secs;
             // A hash of the final states (bitwise reproducibility).
-            let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-            for b in &boxes {
-                for id in 0..n as u32 {
-                    let (r, v) = b.dpd().bead(id).expect("bead");
-                    for x in r.iter().chain(v.iter()) {
-                        h = (h ^ x.to_bits()).wrapping_mul(0x100_0000_01b3);
-                    }
-                }
-            }
+            let h = boxes.iter().fold(FNV_OFFSET, |h, b| state_hash(h, b.dpd()));
             let moved: u64 = boxes.iter().map(|b| b.reinsertions()).sum();
             println!(
                 "abc: 4 boxes x {n} beads, K = {k_steps}, {cycles} cycles: {:.3} M bead-steps/s ({moved} chains re-inserted; state {h:016x})",
@@ -164,13 +169,7 @@ fn main() {
             let steps = arg(&args, 2, 200);
             let mut b = melt(10.0, 7);
             b.run(steps).expect("step");
-            let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-            for id in 0..b.len() as u32 {
-                let (r, v) = b.bead(id).expect("bead");
-                for x in r.iter().chain(v.iter()) {
-                    h = (h ^ x.to_bits()).wrapping_mul(0x100_0000_01b3);
-                }
-            }
+            let h = state_hash(FNV_OFFSET, &b);
             println!(
                 "fingerprint after {steps} steps: {h:016x} (p = {:.6})",
                 lhmm::dpd::pressure(&b)
