@@ -407,18 +407,22 @@ impl CellGrid {
     ) -> SymMat3 {
         #[cfg(all(feature = "std", target_arch = "x86_64"))]
         {
+            let avx2 = std::is_x86_feature_detected!("avx2")
+                && std::is_x86_feature_detected!("popcnt");
             if simd_level() >= 2
+                && avx2
                 && std::is_x86_feature_detected!("avx512f")
                 && std::is_x86_feature_detected!("avx512vl")
                 && std::is_x86_feature_detected!("avx512dq")
             {
-                // SAFETY: the CPU supports AVX2 and AVX-512 F/VL/DQ (checked just above).
+                // SAFETY: the CPU supports AVX2, POPCNT and AVX-512 F/VL/DQ (checked
+                // just above).
                 return unsafe {
                     self.pair_forces_avx512::<K, V, TOTAL>(a, b, kernel, virial, with_w)
                 };
             }
-            if simd_level() >= 1 && std::is_x86_feature_detected!("avx2") {
-                // SAFETY: the CPU supports AVX2 (checked just above).
+            if simd_level() >= 1 && avx2 {
+                // SAFETY: the CPU supports AVX2 and POPCNT (checked just above).
                 return unsafe {
                     self.pair_forces_avx2::<K, V, TOTAL>(a, b, kernel, virial, with_w)
                 };
@@ -430,7 +434,7 @@ impl CellGrid {
     /// [`Self::pair_forces_lanes`] compiled for AVX-512 (F, VL, DQ): the AVX2 kernels, with
     /// the candidate test on 8 lanes, a compress of the hits and the DQ 64-bit multiply.
     #[cfg(all(feature = "std", target_arch = "x86_64"))]
-    #[target_feature(enable = "avx2,avx512f,avx512vl,avx512dq")]
+    #[target_feature(enable = "avx2,avx512f,avx512vl,avx512dq,popcnt")]
     fn pair_forces_avx512<K: PairKernel, V: VirialSink, const TOTAL: bool>(
         &self,
         a: &mut Arrays<'_>,
@@ -444,7 +448,7 @@ impl CellGrid {
 
     /// [`Self::pair_forces_lanes`] compiled for AVX2, with the explicit AVX2 kernels.
     #[cfg(all(feature = "std", target_arch = "x86_64"))]
-    #[target_feature(enable = "avx2")]
+    #[target_feature(enable = "avx2,popcnt")]
     fn pair_forces_avx2<K: PairKernel, V: VirialSink, const TOTAL: bool>(
         &self,
         a: &mut Arrays<'_>,
@@ -1038,7 +1042,7 @@ mod x86 {
     impl Consts {
         /// # Safety
         /// The CPU must support AVX2.
-        #[target_feature(enable = "avx2")]
+        #[target_feature(enable = "avx2,popcnt")]
         pub(super) unsafe fn new(c: &DpdCoefficients, rc2: f64) -> Self {
             Consts {
                 a: _mm256_set1_pd(c.a),
@@ -1056,7 +1060,7 @@ mod x86 {
     ///
     /// # Safety
     /// The CPU must support AVX2.
-    #[target_feature(enable = "avx2")]
+    #[target_feature(enable = "avx2,popcnt")]
     pub(super) unsafe fn segment<K: PairKernel, V: VirialSink, const TOTAL: bool>(
         ctx: &mut PairCtx<'_, '_, K, V, TOTAL>,
         c: &Consts,
@@ -1077,7 +1081,7 @@ mod x86 {
     ///
     /// # Safety
     /// The CPU must support AVX2 and AVX-512 F/VL/DQ.
-    #[target_feature(enable = "avx2,avx512f,avx512vl,avx512dq")]
+    #[target_feature(enable = "avx2,avx512f,avx512vl,avx512dq,popcnt")]
     pub(super) unsafe fn segment_avx512<K: PairKernel, V: VirialSink, const TOTAL: bool>(
         ctx: &mut PairCtx<'_, '_, K, V, TOTAL>,
         c: &Consts,
@@ -1096,7 +1100,7 @@ mod x86 {
 
     /// One bead i against the packed candidates q0..q1: candidates, forces, and the
     /// bead's force and virial added to the arrays and accumulators.
-    #[target_feature(enable = "avx2")]
+    #[target_feature(enable = "avx2,popcnt")]
     #[inline]
     fn bead_pairs<K: PairKernel, V: VirialSink, const TOTAL: bool, const WIDE: bool>(
         ctx: &mut PairCtx<'_, '_, K, V, TOTAL>,
@@ -1329,7 +1333,7 @@ mod x86 {
     }
 
     /// Pass 1 (see `PairCtx::candidates`).
-    #[target_feature(enable = "avx2")]
+    #[target_feature(enable = "avx2,popcnt")]
     #[inline]
     fn candidates(
         q: &Pack,
@@ -1377,7 +1381,7 @@ mod x86 {
 
     /// Pass 1 on 8 lanes with AVX-512: the same r² and test as `candidates`, the hits
     /// compacted by a register compress (the memory form is slow on some CPUs).
-    #[target_feature(enable = "avx2,avx512f,avx512vl")]
+    #[target_feature(enable = "avx2,avx512f,avx512vl,popcnt")]
     #[inline]
     #[allow(clippy::too_many_arguments)]
     fn candidates8(
@@ -1446,7 +1450,7 @@ mod x86 {
     ///
     /// # Safety
     /// The CPU must support AVX2.
-    #[target_feature(enable = "avx2")]
+    #[target_feature(enable = "avx2,popcnt")]
     pub(super) unsafe fn pack(
         p: &PairView<'_>,
         q: &mut Pack,
@@ -1525,7 +1529,7 @@ mod x86 {
     ///
     /// # Safety
     /// The CPU must support AVX-512 DQ and VL.
-    #[target_feature(enable = "avx2,avx512f,avx512vl,avx512dq")]
+    #[target_feature(enable = "avx2,avx512f,avx512vl,avx512dq,popcnt")]
     #[inline]
     unsafe fn mul64_dq(a: __m256i, b: u64) -> __m256i {
         _mm256_mullo_epi64(a, _mm256_set1_epi64x(b as i64))
