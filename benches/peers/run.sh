@@ -10,7 +10,10 @@
 #      on 1 core; ours: dpd_step/small_boxes_4x2992_K10 (1 core) and ..._2threads.
 # Prints bead-steps/s and the ratios. Installs LAMMPS (pip wheel) into
 # benches/peers/.venv if missing.
-# Usage: benches/peers/run.sh
+# Usage: benches/peers/run.sh [rounds]
+#   rounds (default 1): repeat LAMMPS-then-ours this many times and print each round's
+#   ratios and their medians (this shared machine varies by ±15 % from run to run, more
+#   than most single optimisations; paired rounds keep the ratios honest).
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
 root="$(cd "$here/../.." && pwd)"
@@ -38,6 +41,11 @@ m = re.search(r'([0-9.]+) ([kM]?)atom-step/s', sys.stdin.read())
 print(float(m.group(1)) * {'': 1, 'k': 1e3, 'M': 1e6}[m.group(2)])"
 }
 
+rounds="${1:-1}"
+results="$work/rounds.txt"
+: >"$results"
+for round in $(seq "$rounds"); do
+echo "== round $round of $rounds ==" >&2
 echo "== LAMMPS melt, 1 core ==" >&2
 out="$(cd "$work" && OMP_NUM_THREADS=1 LD_LIBRARY_PATH="$venv/lib" "${pin[@]}" \
   "$venv/bin/lmp" -in in.melt -log none -nocite)"
@@ -74,18 +82,35 @@ ours_melt2="$(rate melt_24000_N16_2threads)"
 ours_small1="$(rate small_boxes_4x2992_K10)"
 ours_small2="$(rate small_boxes_4x2992_K10_2threads)"
 ours_abc1="$(rate abc_boxes_4x2992_K10)"
+echo "$lmp_melt1 $lmp_melt2 $lmp_small1 $ours_melt1 $ours_melt2 $ours_small1" \
+  "$ours_small2 $ours_abc1" >>"$results"
+done
 
-python3 - "$lmp_melt1" "$lmp_melt2" "$lmp_small1" "$ours_melt1" "$ours_melt2" \
-  "$ours_small1" "$ours_small2" "$ours_abc1" <<'PY'
-import sys
-lm1, lm2, ls1, om1, om2, os1, os2, oa1 = map(float, sys.argv[1:])
+python3 - "$results" <<'PY'
+import statistics, sys
+rows = [list(map(float, l.split())) for l in open(sys.argv[1]) if l.strip()]
 M = 1e6
-print(f"{'':34s} {'LAMMPS':>10s} {'lhmm':>10s} {'ratio':>8s}")
-print(f"{'melt 24 000, 1 core (M/s)':34s} {lm1/M:10.3f} {om1/M:10.3f} {om1/lm1:7.2f}x")
-print(f"{'melt 24 000, 2 cores (M/s)':34s} {lm2/M:10.3f} {om2/M:10.3f} {om2/lm2:7.2f}x")
-print(f"{'small boxes K=10, 1 core (M/s)':34s} {ls1/M:10.3f} {os1/M:10.3f} {os1/ls1:7.2f}x")
-print(f"{'small boxes K=10, 2 cores (M/s)':34s} {'':>10s} {os2/M:10.3f}")
-print(f"{'ABC (LHMM) boxes, 1 core (M/s)':34s} {'':>10s} {oa1/M:10.3f}")
-print(f"parallel efficiency, 2 cores: lhmm melt {om2/(2*om1):.1%}, small boxes {os2/(2*os1):.1%};"
-      f" LAMMPS OpenMP melt {lm2/(2*lm1):.1%}")
+def table(r, title):
+    lm1, lm2, ls1, om1, om2, os1, os2, oa1 = r
+    print(title)
+    print(f"{'':34s} {'LAMMPS':>10s} {'lhmm':>10s} {'ratio':>8s}")
+    print(f"{'melt 24 000, 1 core (M/s)':34s} {lm1/M:10.3f} {om1/M:10.3f} {om1/lm1:7.2f}x")
+    print(f"{'melt 24 000, 2 cores (M/s)':34s} {lm2/M:10.3f} {om2/M:10.3f} {om2/lm2:7.2f}x")
+    print(f"{'small boxes K=10, 1 core (M/s)':34s} {ls1/M:10.3f} {os1/M:10.3f} {os1/ls1:7.2f}x")
+    print(f"{'small boxes K=10, 2 cores (M/s)':34s} {'':>10s} {os2/M:10.3f}")
+    print(f"{'ABC (LHMM) boxes, 1 core (M/s)':34s} {'':>10s} {oa1/M:10.3f}")
+    print(f"parallel efficiency, 2 cores: lhmm melt {om2/(2*om1):.1%}, small boxes"
+          f" {os2/(2*os1):.1%}; LAMMPS OpenMP melt {lm2/(2*lm1):.1%}")
+for k, r in enumerate(rows):
+    table(r, f"-- round {k + 1} --" if len(rows) > 1 else "")
+if len(rows) > 1:
+    def med(f):
+        v = sorted(f(*r) for r in rows)
+        return f"{statistics.median(v):.2f} (range {v[0]:.2f}-{v[-1]:.2f})"
+    print(f"-- medians over {len(rows)} rounds of the per-round ratios --")
+    print(f"melt, 1 core:          {med(lambda lm1, lm2, ls1, om1, om2, os1, os2, oa1: om1 / lm1)}x")
+    print(f"melt, 2 cores:         {med(lambda lm1, lm2, ls1, om1, om2, os1, os2, oa1: om2 / lm2)}x")
+    print(f"small boxes, 1 core:   {med(lambda lm1, lm2, ls1, om1, om2, os1, os2, oa1: os1 / ls1)}x")
+    print(f"2-core efficiency lhmm melt:  {med(lambda lm1, lm2, ls1, om1, om2, os1, os2, oa1: om2 / (2 * om1))}")
+    print(f"2-core efficiency lhmm small: {med(lambda lm1, lm2, ls1, om1, om2, os1, os2, oa1: os2 / (2 * os1))}")
 PY
