@@ -407,8 +407,8 @@ impl CellGrid {
     ) -> SymMat3 {
         #[cfg(all(feature = "std", target_arch = "x86_64"))]
         {
-            let avx2 = std::is_x86_feature_detected!("avx2")
-                && std::is_x86_feature_detected!("popcnt");
+            let avx2 =
+                std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("popcnt");
             if simd_level() >= 2
                 && avx2
                 && std::is_x86_feature_detected!("avx512f")
