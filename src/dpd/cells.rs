@@ -506,7 +506,7 @@ impl CellGrid {
         // Broadcast constants of the SIMD kernels (built once, kept in place).
         #[cfg(all(feature = "std", target_arch = "x86_64"))]
         let simd = match (SIMD, kernel.dpd_coefficients()) {
-            // SAFETY: SIMD > 0 only in `pair_forces_avx2/512` (AVX2 present).
+            // SAFETY: SIMD > 0 only in `pair_forces_avx2/512` (AVX2 and POPCNT present).
             (1 | 2, Some(c)) => Some(unsafe { x86::Consts::new(&c, ctx.rc2) }),
             _ => None,
         };
@@ -822,7 +822,7 @@ impl<K: PairKernel, V: VirialSink, const TOTAL: bool> PairCtx<'_, '_, K, V, TOTA
             let s1 = total.min(s0 + PACK);
             #[cfg(all(feature = "std", target_arch = "x86_64"))]
             if SIMD > 0 {
-                // SAFETY: SIMD > 0 only in `pair_forces_avx2/512` (AVX2 present).
+                // SAFETY: SIMD > 0 only in `pair_forces_avx2/512` (AVX2 and POPCNT present).
                 unsafe { x86::pack(&self.p, &mut self.pack, pieces, s0, s1) };
             } else {
                 self.pack(pieces, s0, s1);
@@ -833,7 +833,7 @@ impl<K: PairKernel, V: VirialSink, const TOTAL: bool> PairCtx<'_, '_, K, V, TOTA
             if let (1 | 2, Some(c)) = (SIMD, simd) {
                 // SAFETY: SIMD = 1 only in `pair_forces_avx2`, SIMD = 2 only in
                 // `pair_forces_avx512`, which run after the CPU was found to support
-                // AVX2 (and AVX-512 F/VL/DQ).
+                // AVX2 and POPCNT (and AVX-512 F/VL/DQ).
                 unsafe {
                     if SIMD == 2 {
                         x86::segment_avx512(self, c, c0, c1, s0, s1)
@@ -1041,7 +1041,7 @@ mod x86 {
 
     impl Consts {
         /// # Safety
-        /// The CPU must support AVX2.
+        /// The CPU must support AVX2 and POPCNT.
         #[target_feature(enable = "avx2,popcnt")]
         pub(super) unsafe fn new(c: &DpdCoefficients, rc2: f64) -> Self {
             Consts {
@@ -1059,7 +1059,7 @@ mod x86 {
     /// list (see `PairCtx::cell`).
     ///
     /// # Safety
-    /// The CPU must support AVX2.
+    /// The CPU must support AVX2 and POPCNT.
     #[target_feature(enable = "avx2,popcnt")]
     pub(super) unsafe fn segment<K: PairKernel, V: VirialSink, const TOTAL: bool>(
         ctx: &mut PairCtx<'_, '_, K, V, TOTAL>,
@@ -1080,7 +1080,7 @@ mod x86 {
     /// [`segment`] with the 8-lane candidate test.
     ///
     /// # Safety
-    /// The CPU must support AVX2 and AVX-512 F/VL/DQ.
+    /// The CPU must support AVX2, POPCNT and AVX-512 F/VL/DQ.
     #[target_feature(enable = "avx2,avx512f,avx512vl,avx512dq,popcnt")]
     pub(super) unsafe fn segment_avx512<K: PairKernel, V: VirialSink, const TOTAL: bool>(
         ctx: &mut PairCtx<'_, '_, K, V, TOTAL>,
@@ -1449,7 +1449,7 @@ mod x86 {
     /// `PairCtx::pack` with AVX2 loads, adds and stores (the same sums).
     ///
     /// # Safety
-    /// The CPU must support AVX2.
+    /// The CPU must support AVX2 and POPCNT.
     #[target_feature(enable = "avx2,popcnt")]
     pub(super) unsafe fn pack(
         p: &PairView<'_>,
