@@ -67,6 +67,148 @@ pub enum Error {
         /// What was detected.
         what: &'static str,
     },
+    /// The stress closure of one material point of the coupled solver (`coupling::Lhmm`)
+    /// failed — e.g. a FENE bond of its micro box reached R₀: where (the SPH particle and
+    /// the material point, i.e. the box), when (the macro time at the start of the
+    /// failed step) and the closure's own error.
+    ClosureFailed {
+        /// Index of the SPH particle that carries the point.
+        particle: usize,
+        /// Index of the material point (its micro box), in fluid-particle order.
+        point: usize,
+        /// Macro time at the start of the step that failed.
+        time: f64,
+        /// The closure's own error.
+        cause: ClosureCause,
+    },
+}
+
+/// The error of a closure inside [`Error::ClosureFailed`]: the same variants as
+/// [`Error`] but the location (an `Error` cannot hold an `Error` without an allocator).
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[non_exhaustive]
+pub enum ClosureCause {
+    /// [`Error::InvalidParameter`].
+    InvalidParameter {
+        /// As in [`Error::InvalidParameter`].
+        name: &'static str,
+        /// As in [`Error::InvalidParameter`].
+        reason: &'static str,
+    },
+    /// [`Error::NonFinite`].
+    NonFinite {
+        /// As in [`Error::NonFinite`].
+        what: &'static str,
+    },
+    /// [`Error::Capacity`].
+    Capacity {
+        /// As in [`Error::Capacity`].
+        what: &'static str,
+        /// As in [`Error::Capacity`].
+        capacity: usize,
+        /// As in [`Error::Capacity`].
+        requested: usize,
+    },
+    /// [`Error::BondOverstretched`].
+    BondOverstretched {
+        /// As in [`Error::BondOverstretched`].
+        i: usize,
+        /// As in [`Error::BondOverstretched`].
+        j: usize,
+        /// As in [`Error::BondOverstretched`].
+        r: f64,
+        /// As in [`Error::BondOverstretched`].
+        r0: f64,
+    },
+    /// [`Error::BufferTooSmall`].
+    BufferTooSmall {
+        /// As in [`Error::BufferTooSmall`].
+        needed: usize,
+        /// As in [`Error::BufferTooSmall`].
+        given: usize,
+    },
+    /// [`Error::InvalidState`].
+    InvalidState {
+        /// As in [`Error::InvalidState`].
+        reason: &'static str,
+    },
+    /// [`Error::ParticleInsideWall`].
+    ParticleInsideWall {
+        /// As in [`Error::ParticleInsideWall`].
+        index: usize,
+    },
+    /// [`Error::FitFailed`].
+    FitFailed {
+        /// As in [`Error::FitFailed`].
+        reason: &'static str,
+    },
+    /// [`Error::Unstable`].
+    Unstable {
+        /// As in [`Error::Unstable`].
+        what: &'static str,
+    },
+}
+
+impl ClosureCause {
+    /// The cause of `e`; a nested [`Error::ClosureFailed`] gives its own cause.
+    pub fn of(e: Error) -> Self {
+        use ClosureCause as C;
+        match e {
+            Error::InvalidParameter { name, reason } => C::InvalidParameter { name, reason },
+            Error::NonFinite { what } => C::NonFinite { what },
+            Error::Capacity {
+                what,
+                capacity,
+                requested,
+            } => C::Capacity {
+                what,
+                capacity,
+                requested,
+            },
+            Error::BondOverstretched { i, j, r, r0 } => C::BondOverstretched { i, j, r, r0 },
+            Error::BufferTooSmall { needed, given } => C::BufferTooSmall { needed, given },
+            Error::InvalidState { reason } => C::InvalidState { reason },
+            Error::ParticleInsideWall { index } => C::ParticleInsideWall { index },
+            Error::FitFailed { reason } => C::FitFailed { reason },
+            Error::Unstable { what } => C::Unstable { what },
+            Error::ClosureFailed { cause, .. } => cause,
+        }
+    }
+
+    /// The cause as a plain [`Error`] (without the location).
+    pub fn error(self) -> Error {
+        use ClosureCause as C;
+        match self {
+            C::InvalidParameter { name, reason } => Error::InvalidParameter { name, reason },
+            C::NonFinite { what } => Error::NonFinite { what },
+            C::Capacity {
+                what,
+                capacity,
+                requested,
+            } => Error::Capacity {
+                what,
+                capacity,
+                requested,
+            },
+            C::BondOverstretched { i, j, r, r0 } => Error::BondOverstretched { i, j, r, r0 },
+            C::BufferTooSmall { needed, given } => Error::BufferTooSmall { needed, given },
+            C::InvalidState { reason } => Error::InvalidState { reason },
+            C::ParticleInsideWall { index } => Error::ParticleInsideWall { index },
+            C::FitFailed { reason } => Error::FitFailed { reason },
+            C::Unstable { what } => Error::Unstable { what },
+        }
+    }
+}
+
+impl Error {
+    /// The error itself, or for [`Error::ClosureFailed`] the closure's own error (so that
+    /// a caller can match on, e.g., [`Error::BondOverstretched`] wherever it happened).
+    pub fn root_cause(&self) -> Error {
+        match *self {
+            Error::ClosureFailed { cause, .. } => cause.error(),
+            e => e,
+        }
+    }
 }
 
 impl fmt::Display for Error {
@@ -97,6 +239,17 @@ impl fmt::Display for Error {
             }
             Error::FitFailed { reason } => write!(f, "fit failed: {reason}"),
             Error::Unstable { what } => write!(f, "simulation unstable: {what}"),
+            Error::ClosureFailed {
+                particle,
+                point,
+                time,
+                cause,
+            } => write!(
+                f,
+                "closure of material point {point} (SPH particle {particle}) failed in the \
+                 step from macro time {time}: {}",
+                cause.error()
+            ),
         }
     }
 }

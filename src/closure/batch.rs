@@ -522,7 +522,7 @@ fn batch_subkind(mut codes: impl Iterator<Item = u64>) -> u64 {
 }
 
 /// FNV-1a (64-bit) checksum of a saved payload.
-fn fnv1a(bytes: &[u8]) -> u64 {
+pub(crate) fn fnv1a(bytes: &[u8]) -> u64 {
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
     for &b in bytes {
         h ^= u64::from(b);

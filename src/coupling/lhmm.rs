@@ -27,17 +27,51 @@
 //! The closures are independent: with the feature `parallel` they are advanced on the
 //! rayon pool, with bitwise the same results for any number of threads.
 //!
+//! # Noise of the polymer stress
+//!
+//! A micro box's block-averaged stress is noisy (a standard deviation that falls like
+//! 1/√(V·k'Δt_DPD/τ_corr), `closure::snr`). Two ways to lower what the flow sees, both
+//! off by default:
+//!
+//! - several independent boxes per particle, averaged (`closure::Ensemble`): unbiased —
+//!   each box samples the same ensemble — with a variance divided by their number;
+//! - the Shepard-normalised kernel smoothing of τ_p over the SPH neighbours before it
+//!   enters the momentum equation ([`Lhmm::set_stress_smoothing`]),
+//!   τ̃ᵢ = Σⱼ Vⱼ Wᵢⱼ τⱼ / Σⱼ Vⱼ Wᵢⱼ over the fluid particles j within the support, i
+//!   included (Vⱼ = mⱼ/ρⱼ). A spatial filter: exact for a τ_p linear in x on a symmetric
+//!   stencil, biased by O(h²∇²τ_p) where τ_p curves on the scale of the kernel (at the
+//!   kinks of the reverse-Poiseuille stress, near walls); it divides the variance of
+//!   uncorrelated noise by about the effective neighbour count (Σⱼ Vⱼ Wᵢⱼ)²/Σⱼ (Vⱼ Wᵢⱼ)².
+//!
+//! # Failures and checkpoints
+//!
+//! A closure that fails in a step makes the step fail with [`Error::ClosureFailed`],
+//! which names the SPH particle, the material point (its box) and the macro time, and
+//! holds the closure's own error (e.g. [`Error::BondOverstretched`]); where several fail,
+//! the lowest point index, whatever the thread count.
+//!
+//! [`Lhmm::save_state`] writes everything a continued run needs — the SPH particles
+//! (positions, velocities, accelerations, the held τ_p, the time and the last step's
+//! largest acceleration that the stable step reads), the step and exchange counters and
+//! the phase within the block, every point's stresses and every closure's state (its box
+//! and the counters its noise is keyed on) — so that restoring it into a solver built as
+//! the saved one and continuing equals never having stopped, bitwise.
+//!
 //! Micro-DPD points for it are built by [`crate::closure::MicroDpdRecipe::build`] (point
 //! `k` seeded as point `k` of a closure batch), and the closures save and restore in the
 //! batch format of [`crate::closure::batch`] ([`Lhmm::save_closures`]): a coupled run's
 //! closures and a C host's batch of the same kind and count can take each other's states.
 
-use crate::closure::batch::{batch_state_bytes, restore_batch, save_batch, BatchPoint};
+use crate::checkpoint::{StateReader, StateWriter};
+use crate::closure::batch::{batch_state_bytes, fnv1a, restore_batch, save_batch, BatchPoint};
 use crate::closure::{StressClosure, UnitsMapping};
-use crate::error::{positive, Error};
+use crate::error::{positive, ClosureCause, Error};
 use crate::sph::{to_mat3, ParticleKind, Sph};
 use crate::tensor::SymMat3;
-use glam::DMat2;
+use glam::{DMat2, DVec2};
+
+/// Kind tag of a saved coupled-solver state.
+const TAG_LHMM: u64 = u64::from_le_bytes(*b"lhmmLHMM");
 
 /// One fluid particle's closure and the polymer stress τ_p (macro units) it last gave.
 #[derive(Debug, Clone)]
@@ -46,6 +80,8 @@ pub struct MaterialPoint<C> {
     pub closure: C,
     /// τ_p of the last advance, in macro units.
     pub stress: SymMat3,
+    /// τ_p as held in the flow (after the optional smoothing).
+    held: SymMat3,
     particle: u32,
 }
 
@@ -55,6 +91,7 @@ impl<C> MaterialPoint<C> {
         MaterialPoint {
             closure,
             stress: SymMat3::ZERO,
+            held: SymMat3::ZERO,
             particle: 0,
         }
     }
@@ -62,6 +99,12 @@ impl<C> MaterialPoint<C> {
     /// Index of the SPH particle that carries this point.
     pub fn particle(&self) -> usize {
         self.particle as usize
+    }
+
+    /// τ_p as held in the flow since the last exchange: [`Self::stress`], or its kernel
+    /// smoothing over the neighbours ([`Lhmm::set_stress_smoothing`]).
+    pub fn held_stress(&self) -> SymMat3 {
+        self.held
     }
 }
 
@@ -154,6 +197,7 @@ pub struct Lhmm<'s, 'p, C> {
     steps: u64,
     exchange: Option<Exchange>,
     exchanges: u64,
+    smoothing: bool,
 }
 
 impl<'s, 'p, C: StressClosure + Send> Lhmm<'s, 'p, C> {
@@ -195,6 +239,7 @@ impl<'s, 'p, C: StressClosure + Send> Lhmm<'s, 'p, C> {
             steps: 0,
             exchange: None,
             exchanges: 0,
+            smoothing: false,
         })
     }
 
@@ -245,6 +290,18 @@ impl<'s, 'p, C: StressClosure + Send> Lhmm<'s, 'p, C> {
         Ok(())
     }
 
+    /// Switches the Shepard-normalised kernel smoothing of τ_p over the SPH neighbours on
+    /// or off (off by default; module docs: unbiased for a linear stress field, biased on
+    /// the scale of the kernel). It acts from the next exchange on.
+    pub fn set_stress_smoothing(&mut self, on: bool) {
+        self.smoothing = on;
+    }
+
+    /// Whether τ_p is kernel-smoothed ([`Self::set_stress_smoothing`]).
+    pub fn stress_smoothing(&self) -> bool {
+        self.smoothing
+    }
+
     /// The macro flow.
     pub fn sph(&self) -> &Sph<'s> {
         &self.sph
@@ -275,9 +332,11 @@ impl<'s, 'p, C: StressClosure + Send> Lhmm<'s, 'p, C> {
     }
 
     /// One macro step (see the module docs); returns Δt. On an error of the flow
-    /// nothing has moved; on an error of a closure (e.g. an overstretched bond in a
-    /// micro box) the flow has not moved and that closure is unchanged, but closures
-    /// advanced before it in this step are ahead by the pending interval.
+    /// nothing has moved. On an error of a closure ([`Error::ClosureFailed`]: the lowest
+    /// failed point, its particle, the macro time and the closure's error, e.g. an
+    /// overstretched bond in a micro box) the flow has not moved, the counters are
+    /// unchanged, every other closure has advanced over the interval and the failed ones
+    /// are as their error left them (a micro box mid-run): restore a checkpoint.
     ///
     /// On an exchange schedule the step is Δt_SPH; it is an error
     /// ([`Error::InvalidParameter`] `dt_macro`), before anything moves, if Δt_SPH exceeds
@@ -329,37 +388,307 @@ impl<'s, 'p, C: StressClosure + Send> Lhmm<'s, 'p, C> {
         self.sph.stable_dt()
     }
 
-    /// Writes every point's τ_p into the flow's extra stress (held until the next advance).
+    /// Writes every point's τ_p — smoothed if [`Self::set_stress_smoothing`] — into the
+    /// flow's extra stress (held until the next advance). Reads the stencils of the
+    /// prepared flow.
     fn hold_stresses(&mut self) {
+        {
+            let (xx, xy, yy) = self.sph.extra_stress_mut();
+            for p in self.points.iter_mut() {
+                let i = p.particle as usize;
+                p.held = p.stress;
+                xx[i] = p.stress.xx;
+                xy[i] = p.stress.xy;
+                yy[i] = p.stress.yy;
+            }
+        }
+        if !self.smoothing {
+            return;
+        }
+        // τ̃ᵢ = Σⱼ Vⱼ Wᵢⱼ τⱼ / Σⱼ Vⱼ Wᵢⱼ over fluid j (i included), read from the raw τ
+        // just written, kept in `held` until every point has its sum.
+        let sph = &self.sph;
+        let w0 = sph.params.kernel.w(0.0);
+        let k = sph.stencil_capacity;
+        for p in self.points.iter_mut() {
+            let i = p.particle as usize;
+            let wi = w0 / sph.numdens[i];
+            let (mut sum, mut norm) = (p.stress * wi, wi);
+            for c in 0..sph.count[i] as usize {
+                let j = sph.nbr[i * k + c] as usize;
+                if sph.kind(j) != ParticleKind::Fluid {
+                    continue;
+                }
+                let wj = sph.w_ij[i * k + c] / sph.numdens[j];
+                let tj = SymMat3 {
+                    xx: sph.tau_xx[j],
+                    xy: sph.tau_xy[j],
+                    yy: sph.tau_yy[j],
+                    ..SymMat3::ZERO
+                };
+                sum = sum + tj * wj;
+                norm += wj;
+            }
+            let mut held = sum * (1.0 / norm);
+            // The out-of-plane entries are not held by the 2D flow: keep the point's own.
+            (held.xz, held.yz, held.zz) = (p.stress.xz, p.stress.yz, p.stress.zz);
+            p.held = held;
+        }
         let (xx, xy, yy) = self.sph.extra_stress_mut();
         for p in self.points.iter() {
             let i = p.particle as usize;
-            xx[i] = p.stress.xx;
-            xy[i] = p.stress.xy;
-            yy[i] = p.stress.yy;
+            xx[i] = p.held.xx;
+            xy[i] = p.held.xy;
+            yy[i] = p.held.yy;
         }
     }
 
+    /// Advances every closure over `interval`; the lowest-index failure, if any, as
+    /// [`Error::ClosureFailed`] (the same whatever the thread count).
     fn advance_points(&mut self, interval: f64) -> Result<(), Error> {
         let grads = self.sph.velocity_gradients();
         let map = self.mapping;
+        let time = self.sph.time();
+        let run = |(k, p): (usize, &mut MaterialPoint<C>)| {
+            p.advance(grads, &map, interval)
+                .err()
+                .map(|e| (k, p.particle, e))
+        };
         #[cfg(feature = "parallel")]
-        {
+        let failed = {
             use rayon::prelude::*;
             self.points
                 .par_iter_mut()
-                .try_for_each(|p| p.advance(grads, &map, interval))
-        }
+                .enumerate()
+                .filter_map(run)
+                .min_by_key(|f| f.0)
+        };
         #[cfg(not(feature = "parallel"))]
-        {
-            self.points
-                .iter_mut()
-                .try_for_each(|p| p.advance(grads, &map, interval))
+        let failed = self
+            .points
+            .iter_mut()
+            .enumerate()
+            .filter_map(run)
+            .min_by_key(|f| f.0);
+        match failed {
+            None => Ok(()),
+            Some((point, particle, e)) => Err(Error::ClosureFailed {
+                particle: particle as usize,
+                point,
+                time,
+                cause: ClosureCause::of(e),
+            }),
         }
     }
 }
 
+/// Words of the solver header (after the tag and version, before the largest
+/// acceleration), per particle and per point; the fixed words in all (tag, version,
+/// header, largest acceleration, checksum).
+const HEADER_WORDS: usize = 12;
+const FIXED_WORDS: usize = 2 + HEADER_WORDS + 2;
+const STATE_OVERFLOW: Error = Error::Capacity {
+    what: "bytes of a coupled-solver state",
+    capacity: usize::MAX,
+    requested: usize::MAX,
+};
+const PARTICLE_WORDS: usize = 11;
+const POINT_WORDS: usize = 13;
+
 impl<C: BatchPoint + Send> Lhmm<'_, '_, C> {
+    /// Bytes of [`Self::save_state`]. [`Error::Capacity`] if that overflows `usize`.
+    pub fn state_bytes(&self) -> Result<usize, Error> {
+        self.solver_state_bytes()?
+            .checked_add(self.closures_state_bytes()?)
+            .ok_or(STATE_OVERFLOW)
+    }
+
+    /// Bytes of the solver's own words (all but the closures' batch state).
+    fn solver_state_bytes(&self) -> Result<usize, Error> {
+        let words = self.sph.len().checked_mul(PARTICLE_WORDS).and_then(|a| {
+            a.checked_add(self.points.len().checked_mul(POINT_WORDS)?)?
+                .checked_add(FIXED_WORDS)
+        });
+        words.and_then(|w| w.checked_mul(8)).ok_or(STATE_OVERFLOW)
+    }
+
+    /// Saves the complete state of the coupled run into `buf` (module docs): the solver
+    /// words — tag `"lhmmLHMM"`, version, the configuration (particle and point counts,
+    /// `every`, the exchange schedule, the step cap, the smoothing switch), the counters
+    /// (steps, exchanges, the phase within the block, the pending interval), the flow's
+    /// time and largest acceleration; per SPH particle its kind, mass, position,
+    /// velocity, acceleration and held τ_p (xx, xy, yy); per point its particle, τ_p and
+    /// held τ_p; an FNV-1a checksum of all that — then the closures' batch state
+    /// ([`Self::save_closures`]). Returns the bytes written; [`Error::BufferTooSmall`]
+    /// (nothing written) if `buf` is shorter than [`Self::state_bytes`].
+    pub fn save_state(&self, buf: &mut [u8]) -> Result<usize, Error> {
+        let needed = self.state_bytes()?;
+        if buf.len() < needed {
+            return Err(Error::BufferTooSmall {
+                needed,
+                given: buf.len(),
+            });
+        }
+        let own = self.solver_state_bytes()?;
+        let (head, closures) = buf[..needed].split_at_mut(own);
+        let sph = &self.sph;
+        let mut w = StateWriter::new(head, own, TAG_LHMM)?;
+        let (dt_macro, macro_steps) = self
+            .exchange
+            .map_or((0.0, 0), |e| (e.dt_macro, e.macro_steps as u64));
+        for x in [
+            sph.len() as u64,
+            self.points.len() as u64,
+            self.every as u64,
+            dt_macro.to_bits(),
+            macro_steps,
+            self.max_dt.to_bits(),
+            u64::from(self.smoothing),
+            self.steps,
+            self.exchanges,
+            self.since_advance as u64,
+            self.pending_dt.to_bits(),
+            sph.time.to_bits(),
+        ] {
+            w.u64(x);
+        }
+        w.f64(sph.max_acc);
+        for i in 0..sph.len() {
+            w.u64(u64::from(sph.kind[i]));
+            for x in [
+                sph.mass[i],
+                sph.pos[i].x,
+                sph.pos[i].y,
+                sph.vel[i].x,
+                sph.vel[i].y,
+                sph.acc[i].x,
+                sph.acc[i].y,
+                sph.tau_xx[i],
+                sph.tau_xy[i],
+                sph.tau_yy[i],
+            ] {
+                w.f64(x);
+            }
+        }
+        for p in self.points.iter() {
+            w.u64(u64::from(p.particle));
+            w.sym(&p.stress);
+            w.sym(&p.held);
+        }
+        let n = w.finish();
+        debug_assert_eq!(n + 8, own);
+        let sum = fnv1a(&head[..n]);
+        head[n..].copy_from_slice(&sum.to_le_bytes());
+        let m = self.save_closures(closures)?;
+        Ok(own + m)
+    }
+
+    /// Restores a state written by [`Self::save_state`] into this solver, which must be
+    /// built as the saved one: the same SPH parameters, particles (kinds and masses, in
+    /// the same order), closures (kind, count, box sizes), schedule, step cap and
+    /// smoothing switch. Everything that can be is checked before anything changes —
+    /// the tag, version and checksum, the configuration, the kinds, masses and point
+    /// particles, every value finite, then the closures' batch state
+    /// ([`crate::closure::batch::restore_batch`]) — and any mismatch is
+    /// [`Error::InvalidState`]. Continuing equals never having stopped, bitwise.
+    pub fn restore_state(&mut self, buf: &[u8]) -> Result<(), Error> {
+        let invalid = |reason| Error::InvalidState { reason };
+        let own =
+            8 * (FIXED_WORDS + self.sph.len() * PARTICLE_WORDS + self.points.len() * POINT_WORDS);
+        if buf.len() < own {
+            return Err(invalid("coupled-solver state truncated"));
+        }
+        let (head, closures) = buf.split_at(own);
+        let mut r = StateReader::new(head, TAG_LHMM)?;
+        let (dt_macro, macro_steps) = self
+            .exchange
+            .map_or((0.0, 0), |e| (e.dt_macro, e.macro_steps as u64));
+        let config = [
+            self.sph.len() as u64,
+            self.points.len() as u64,
+            self.every as u64,
+            dt_macro.to_bits(),
+            macro_steps,
+            self.max_dt.to_bits(),
+            u64::from(self.smoothing),
+        ];
+        for want in config {
+            if r.u64()? != want {
+                return Err(invalid("state of a differently configured coupled solver"));
+            }
+        }
+        let steps = r.u64()?;
+        let exchanges = r.u64()?;
+        let since_advance = r.u64()? as usize;
+        let pending_dt = r.f64()?;
+        let time = r.f64()?;
+        let max_acc = r.f64()?;
+        if since_advance >= self.every || !(pending_dt.is_finite() && time.is_finite()) {
+            return Err(invalid("corrupt coupled-solver counters"));
+        }
+        if !max_acc.is_finite() {
+            return Err(invalid("corrupt coupled-solver counters"));
+        }
+        // Check every particle and point before anything changes.
+        for i in 0..self.sph.len() {
+            if r.u64()? != u64::from(self.sph.kind[i])
+                || r.f64()?.to_bits() != self.sph.mass[i].to_bits()
+            {
+                return Err(invalid("state of other SPH particles (kinds or masses)"));
+            }
+            for _ in 0..PARTICLE_WORDS - 2 {
+                if !r.f64()?.is_finite() {
+                    return Err(invalid("non-finite SPH particle state"));
+                }
+            }
+        }
+        for p in self.points.iter() {
+            if r.u64()? != u64::from(p.particle) {
+                return Err(invalid("state of points on other particles"));
+            }
+            if !(r.sym()?.is_finite() && r.sym()?.is_finite()) {
+                return Err(invalid("non-finite material-point stress"));
+            }
+        }
+        let n = own - 8;
+        let mut sum = [0u8; 8];
+        sum.copy_from_slice(&head[n..]);
+        if u64::from_le_bytes(sum) != fnv1a(&head[..n]) {
+            return Err(invalid("coupled-solver state checksum mismatch"));
+        }
+        self.restore_closures(closures)?;
+        // Commit: read the particles and points again.
+        let mut r = StateReader::new(head, TAG_LHMM)?;
+        for _ in 0..HEADER_WORDS + 1 {
+            r.u64()?;
+        }
+        let sph = &mut self.sph;
+        for i in 0..sph.len() {
+            let _kind_and_mass = (r.u64()?, r.f64()?);
+            let mut v = [0.0; PARTICLE_WORDS - 2];
+            for x in v.iter_mut() {
+                *x = r.f64()?;
+            }
+            sph.pos[i] = DVec2::new(v[0], v[1]);
+            sph.vel[i] = DVec2::new(v[2], v[3]);
+            sph.acc[i] = DVec2::new(v[4], v[5]);
+            (sph.tau_xx[i], sph.tau_xy[i], sph.tau_yy[i]) = (v[6], v[7], v[8]);
+        }
+        for p in self.points.iter_mut() {
+            let _particle = r.u64()?;
+            p.stress = r.sym()?;
+            p.held = r.sym()?;
+        }
+        sph.time = time;
+        sph.max_acc = max_acc;
+        sph.prepared = false;
+        self.steps = steps;
+        self.exchanges = exchanges;
+        self.since_advance = since_advance;
+        self.pending_dt = pending_dt;
+        Ok(())
+    }
+
     /// Bytes of [`Self::save_closures`].
     pub fn closures_state_bytes(&self) -> Result<usize, Error> {
         batch_state_bytes(self.points, closure_of)
