@@ -15,7 +15,10 @@
 //! state. The same format serves any slice of closures, e.g. those of `coupling::Lhmm`
 //! ([`save_batch`]).
 
-use super::{CarreauYasuda, MicroBox, MicroDpd, Newtonian, OldroydB, StressClosure, UnitsMapping};
+use super::{
+    CarreauYasuda, MicroBox, MicroDpd, Newtonian, OldroydB, StressClosure, SyntheticNoise,
+    UnitsMapping,
+};
 use crate::checkpoint::Checkpoint;
 use crate::dpd::abc::{AbcBox, AbcGeometry, AbcParams};
 use crate::dpd::flow_box::{FlowBox, FlowBoxParams};
@@ -35,6 +38,9 @@ pub enum ClosureKind {
     OldroydB = 3,
     /// [`MicroDpd`], the LHMM closure.
     MicroDpd = 4,
+    /// [`SyntheticNoise`] (Rust only: no C ABI code, no [`Points`] variant; its points
+    /// save in the batch format, e.g. those of `coupling::Lhmm`).
+    SyntheticNoise = 5,
 }
 
 impl ClosureKind {
@@ -94,7 +100,8 @@ macro_rules! batch_point_by_copy {
 batch_point_by_copy!(
     Newtonian => Newtonian,
     CarreauYasuda => CarreauYasuda,
-    OldroydB => OldroydB
+    OldroydB => OldroydB,
+    SyntheticNoise => SyntheticNoise
 );
 
 impl<S: Storage> BatchPoint for MicroDpd<S> {

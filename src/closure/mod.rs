@@ -7,6 +7,8 @@
 //! LHMM closure; the others are the references it is checked against (docs/design.md §6).
 //!
 //! - [`newtonian`], [`carreau_yasuda`], [`oldroyd_b`], [`micro_dpd`] — the closures;
+//! - [`synthetic_noise`] — a Newtonian stress plus a controlled noise, standing in for a
+//!   micro box to tell the noise of the LHMM stress from its bias;
 //! - [`units`] — the micro ↔ macro units mapping ([`UnitsMapping`]);
 //! - [`batch`] — [`ClosureBatch`]: `n` points of one kind in caller storage, advanced,
 //!   seeded and checkpointed together (the C ABI's closure handle).
@@ -16,6 +18,7 @@ pub mod carreau_yasuda;
 pub mod micro_dpd;
 pub mod newtonian;
 pub mod oldroyd_b;
+pub mod synthetic_noise;
 pub mod units;
 
 /// Every closure implements the crate's [`crate::checkpoint::Checkpoint`].
@@ -25,6 +28,7 @@ pub use carreau_yasuda::CarreauYasuda;
 pub use micro_dpd::{MicroAverages, MicroBox, MicroDpd};
 pub use newtonian::Newtonian;
 pub use oldroyd_b::OldroydB;
+pub use synthetic_noise::SyntheticNoise;
 pub use units::UnitsMapping;
 
 use crate::error::Error;
