@@ -9,15 +9,19 @@
 //! - [`newtonian`], [`carreau_yasuda`], [`oldroyd_b`], [`micro_dpd`] — the closures;
 //! - [`synthetic_noise`] — a Newtonian stress plus a controlled noise, standing in for a
 //!   micro box to tell the noise of the LHMM stress from its bias;
+//! - [`ensemble`] — K independent closures per point, averaged ([`Ensemble`]);
+//! - [`snr`] — the signal-to-noise ratio of a closure's block-averaged shear stress;
 //! - [`units`] — the micro ↔ macro units mapping ([`UnitsMapping`]);
 //! - [`batch`] — [`ClosureBatch`]: `n` points of one kind in caller storage, advanced,
 //!   seeded and checkpointed together (the C ABI's closure handle).
 
 pub mod batch;
 pub mod carreau_yasuda;
+pub mod ensemble;
 pub mod micro_dpd;
 pub mod newtonian;
 pub mod oldroyd_b;
+pub mod snr;
 pub mod synthetic_noise;
 pub mod units;
 
@@ -25,6 +29,7 @@ pub mod units;
 pub use crate::checkpoint::Checkpoint;
 pub use batch::{ClosureBatch, ClosureKind, GradientLayout, MicroDpdRecipe, PointRecipe, Points};
 pub use carreau_yasuda::CarreauYasuda;
+pub use ensemble::Ensemble;
 pub use micro_dpd::{MicroAverages, MicroBox, MicroDpd};
 pub use newtonian::Newtonian;
 pub use oldroyd_b::OldroydB;
