@@ -165,17 +165,9 @@ mod tests {
         let mut c = SyntheticNoise::new(eta0, s, 12345).unwrap();
         let draws: Vec<SymMat3> = (0..n).map(|_| c.advance(&l, 0.32).unwrap()).collect();
         assert_eq!(c.exchanges(), n as u64);
-        let comps: [(fn(&SymMat3) -> f64, f64); 6] = [
-            (|t| t.xx, want.xx),
-            (|t| t.xy, want.xy),
-            (|t| t.xz, want.xz),
-            (|t| t.yy, want.yy),
-            (|t| t.yz, want.yz),
-            (|t| t.zz, want.zz),
-        ];
         let se_var = s * s * libm::sqrt(2.0 / (n as f64 - 1.0));
-        for (k, (get, mean)) in comps.iter().enumerate() {
-            let x: Vec<f64> = draws.iter().map(get).collect();
+        for (k, mean) in want.to_array().into_iter().enumerate() {
+            let x: Vec<f64> = draws.iter().map(|t| t.to_array()[k]).collect();
             let (m, se, v) = stats(&x);
             assert!(
                 (m - mean).abs() < 4.0 * se,

@@ -426,7 +426,7 @@ impl<'s, 'p, C: StressClosure + Send> Lhmm<'s, 'p, C> {
                     yy: sph.tau_yy[j],
                     ..SymMat3::ZERO
                 };
-                sum = sum + tj * wj;
+                sum += tj * wj;
                 norm += wj;
             }
             let mut held = sum * (1.0 / norm);
