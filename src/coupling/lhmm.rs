@@ -347,14 +347,14 @@ impl<'s, 'p, C: StressClosure + Send> Lhmm<'s, 'p, C> {
             return self.step_exchange(ex);
         }
         let dt = self.sph.stable_dt().min(self.max_dt);
-        self.since_advance += 1;
-        if self.since_advance == self.every {
+        if self.since_advance + 1 == self.every {
             let interval = self.pending_dt + dt;
             self.advance_points(interval)?;
             self.pending_dt = 0.0;
             self.since_advance = 0;
             self.hold_stresses();
         } else {
+            self.since_advance += 1;
             self.pending_dt += dt;
         }
         self.sph.advance(dt)?;
