@@ -659,6 +659,102 @@ impl<'a> Iterator for PayloadIter<'a> {
     }
 }
 
+/// The pieces of the saved batch format for code that assembles a batch state from
+/// points held in several places (the ranks of `coupling::mpi`): the framing of one
+/// point's state (its byte count, then the state), the header over a payload of such
+/// frames, and its check.
+pub(crate) mod format {
+    use super::*;
+
+    /// Bytes of a saved batch header.
+    pub(crate) const HEADER: usize = STATE_HEADER;
+
+    /// The sub-kind word of a batch of points with the sub-kinds `codes` (or of a batch
+    /// made of parts whose own sub-kind words are `codes`).
+    pub(crate) fn subkind(codes: impl Iterator<Item = u64>) -> u64 {
+        batch_subkind(codes)
+    }
+
+    /// Bytes of the frame of `c`'s state.
+    pub(crate) fn frame_bytes<T: BatchPoint>(c: &T) -> usize {
+        8 + c.state_bytes()
+    }
+
+    /// Writes the frame of `c`'s state at the start of `buf`; returns its bytes.
+    pub(crate) fn write_frame<T: BatchPoint>(c: &T, buf: &mut [u8]) -> Result<usize, Error> {
+        let len = c.state_bytes();
+        if buf.len() < 8 + len {
+            return Err(Error::BufferTooSmall {
+                needed: 8 + len,
+                given: buf.len(),
+            });
+        }
+        buf[..8].copy_from_slice(&(len as u64).to_le_bytes());
+        Ok(8 + c.save_state(&mut buf[8..8 + len])?)
+    }
+
+    /// The header of a batch state of `count` points of `kind` / `subkind` whose frames
+    /// are `payload`.
+    pub(crate) fn header(
+        kind: ClosureKind,
+        subkind: u64,
+        count: usize,
+        payload: &[u8],
+    ) -> [u8; STATE_HEADER] {
+        let words = [
+            STATE_MAGIC,
+            STATE_VERSION,
+            kind.code(),
+            subkind,
+            count as u64,
+            fnv1a(payload),
+        ];
+        let mut h = [0u8; STATE_HEADER];
+        for (k, w) in words.iter().enumerate() {
+            h[8 * k..8 * k + 8].copy_from_slice(&w.to_le_bytes());
+        }
+        h
+    }
+
+    /// The payload of the batch state `buf`, checked as [`restore_batch`] checks it:
+    /// magic, version, kind, count, sub-kind, checksum ([`Error::InvalidState`]).
+    pub(crate) fn payload(
+        buf: &[u8],
+        kind: ClosureKind,
+        subkind: u64,
+        count: usize,
+    ) -> Result<&[u8], Error> {
+        let invalid = |reason| Error::InvalidState { reason };
+        if buf.len() < STATE_HEADER {
+            return Err(invalid("batch state truncated"));
+        }
+        let (header, payload) = buf.split_at(STATE_HEADER);
+        let word = |k: usize| {
+            let mut w = [0u8; 8];
+            w.copy_from_slice(&header[8 * k..8 * k + 8]);
+            u64::from_le_bytes(w)
+        };
+        if word(0) != STATE_MAGIC || word(1) != STATE_VERSION {
+            return Err(invalid("not a batch state of this version"));
+        }
+        if word(2) != kind.code() || word(4) != count as u64 {
+            return Err(invalid("batch state of another kind or point count"));
+        }
+        if word(3) != subkind {
+            return Err(invalid("batch state of another micro box kind"));
+        }
+        if word(5) != fnv1a(payload) {
+            return Err(invalid("batch state checksum mismatch"));
+        }
+        Ok(payload)
+    }
+
+    /// The point states framed in `payload`, in order (stops at a truncated frame).
+    pub(crate) fn states(payload: &[u8]) -> impl Iterator<Item = &[u8]> {
+        PayloadIter { payload }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

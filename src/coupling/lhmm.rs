@@ -32,6 +32,7 @@
 //! batch format of [`crate::closure::batch`] ([`Lhmm::save_closures`]): a coupled run's
 //! closures and a C host's batch of the same kind and count can take each other's states.
 
+use super::distributed::{AdvanceClosures, AllHere};
 use crate::closure::batch::{batch_state_bytes, restore_batch, save_batch, BatchPoint};
 use crate::closure::{StressClosure, UnitsMapping};
 use crate::error::{positive, Error};
@@ -66,7 +67,12 @@ impl<C> MaterialPoint<C> {
 }
 
 impl<C: StressClosure> MaterialPoint<C> {
-    fn advance(&mut self, grads: &[DMat2], map: &UnitsMapping, dt_macro: f64) -> Result<(), Error> {
+    pub(crate) fn advance(
+        &mut self,
+        grads: &[DMat2],
+        map: &UnitsMapping,
+        dt_macro: f64,
+    ) -> Result<(), Error> {
         let l = map.gradient_to_micro(&to_mat3(&grads[self.particle as usize]));
         let sigma = self.closure.advance(&l, map.dt_to_micro(dt_macro))?;
         self.stress = map.stress_to_macro(&sigma);
@@ -260,6 +266,11 @@ impl<'s, 'p, C: StressClosure + Send> Lhmm<'s, 'p, C> {
         self.points
     }
 
+    /// The material points, mutable (the closures' states, e.g. for a distributed restore).
+    pub(crate) fn points_mut(&mut self) -> &mut [MaterialPoint<C>] {
+        self.points
+    }
+
     /// Macro steps taken.
     pub fn steps(&self) -> u64 {
         self.steps
@@ -283,15 +294,21 @@ impl<'s, 'p, C: StressClosure + Send> Lhmm<'s, 'p, C> {
     /// ([`Error::InvalidParameter`] `dt_macro`), before anything moves, if Δt_SPH exceeds
     /// the stable step of the prepared state ([`Sph::stable_dt`]).
     pub fn step(&mut self) -> Result<f64, Error> {
+        self.step_with(&mut AllHere)
+    }
+
+    /// [`Self::step`] with the closures advanced by `closures` (e.g. spread over the
+    /// ranks of an MPI run, [`super::distributed`]) instead of all in this process.
+    pub fn step_with<A: AdvanceClosures<C>>(&mut self, closures: &mut A) -> Result<f64, Error> {
         self.sph.prepare()?;
         if let Some(ex) = self.exchange {
-            return self.step_exchange(ex);
+            return self.step_exchange(ex, closures);
         }
         let dt = self.sph.stable_dt().min(self.max_dt);
         self.since_advance += 1;
         if self.since_advance == self.every {
             let interval = self.pending_dt + dt;
-            self.advance_points(interval)?;
+            self.advance_points(interval, closures)?;
             self.pending_dt = 0.0;
             self.since_advance = 0;
             self.hold_stresses();
@@ -303,7 +320,11 @@ impl<'s, 'p, C: StressClosure + Send> Lhmm<'s, 'p, C> {
         Ok(dt)
     }
 
-    fn step_exchange(&mut self, ex: Exchange) -> Result<f64, Error> {
+    fn step_exchange<A: AdvanceClosures<C>>(
+        &mut self,
+        ex: Exchange,
+        closures: &mut A,
+    ) -> Result<f64, Error> {
         let dt = ex.dt_macro;
         // Written so that a NaN stable step is refused too.
         let stable = self.sph.stable_dt();
@@ -314,7 +335,7 @@ impl<'s, 'p, C: StressClosure + Send> Lhmm<'s, 'p, C> {
             });
         }
         if self.since_advance == 0 {
-            self.advance_points(ex.interval())?;
+            self.advance_points(ex.interval(), closures)?;
             self.exchanges += 1;
             self.hold_stresses();
         }
@@ -340,22 +361,13 @@ impl<'s, 'p, C: StressClosure + Send> Lhmm<'s, 'p, C> {
         }
     }
 
-    fn advance_points(&mut self, interval: f64) -> Result<(), Error> {
+    fn advance_points<A: AdvanceClosures<C>>(
+        &mut self,
+        interval: f64,
+        closures: &mut A,
+    ) -> Result<(), Error> {
         let grads = self.sph.velocity_gradients();
-        let map = self.mapping;
-        #[cfg(feature = "parallel")]
-        {
-            use rayon::prelude::*;
-            self.points
-                .par_iter_mut()
-                .try_for_each(|p| p.advance(grads, &map, interval))
-        }
-        #[cfg(not(feature = "parallel"))]
-        {
-            self.points
-                .iter_mut()
-                .try_for_each(|p| p.advance(grads, &map, interval))
-        }
+        closures.advance(self.points, grads, &self.mapping, interval)
     }
 }
 
