@@ -43,6 +43,7 @@ use mpi::traits::{Communicator, CommunicatorCollectives, Root};
 use mpi::Count;
 use std::boxed::Box;
 use std::sync::Mutex;
+use std::time::{Duration, Instant};
 use std::vec;
 use std::vec::Vec;
 
@@ -55,6 +56,18 @@ pub struct FailedPoint {
     pub particle: usize,
     /// The rank that owns it.
     pub rank: usize,
+}
+
+/// Where this rank's time in the exchanges went ([`MpiClosures::times`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ExchangeTimes {
+    /// Exchanges done.
+    pub exchanges: u64,
+    /// Advancing this rank's points.
+    pub boxes: Duration,
+    /// The error all-reduce and the stress all-gather, waiting for the slowest rank
+    /// included (so the load imbalance shows here).
+    pub sync: Duration,
 }
 
 /// A failure one rank had, keyed for agreement: by the point it concerns, if any.
@@ -216,6 +229,7 @@ pub struct MpiClosures<'c, M: Communicator> {
     local: Vec<f64>,
     all: Vec<f64>,
     failed: Option<FailedPoint>,
+    times: ExchangeTimes,
 }
 
 impl<'c, M: Communicator> MpiClosures<'c, M> {
@@ -238,6 +252,7 @@ impl<'c, M: Communicator> MpiClosures<'c, M> {
             local: vec![0.0; 6 * own.owned().len()],
             all: vec![0.0; 6 * points],
             failed: None,
+            times: ExchangeTimes::default(),
         })
     }
 
@@ -255,6 +270,11 @@ impl<'c, M: Communicator> MpiClosures<'c, M> {
     /// The point at which the last failed advance stopped (the same on every rank).
     pub fn failed_point(&self) -> Option<FailedPoint> {
         self.failed
+    }
+
+    /// This rank's time in the exchanges so far.
+    pub fn times(&self) -> ExchangeTimes {
+        self.times
     }
 }
 
@@ -304,6 +324,7 @@ impl<C: StressClosure + Send, M: Communicator> AdvanceClosures<RankPoint<C>>
             });
         }
         let owned = self.own.owned();
+        let start = Instant::now();
         let failure = advance_owned(
             &mut points[owned.clone()],
             owned.start,
@@ -311,6 +332,8 @@ impl<C: StressClosure + Send, M: Communicator> AdvanceClosures<RankPoint<C>>
             map,
             dt_macro,
         );
+        let advanced = Instant::now();
+        self.times.boxes += advanced - start;
         if let Err((point, e)) = agree(self.comm, &self.own, failure) {
             self.failed = point.map(|id| FailedPoint {
                 point: id,
@@ -328,6 +351,8 @@ impl<C: StressClosure + Send, M: Communicator> AdvanceClosures<RankPoint<C>>
         for (p, s) in points.iter_mut().zip(self.all.chunks_exact(6)) {
             p.stress = SymMat3::from_array([s[0], s[1], s[2], s[3], s[4], s[5]]);
         }
+        self.times.sync += advanced.elapsed();
+        self.times.exchanges += 1;
         Ok(())
     }
 }
@@ -451,6 +476,11 @@ impl<'s, 'p, 'c, C: StressClosure + Send, M: Communicator> DistributedLhmm<'s, '
     /// same on every rank).
     pub fn failed_point(&self) -> Option<FailedPoint> {
         self.closures.failed
+    }
+
+    /// This rank's time in the exchanges so far ([`MpiClosures::times`]).
+    pub fn times(&self) -> ExchangeTimes {
+        self.closures.times
     }
 }
 
