@@ -609,6 +609,24 @@ lhmm_status lhmm_closure_create(const struct lhmm_closure_params *params,
                                 struct lhmm_closure **out);
 
 /**
+ * As `lhmm_closure_create`, for the points `first .. first + n` of a larger batch: the
+ * handle's point `k` is seeded as point `first + k` of a batch seeded with `seed`, so
+ * that hosts which split their cells over processes (each creating a handle for its own
+ * range of cells) get the boxes of one single-process handle of all cells. `first = 0`
+ * is `lhmm_closure_create`.
+ *
+ * Statuses: as `lhmm_closure_create`, plus `CAPACITY` (`first + n` overflows).
+ *
+ * # Safety
+ * `params` is NULL or readable; `out` is NULL or writable.
+ */
+lhmm_status lhmm_closure_create_at(const struct lhmm_closure_params *params,
+                                   size_t first,
+                                   size_t n,
+                                   uint64_t seed,
+                                   struct lhmm_closure **out);
+
+/**
  * The size and alignment of the memory block `lhmm_closure_init` needs for `n` points of
  * `params`' kind; the parameters are validated as by `lhmm_closure_create`. Every kind
  * can live in caller memory (the micro-DPD boxes' particles included).

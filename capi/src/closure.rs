@@ -20,7 +20,8 @@ use core::ffi::c_void;
 use super::carreau_yasuda::lhmm_carreau_yasuda;
 use super::dpd::{lhmm_dpd_params, Recipe};
 use super::{
-    check_elems, checked_len, guard, guard_quiet, lhmm_status, non_null, within, Failure, Why,
+    check_elems, checked_len, guard, guard_quiet, lhmm_status, non_null, within, Failure,
+    FfiResult, Why,
 };
 use lhmm::closure::batch::{
     ClosureBatch, ClosureKind, GradientLayout, MicroBoxKind, MicroBoxParams, MicroDpdRecipe,
@@ -338,7 +339,8 @@ fn block_of(recipe: &PointRecipe, n: usize) -> Result<Block, Failure> {
 }
 
 /// Writes the header and the `n` points of `recipe` into `mem` (copies of the prototype,
-/// or micro-DPD boxes built with the batch's per-point seeds). On error nothing is left
+/// or micro-DPD boxes built with the per-point seeds of points `first..first + n` of a
+/// batch). On error nothing is left
 /// that needs releasing (for micro-DPD the block's contents are then undefined).
 ///
 /// # Safety
@@ -351,6 +353,7 @@ unsafe fn place(
     block: Block,
     owned: bool,
     seed: u64,
+    first: usize,
 ) -> Result<*mut lhmm_closure, Failure> {
     // SAFETY: `block.points` lies within the block (Layout::extend), aligned for the
     // points.
@@ -362,7 +365,7 @@ unsafe fn place(
         PointRecipe::OldroydB(p) => Points::OldroydB(unsafe { fill(at.cast(), n, p) }),
         // SAFETY: the block's layout is that of `n` micro points with their storage.
         PointRecipe::MicroDpd(r) => {
-            Points::MicroDpd(unsafe { build_micro(mem, n, block, &r, seed)? })
+            Points::MicroDpd(unsafe { build_micro(mem, n, block, &r, seed, first)? })
         }
     };
     let batch = ClosureBatch::new(points)?;
@@ -381,7 +384,7 @@ unsafe fn place(
 }
 
 /// Builds the `n` micro-DPD points of a block: box `k` works in its own slice of the
-/// block's storage and is point `k` of the recipe's batch seeded with `seed`. On an error
+/// block's storage and is point `first + k` of the recipe's batch seeded with `seed`. On an error
 /// at box `k` the boxes before it are dropped.
 ///
 /// # Safety
@@ -392,6 +395,7 @@ unsafe fn build_micro(
     block: Block,
     r: &MicroDpdRecipe,
     seed: u64,
+    first: usize,
 ) -> Result<&'static mut [MicroPoint], Failure> {
     let (nr, ni) = (reals_for(r.capacity()), ints_for(r.capacity()));
     // SAFETY: the offsets lie in the block, aligned for their types (Layout::extend);
@@ -413,7 +417,7 @@ unsafe fn build_micro(
                 core::slice::from_raw_parts_mut(ints.add(k * ni), ni),
             )
         };
-        match r.build(SliceStorage::new(rk, ik), seed, k) {
+        match r.build(SliceStorage::new(rk, ik), seed, first + k) {
             // SAFETY: slot k of the points array is aligned and writable.
             Ok(m) => unsafe { points.add(k).write(m) },
             Err(e) => {
@@ -526,7 +530,51 @@ pub unsafe extern "C" fn lhmm_closure_create(
     seed: u64,
     out: *mut *mut lhmm_closure,
 ) -> lhmm_status {
-    guard("lhmm_closure_create", || {
+    // SAFETY: the contract of this function is that of `create`.
+    guard("lhmm_closure_create", || unsafe {
+        create(params, 0, n, seed, out)
+    })
+}
+
+/// As `lhmm_closure_create`, for the points `first .. first + n` of a larger batch: the
+/// handle's point `k` is seeded as point `first + k` of a batch seeded with `seed`, so
+/// that hosts which split their cells over processes (each creating a handle for its own
+/// range of cells) get the boxes of one single-process handle of all cells. `first = 0`
+/// is `lhmm_closure_create`.
+///
+/// Statuses: as `lhmm_closure_create`, plus `CAPACITY` (`first + n` overflows).
+///
+/// # Safety
+/// `params` is NULL or readable; `out` is NULL or writable.
+#[no_mangle]
+pub unsafe extern "C" fn lhmm_closure_create_at(
+    params: *const lhmm_closure_params,
+    first: usize,
+    n: usize,
+    seed: u64,
+    out: *mut *mut lhmm_closure,
+) -> lhmm_status {
+    guard("lhmm_closure_create_at", || {
+        if first.checked_add(n).is_none() {
+            return Err(Failure::capacity("first", "first + n overflows"));
+        }
+        // SAFETY: the contract of this function is that of `create`.
+        unsafe { create(params, first, n, seed, out) }
+    })
+}
+
+/// The body of `lhmm_closure_create_at` (`first + n` does not overflow).
+///
+/// # Safety
+/// `params` is NULL or readable; `out` is NULL or writable.
+unsafe fn create(
+    params: *const lhmm_closure_params,
+    first: usize,
+    n: usize,
+    seed: u64,
+    out: *mut *mut lhmm_closure,
+) -> FfiResult {
+    {
         non_null(out, "out")?;
         // SAFETY: the contract of this function is that of `prepare`.
         let (recipe, block) = unsafe { prepare(params, n)? };
@@ -541,7 +589,7 @@ pub unsafe extern "C" fn lhmm_closure_create(
                 ));
             }
             // SAFETY: `mem` is a fresh block of `block.layout`, owned by the handle.
-            match unsafe { place(recipe, mem, n, block, true, seed) } {
+            match unsafe { place(recipe, mem, n, block, true, seed, first) } {
                 Ok(h) => {
                     // SAFETY: writable by the contract.
                     unsafe { out.write(h) };
@@ -556,14 +604,14 @@ pub unsafe extern "C" fn lhmm_closure_create(
         }
         #[cfg(not(feature = "std"))]
         {
-            let _ = (recipe, block, seed);
+            let _ = (recipe, block, seed, first);
             Err(Failure::argument(
                 super::LHMM_STATUS_UNSUPPORTED,
                 "out",
                 "no heap handles in a freestanding build (use lhmm_closure_init)",
             ))
         }
-    })
+    }
 }
 
 /// The size and alignment of the memory block `lhmm_closure_init` needs for `n` points of
@@ -632,7 +680,7 @@ pub unsafe extern "C" fn lhmm_closure_init(
         }
         // SAFETY: `mem` is aligned, valid for `block.layout.size()` ≤ `len` bytes and
         // outlives the handle; `out` is writable.
-        let h = unsafe { place(recipe, mem.cast(), n, block, false, seed)? };
+        let h = unsafe { place(recipe, mem.cast(), n, block, false, seed, 0)? };
         // SAFETY: writable by the contract.
         unsafe { out.write(h) };
         Ok(())

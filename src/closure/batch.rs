@@ -663,6 +663,7 @@ impl<'a> Iterator for PayloadIter<'a> {
 /// points held in several places (the ranks of `coupling::mpi`): the framing of one
 /// point's state (its byte count, then the state), the header over a payload of such
 /// frames, and its check.
+#[cfg(feature = "mpi")]
 pub(crate) mod format {
     use super::*;
 
