@@ -28,3 +28,27 @@ if(BUILD_TESTING)
     add_test(NAME channel_micro_dpd_short COMMAND channel micro-dpd 4 0.01 1)
     add_test(NAME channel_shared_oldroyd_b COMMAND channel_shared oldroyd-b 50 2e-3 1)
 endif()
+
+# The MPI host example (channel_mpi.c), where MPI is found: each rank holds the closure
+# handle of its own cells; the checks run it on 2 and 3 ranks and exit 1 unless the
+# profile equals the single-process one bitwise. (OpenMPI: as root it needs
+# OMPI_ALLOW_RUN_AS_ROOT, and 3 ranks on fewer cores need oversubscription.)
+find_package(MPI COMPONENTS C QUIET)
+if(MPI_C_FOUND)
+    add_executable(channel_mpi channel_mpi.c)
+    target_link_libraries(channel_mpi PRIVATE lhmm::lhmm MPI::MPI_C m)
+    set_target_properties(channel_mpi PROPERTIES C_STANDARD 11 C_STANDARD_REQUIRED ON)
+    if(BUILD_TESTING)
+        foreach(np 2 3)
+            foreach(mode oldroyd-b micro-dpd)
+                add_test(NAME channel_mpi_${mode}_np${np}
+                         COMMAND ${MPIEXEC_EXECUTABLE} ${MPIEXEC_NUMPROC_FLAG} ${np}
+                                 ${MPIEXEC_PREFLAGS} $<TARGET_FILE:channel_mpi>
+                                 ${MPIEXEC_POSTFLAGS} ${mode})
+                set_tests_properties(channel_mpi_${mode}_np${np} PROPERTIES
+                    ENVIRONMENT "OMPI_ALLOW_RUN_AS_ROOT=1;OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1;OMPI_MCA_rmaps_base_oversubscribe=1"
+                    TIMEOUT 300)
+            endforeach()
+        endforeach()
+    endif()
+endif()

@@ -3,6 +3,7 @@
 #   make                 # cargo build --release -p lhmm-capi, then channel and lhmm.pc in $(BUILD)
 #   make run             # all three modes (micro-dpd takes ~20 s)
 #   make pkgconfig-check # builds the example again through `pkg-config --cflags --libs lhmm`
+#   make run-mpi         # channel_mpi (built by `make` when mpicc is found) on 2 and 3 ranks
 #
 # LHMM_ROOT is the lhmm checkout (this directory's parent by default); the library is
 # (built by the workspace crate capi/) linked statically from
@@ -19,9 +20,16 @@ LIBDIR     = $(LHMM_ROOT)/target/release
 NATIVE     = -lgcc_s -lutil -lrt -lpthread -lm -ldl -lc
 VERSION   := $(shell sed -n 's/^version = "\(.*\)"/\1/p' $(LHMM_ROOT)/Cargo.toml | head -n 1)
 
-.PHONY: all lib run pkgconfig-check clean
+.PHONY: all lib run run-mpi pkgconfig-check clean
 
 all: $(BUILD)/channel $(BUILD)/lhmm.pc
+
+# The MPI host example, where an MPI C compiler is found.
+MPICC   ?= $(shell command -v mpicc 2>/dev/null)
+MPIRUN  ?= mpirun
+ifneq ($(MPICC),)
+all: $(BUILD)/channel_mpi
+endif
 
 # Always ask cargo (it knows whether the library is up to date).
 lib:
@@ -35,6 +43,9 @@ $(BUILD):
 $(BUILD)/channel: channel.c $(LHMM_ROOT)/include/lhmm.h $(LIBDIR)/liblhmm.a | $(BUILD)
 	$(CC) $(CFLAGS) -I$(LHMM_ROOT)/include $< -o $@ $(LIBDIR)/liblhmm.a $(NATIVE)
 
+$(BUILD)/channel_mpi: channel_mpi.c $(LHMM_ROOT)/include/lhmm.h $(LIBDIR)/liblhmm.a | $(BUILD)
+	$(MPICC) $(CFLAGS) -I$(LHMM_ROOT)/include $< -o $@ $(LIBDIR)/liblhmm.a $(NATIVE)
+
 $(BUILD)/lhmm.pc: lhmm.pc.in $(LHMM_ROOT)/Cargo.toml | $(BUILD)
 	sed -e 's|@PREFIX@|$(LHMM_ROOT)|' -e 's|@INCLUDEDIR@|include|' \
 	    -e 's|@LIBDIR@|target/release|' -e 's|@VERSION@|$(VERSION)|' $< > $@
@@ -44,6 +55,13 @@ run: $(BUILD)/channel
 	$(BUILD)/channel carreau-yasuda
 	$(BUILD)/channel micro-dpd
 
+# Each run exits 1 unless the K-rank profile equals the single-process one bitwise (as
+# root, OpenMPI also needs OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1).
+run-mpi: $(BUILD)/channel_mpi
+	$(MPIRUN) -np 2 $(BUILD)/channel_mpi oldroyd-b
+	$(MPIRUN) -np 2 $(BUILD)/channel_mpi micro-dpd
+	$(MPIRUN) --oversubscribe -np 3 $(BUILD)/channel_mpi micro-dpd
+
 # The same program linked the way an outside project would: through pkg-config (shared
 # library, found at run time through the rpath in lhmm.pc).
 pkgconfig-check: $(BUILD)/lhmm.pc lib
@@ -52,4 +70,4 @@ pkgconfig-check: $(BUILD)/lhmm.pc lib
 	$(BUILD)/channel-pc oldroyd-b 50 2e-3 1 | tail -n 1
 
 clean:
-	rm -f $(BUILD)/channel $(BUILD)/channel-pc $(BUILD)/lhmm.pc
+	rm -f $(BUILD)/channel $(BUILD)/channel-pc $(BUILD)/channel_mpi $(BUILD)/lhmm.pc

@@ -267,6 +267,7 @@ impl<'s, 'p, C: StressClosure + Send> Lhmm<'s, 'p, C> {
     }
 
     /// The material points, mutable (the closures' states, e.g. for a distributed restore).
+    #[cfg(feature = "mpi")]
     pub(crate) fn points_mut(&mut self) -> &mut [MaterialPoint<C>] {
         self.points
     }
