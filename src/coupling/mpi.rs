@@ -389,8 +389,9 @@ pub fn build_points<C, M: Communicator>(
 }
 
 /// The coupled solver with its points spread over the ranks of `comm` (module docs):
-/// an [`Lhmm`] of [`RankPoint`]s stepped with [`MpiClosures`]. Every method is
-/// collective: all ranks call it, in the same order, with the same arguments.
+/// an [`Lhmm`] of [`RankPoint`]s stepped with [`MpiClosures`]. The constructors,
+/// [`Self::step`], [`Self::save_closures`] and [`Self::restore_closures`] are collective:
+/// all ranks call them, in the same order, with the same arguments.
 pub struct DistributedLhmm<'s, 'p, 'c, C, M: Communicator> {
     lhmm: Lhmm<'s, 'p, RankPoint<C>>,
     closures: MpiClosures<'c, M>,
