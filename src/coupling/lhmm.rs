@@ -62,10 +62,11 @@
 //! batch format of [`crate::closure::batch`] ([`Lhmm::save_closures`]): a coupled run's
 //! closures and a C host's batch of the same kind and count can take each other's states.
 
+use super::distributed::{AdvanceClosures, AllHere};
 use crate::checkpoint::{StateReader, StateWriter};
 use crate::closure::batch::{batch_state_bytes, fnv1a, restore_batch, save_batch, BatchPoint};
 use crate::closure::{StressClosure, UnitsMapping};
-use crate::error::{positive, ClosureCause, Error};
+use crate::error::{positive, Error};
 use crate::sph::{to_mat3, ParticleKind, Sph};
 use crate::tensor::SymMat3;
 use glam::{DMat2, DVec2};
@@ -109,7 +110,12 @@ impl<C> MaterialPoint<C> {
 }
 
 impl<C: StressClosure> MaterialPoint<C> {
-    fn advance(&mut self, grads: &[DMat2], map: &UnitsMapping, dt_macro: f64) -> Result<(), Error> {
+    pub(crate) fn advance(
+        &mut self,
+        grads: &[DMat2],
+        map: &UnitsMapping,
+        dt_macro: f64,
+    ) -> Result<(), Error> {
         let l = map.gradient_to_micro(&to_mat3(&grads[self.particle as usize]));
         let sigma = self.closure.advance(&l, map.dt_to_micro(dt_macro))?;
         self.stress = map.stress_to_macro(&sigma);
@@ -317,6 +323,12 @@ impl<'s, 'p, C: StressClosure + Send> Lhmm<'s, 'p, C> {
         self.points
     }
 
+    /// The material points, mutable (the closures' states, e.g. for a distributed restore).
+    #[cfg(feature = "mpi")]
+    pub(crate) fn points_mut(&mut self) -> &mut [MaterialPoint<C>] {
+        self.points
+    }
+
     /// Macro steps taken.
     pub fn steps(&self) -> u64 {
         self.steps
@@ -342,14 +354,20 @@ impl<'s, 'p, C: StressClosure + Send> Lhmm<'s, 'p, C> {
     /// ([`Error::InvalidParameter`] `dt_macro`), before anything moves, if Δt_SPH exceeds
     /// the stable step of the prepared state ([`Sph::stable_dt`]).
     pub fn step(&mut self) -> Result<f64, Error> {
+        self.step_with(&mut AllHere)
+    }
+
+    /// [`Self::step`] with the closures advanced by `closures` (e.g. spread over the
+    /// ranks of an MPI run, [`super::distributed`]) instead of all in this process.
+    pub fn step_with<A: AdvanceClosures<C>>(&mut self, closures: &mut A) -> Result<f64, Error> {
         self.sph.prepare()?;
         if let Some(ex) = self.exchange {
-            return self.step_exchange(ex);
+            return self.step_exchange(ex, closures);
         }
         let dt = self.sph.stable_dt().min(self.max_dt);
         if self.since_advance + 1 == self.every {
             let interval = self.pending_dt + dt;
-            self.advance_points(interval)?;
+            self.advance_points(interval, closures)?;
             self.pending_dt = 0.0;
             self.since_advance = 0;
             self.hold_stresses();
@@ -362,7 +380,11 @@ impl<'s, 'p, C: StressClosure + Send> Lhmm<'s, 'p, C> {
         Ok(dt)
     }
 
-    fn step_exchange(&mut self, ex: Exchange) -> Result<f64, Error> {
+    fn step_exchange<A: AdvanceClosures<C>>(
+        &mut self,
+        ex: Exchange,
+        closures: &mut A,
+    ) -> Result<f64, Error> {
         let dt = ex.dt_macro;
         // Written so that a NaN stable step is refused too.
         let stable = self.sph.stable_dt();
@@ -373,7 +395,7 @@ impl<'s, 'p, C: StressClosure + Send> Lhmm<'s, 'p, C> {
             });
         }
         if self.since_advance == 0 {
-            self.advance_points(ex.interval())?;
+            self.advance_points(ex.interval(), closures)?;
             self.exchanges += 1;
             self.hold_stresses();
         }
@@ -443,42 +465,32 @@ impl<'s, 'p, C: StressClosure + Send> Lhmm<'s, 'p, C> {
         }
     }
 
-    /// Advances every closure over `interval`; the lowest-index failure, if any, as
-    /// [`Error::ClosureFailed`] (the same whatever the thread count).
-    fn advance_points(&mut self, interval: f64) -> Result<(), Error> {
+    /// Advances every closure over `interval` through `closures`; a failed point as
+    /// [`Error::ClosureFailed`] at the flow's time (the lowest-index failure, the same
+    /// whatever the thread or rank count).
+    fn advance_points<A: AdvanceClosures<C>>(
+        &mut self,
+        interval: f64,
+        closures: &mut A,
+    ) -> Result<(), Error> {
         let grads = self.sph.velocity_gradients();
-        let map = self.mapping;
         let time = self.sph.time();
-        let run = |(k, p): (usize, &mut MaterialPoint<C>)| {
-            p.advance(grads, &map, interval)
-                .err()
-                .map(|e| (k, p.particle, e))
-        };
-        #[cfg(feature = "parallel")]
-        let failed = {
-            use rayon::prelude::*;
-            self.points
-                .par_iter_mut()
-                .enumerate()
-                .filter_map(run)
-                .min_by_key(|f| f.0)
-        };
-        #[cfg(not(feature = "parallel"))]
-        let failed = self
-            .points
-            .iter_mut()
-            .enumerate()
-            .filter_map(run)
-            .min_by_key(|f| f.0);
-        match failed {
-            None => Ok(()),
-            Some((point, particle, e)) => Err(Error::ClosureFailed {
-                particle: particle as usize,
-                point,
-                time,
-                cause: ClosureCause::of(e),
-            }),
-        }
+        closures
+            .advance(self.points, grads, &self.mapping, interval)
+            .map_err(|e| match e {
+                Error::ClosureFailed {
+                    particle,
+                    point,
+                    cause,
+                    ..
+                } => Error::ClosureFailed {
+                    particle,
+                    point,
+                    time,
+                    cause,
+                },
+                e => e,
+            })
     }
 }
 
