@@ -1,32 +1,50 @@
 //! Benchmark 2 of the paper: the periodic array of cylinders (PAC) — one cylinder of
 //! radius R = 0.56 at the centre of a 4 × 4 periodic box, the fluid driven from rest by
-//! the body force F = 1e-3 per unit mass, ρ = 1, solvent η_s = 0.08, polymer of the N = 16
-//! melt at β = 0.46 (or 0.65) — run to a detected steady state at three resolutions, with
+//! the body force F = 1e-3 per unit mass, ρ = 1, solvent η_s = 0.08, a polymer melt at
+//! β = 0.46 (or 0.65) — run to a detected steady state at three resolutions, with
 //! Richardson extrapolation of the drag, the superficial velocity and the gap profile;
-//! CSV, VTK and PNG output in `out/cylinder/`.
+//! SPH-only, Carreau–Yasuda, Oldroyd-B and LHMM (one DPD micro box per fluid particle)
+//! side by side; CSV, VTK and PNG output in `out/cylinder/`.
 //!
 //! ```sh
-//! cargo run --release --example cylinder                  # preset `quick` (≤ 10 min, 2 cores)
-//! cargo run --release --example cylinder -- smoke         # ≤ 1 min
-//! cargo run --release --example cylinder -- paper         # Δh = 1/16, 1/20, 1/25 (hours)
-//! cargo run --release --example cylinder -- --models newtonian --beta 0.65
-//! cargo run --release --example cylinder -- --cy-params out/rheometer/table1.csv
-//! cargo run --release --example cylinder -- --help        # presets, models, flags
+//! cargo run --release --features parallel --example rheometer -- quick   # table1.csv
+//! cargo run --release --features parallel --example cylinder -- quick \
+//!     --cy-params out/rheometer/table1.csv                 # ≤ 10 min, 2 cores
+//! cargo run --release --features parallel --example cylinder -- smoke    # ≤ 1 min
+//! cargo run --release --example cylinder -- paper --polymer table-i16 \
+//!     --models newtonian,cy,oldroyd-b                      # the paper's fluid (hours)
+//! cargo run --release --example cylinder -- --help         # presets, models, flags
 //! ```
 //!
-//! **Set-up** (the paper's §9, in its macro units). The polymer viscosity is
-//! η_p = αη₀ with α from the paper's eq. 3, α = βη_s/((1 − β)η₀) (β = 0.46 with Table I's
-//! η₀ = 173.18 gives α = 3.93e-4, the paper's 4e-4; `--alpha` sets it directly), the
-//! zero-shear viscosity η⁰_tot = η_s + αη₀, and the relaxation time is the melt's λ (the
-//! paper's λ* = 1: macro time = micro time). Solid fraction c = πR²/L² = 0.0616.
+//! **Set-up** (docs/design.md §9, in the paper's macro units). The polymer viscosity is
+//! η_p = αη₀ with α from the paper's eq. 3, α = βη_s/((1 − β)η₀) (`--alpha` sets it
+//! directly), the zero-shear viscosity η⁰_tot = η_s + αη₀, and the relaxation time is the
+//! melt's λ (the paper's λ* = 1: macro time = micro time). Solid fraction
+//! c = πR²/L² = 0.0616. The melt (`--polymer`):
+//! - `melt8` (default) — our 3D N = 8 FENE melt, the one the LHMM boxes are made of
+//!   (`examples/common/micro_melt.rs`): η₀ and the Carreau–Yasuda law from the
+//!   rheometer's `table1.csv` (`--cy-params`, row N = 8), else the measured
+//!   η₀ = 4.0, λ = 2.9 of `tests/closure_micro_dpd.rs` (and no `cy` model); β = 0.46 gives
+//!   α ≈ 1.7e-2 where the paper, with η₀ = 173.18, has 4e-4 — the same η_p = αη₀ = 0.068;
+//! - `table-i16` — the paper's N = 16 melt (its Table I: η₀ = 173.18, η∞ = 4.45,
+//!   λ = 353.48, a = 0.55, n = 0.18; α = 3.93e-4), or the row `--cy-chain` of
+//!   `--cy-params`; not for `lhmm`.
 //!
 //! **Models** (`--models`):
 //! - `newtonian` — SPH-only at η⁰_tot;
-//! - `cy` — SPH with η_s + the Carreau–Yasuda law of the melt, η₀ and η∞ scaled by α: from
-//!   the rheometer's `table1.csv` (`--cy-params`, the row `--cy-chain`), else the paper's
-//!   Table I N = 16 row (η₀ = 173.18, η∞ = 4.45, λ = 353.48, a = 0.55, n = 0.18);
+//! - `cy` — SPH with η_s + the melt's Carreau–Yasuda law, η₀ and η∞ scaled by α;
 //! - `oldroyd-b` — one Oldroyd-B closure (η_p = αη₀, λ = `--ob-lambda`, a low Wi) per
-//!   fluid particle through `coupling::Lhmm`, exchanged every δt = 0.125 (the paper's).
+//!   fluid particle through `coupling::Lhmm`, exchanged every δt = 0.125 (the paper's);
+//! - `lhmm` — one persistent flow-following DPD box of the N = 8 melt per fluid particle
+//!   (`closure::MicroDpd::from_melt`, travelling with it, never reset), on the paper's
+//!   schedule (`coupling::Exchange`, λ* = 1, `UnitsMapping::paper(α)`): every
+//!   δt = k'·Δt_DPD each box is driven for k' DPD steps by its particle's gradient, and
+//!   α dev σ_IK averaged over those steps is the particle's τ_p for the next M̄ SPH steps
+//!   (Δt_SPH = δt/M̄ ≤ half the SPH stable step at rest). Δt_DPD = 0.01 (the standard
+//!   fluid's, where the paper has 0.005), so k' = 25 gives δt = 0.25. The presets run it
+//!   at their coarsest resolution only, in small boxes (`--micro-box`). Per step the
+//!   driver records the spread of τ_p about the zero-shear law αη₀(∇v + ∇vᵀ) over the
+//!   fluid (RMS), next to the RMS of that law itself: the boxes' noise against the signal.
 //!
 //! **Steady state.** Kinetic energy and drag are recorded as averages over intervals of
 //! W/100; the run is steady at the first time t at which both changed by less than the
@@ -57,8 +75,9 @@
 //! kernel with support 4Δh; the SPH is this crate's (summation density, Adami walls with
 //! extrapolated ghost velocities, particle shifting D = 0.05, symplectic Euler).
 //!
-//! A run that fails does not stop the others: everything they produce is written, then
-//! the driver names the failure and exits 1.
+//! A run that fails (an SPH error, a torn bond in a micro box) does not stop the others:
+//! everything they produce is written (a failed run's history up to the failure in
+//! `history_<model>_n<N>_failed.csv`), then the driver names the failure and exits 1.
 
 #[path = "common/cli.rs"]
 mod cli;
@@ -66,6 +85,8 @@ mod cli;
 mod convergence;
 #[path = "common/fluid.rs"]
 mod fluid;
+#[path = "common/micro_melt.rs"]
+mod micro_melt;
 #[path = "common/output.rs"]
 mod output;
 #[path = "common/particle_map.rs"]
@@ -89,8 +110,9 @@ use glam::{DMat2, DVec2};
 
 use convergence::{richardson, Extrapolation};
 use fluid::{SHIFTING, STENCIL, TABLE_I_N16};
-use lhmm::closure::OldroydB;
+use lhmm::closure::{MicroDpd, OldroydB};
 use lhmm::coupling::{Lhmm, MaterialPoint, UnitsMapping};
+use lhmm::dpd::HeapStorage;
 use lhmm::rheology::CarreauYasuda;
 use lhmm::sph::gradient::shear_rate;
 use lhmm::sph::reference::sangani_acrivos_drag;
@@ -99,6 +121,7 @@ use lhmm::sph::{
     BodyForce, GhostVelocity, Kernel, KernelKind, ParticleKind, Sph, SphParams, SphStorage,
 };
 use lhmm::tensor::SymMat3;
+use micro_melt::MicroBoxSpec;
 use particle_map::FieldMap;
 use plot::{Axis, Legend, Panel, Series, BLACK, PALETTE};
 use progress::{Bars, Progress};
@@ -126,7 +149,14 @@ const T_TRANSIENT: f64 = 5.0;
 /// Times of the gap-profile snapshots (those before the end of a run).
 const PROFILE_TIMES: [f64; 7] = [1.0, 2.0, 5.0, 10.0, 20.0, 50.0, 100.0];
 /// Names of the recorded quantities, in [`History`] order.
-const OBSERVED: [&str; 3] = ["kinetic_energy", "drag", "u_superficial"];
+const OBSERVED: [&str; 6] = [
+    "kinetic_energy",
+    "drag",
+    "u_superficial",
+    "tau_p_zero_shear_rms",
+    "tau_p_residual_rms",
+    "rate_max",
+];
 /// Velocities in the figures are in units of 10⁻³ (distinct tick labels).
 const V_UNIT: f64 = 1e-3;
 const V_LABEL: &str = "10⁻³ macro velocity";
@@ -134,11 +164,11 @@ const V_LABEL: &str = "10⁻³ macro velocity";
 /// The presets on the command line.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 enum PresetName {
-    /// Δh = 1/4, 1/5, 1/6.25 (16², 20², 25²), tol 2e-2 over W = 10 held 2.5, average 10 (≤ 1 min)
+    /// Δh = 1/4, 1/5, 1/6.25 (16², 20², 25²), tol 2e-2 over W = 10 held 2.5, average 10; LHMM at 1/4 in 5×5×3 boxes, cut at t = 8 (≤ 1 min)
     Smoke,
-    /// Δh = 1/8, 1/10, 1/12.5 (32², 40², 50²), tol 1e-2 over W = 20 held 5, average 30 (≤ 10 min)
+    /// Δh = 1/8, 1/10, 1/12.5 (32², 40², 50²), tol 1e-2 over W = 20 held 5, average 30; LHMM at 1/4 (16²) in 5×5×3 boxes, tol 2e-2 (≤ 10 min)
     Quick,
-    /// Δh = 1/16, 1/20, 1/25 (64², 80², 100², the paper's), tol 1e-2 over W = 20 held 5, average 60 (hours)
+    /// Δh = 1/16, 1/20, 1/25 (64², 80², 100², the paper's), tol 1e-2 over W = 20 held 5, average 60; LHMM at all three in 10×10×3 boxes (days on 2 cores)
     Paper,
 }
 
@@ -155,6 +185,46 @@ struct Preset {
     t_max: f64,
     /// Bins across the gap.
     bins: usize,
+    /// Lattice points per side of the LHMM runs (a subset of `n`: the boxes are dear).
+    lhmm_n: Vec<usize>,
+    /// The LHMM micro boxes.
+    micro: MicroBoxSpec,
+    /// k': DPD steps per exchange.
+    k_prime: u64,
+    /// The steady-state test and windows of the LHMM runs: their drag and kinetic energy
+    /// carry the boxes' noise, so the test needs longer windows and a tolerance above the
+    /// noise of the half-window means (module docs).
+    lhmm: Schedule,
+    /// The LHMM runs end at `lhmm.t_max` and are not expected to be steady (a note, not a
+    /// failure): the `smoke` preset's pipeline check.
+    lhmm_cut: bool,
+}
+
+/// The steady-state test and the windows of a run (macro time).
+#[derive(Clone, Copy, Debug)]
+struct Schedule {
+    steady_tol: f64,
+    steady_window: f64,
+    steady_hold: f64,
+    average_window: f64,
+    t_max: f64,
+}
+
+impl Preset {
+    /// The schedule of model `m`'s runs.
+    fn schedule(&self, m: Model) -> Schedule {
+        if m == Model::Lhmm {
+            self.lhmm
+        } else {
+            Schedule {
+                steady_tol: self.steady_tol,
+                steady_window: self.steady_window,
+                steady_hold: self.steady_hold,
+                average_window: self.average_window,
+                t_max: self.t_max,
+            }
+        }
+    }
 }
 
 impl Preset {
@@ -169,6 +239,21 @@ impl Preset {
                 average_window: 10.0,
                 t_max: 150.0,
                 bins: 7,
+                lhmm_n: vec![16],
+                micro: MicroBoxSpec {
+                    edge: [5.0, 5.0, 3.0],
+                    equilibration_steps: 300,
+                    seed: 1000,
+                },
+                k_prime: 25,
+                lhmm: Schedule {
+                    steady_tol: 2e-2,
+                    steady_window: 10.0,
+                    steady_hold: 2.5,
+                    average_window: 10.0,
+                    t_max: 8.0,
+                },
+                lhmm_cut: true,
             },
             PresetName::Quick => Preset {
                 name: "quick",
@@ -179,6 +264,21 @@ impl Preset {
                 average_window: 30.0,
                 t_max: 300.0,
                 bins: 11,
+                lhmm_n: vec![16],
+                micro: MicroBoxSpec {
+                    edge: [5.0, 5.0, 3.0],
+                    equilibration_steps: 500,
+                    seed: 1000,
+                },
+                k_prime: 25,
+                lhmm: Schedule {
+                    steady_tol: 1e-1,
+                    steady_window: 40.0,
+                    steady_hold: 10.0,
+                    average_window: 60.0,
+                    t_max: 200.0,
+                },
+                lhmm_cut: false,
             },
             PresetName::Paper => Preset {
                 name: "paper",
@@ -189,6 +289,21 @@ impl Preset {
                 average_window: 60.0,
                 t_max: 400.0,
                 bins: 15,
+                lhmm_n: vec![64, 80, 100],
+                micro: MicroBoxSpec {
+                    edge: [10.0, 10.0, 3.0],
+                    equilibration_steps: 1000,
+                    seed: 1000,
+                },
+                k_prime: 25,
+                lhmm: Schedule {
+                    steady_tol: 5e-2,
+                    steady_window: 40.0,
+                    steady_hold: 10.0,
+                    average_window: 100.0,
+                    t_max: 600.0,
+                },
+                lhmm_cut: false,
             },
         }
     }
@@ -196,21 +311,14 @@ impl Preset {
     /// What the preset reduces against the paper's set-up.
     fn reduces(&self) -> &'static str {
         match self.name {
-            "smoke" => "resolution (Δh = 1/4–1/6.25 for the paper's 1/16–1/25: 2.2–3.5 spacings per radius), tolerance and windows: a pipeline check",
-            "quick" => "resolution (Δh = 1/8–1/12.5 for the paper's 1/16–1/25) and the averaging window",
-            _ => "nothing in the set-up (the kernel is Wendland C2, support 3Δh, where the paper's is Lucy, support 4Δh)",
+            "smoke" => "resolution (Δh = 1/4–1/6.25 for the paper's 1/16–1/25: 2.2–3.5 spacings per radius), tolerance and windows: a pipeline check; LHMM at Δh = 1/4 only, 224-bead 3D boxes (the paper's: 23 100 beads, 2D), cut at t = 8 (not steady)",
+            "quick" => "resolution (Δh = 1/8–1/12.5 for the paper's 1/16–1/25) and the averaging window; LHMM at Δh = 1/4 only (16², 240 boxes; the other models run there too, for the comparison), 224-bead 3D boxes (the paper's: 23 100 beads, 2D), steady tolerance 2e-2 for the LHMM run (its drag and energy carry the boxes' noise)",
+            _ => "nothing in the set-up (the kernel is Wendland C2, support 3Δh, where the paper's is Lucy, support 4Δh; the LHMM boxes are 3D N = 8, 900 beads)",
         }
     }
 }
 
 /// The macro models (`--models`).
-///
-/// Hook for the LHMM model (one persistent DPD micro box of the N = 16 melt per fluid
-/// particle): add a variant `Lhmm` here, its names in [`Model::name`] and [`Model::tag`],
-/// its λ in [`Case::lambda_of`], and in [`build_flow`] a vector of
-/// `MaterialPoint<closure::MicroDpd<…>>` coupled by [`couple`] with the paper's mapping
-/// (`UnitsMapping::new(α, λ, λ)`: λ* = 1, stress α⟨π⟩) and `every` from [`EXCHANGE_DT`];
-/// stepping, observation, maps and convergence then treat it as they treat `OldroydB`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 enum Model {
     /// SPH-only, Newtonian at the zero-shear viscosity η_s + αη₀
@@ -220,6 +328,8 @@ enum Model {
     CarreauYasuda,
     /// one Oldroyd-B closure per fluid particle (η_p = αη₀, λ = --ob-lambda)
     OldroydB,
+    /// one DPD box of the N = 8 melt per fluid particle, on the paper's exchange schedule
+    Lhmm,
 }
 
 impl Model {
@@ -228,6 +338,7 @@ impl Model {
             Model::Newtonian => "Newtonian (SPH-only)",
             Model::CarreauYasuda => "Carreau-Yasuda",
             Model::OldroydB => "Oldroyd-B closures",
+            Model::Lhmm => "LHMM (DPD N = 8 boxes)",
         }
     }
     fn tag(&self) -> &'static str {
@@ -235,8 +346,24 @@ impl Model {
             Model::Newtonian => "newtonian",
             Model::CarreauYasuda => "carreau_yasuda",
             Model::OldroydB => "oldroyd_b",
+            Model::Lhmm => "lhmm",
         }
     }
+    /// Whether the polymer stress is a closure's (held τ_p) rather than a viscosity's.
+    fn coupled(&self) -> bool {
+        matches!(self, Model::OldroydB | Model::Lhmm)
+    }
+}
+
+/// The polymer melt of the case (`--polymer`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+enum Polymer {
+    /// our 3D N = 8 FENE melt, the LHMM boxes' (measured η₀, λ; CY from --cy-params)
+    #[value(name = "melt8")]
+    Melt8,
+    /// the paper's N = 16 melt, its Table I (or the --cy-chain row of --cy-params)
+    #[value(name = "table-i16")]
+    TableI16,
 }
 
 /// The physical case: geometry, fluid and polymer, in the paper's macro units.
@@ -244,9 +371,13 @@ impl Model {
 struct Case {
     beta: f64,
     alpha: f64,
-    /// The melt's Carreau–Yasuda law in its own (DPD) units, and where it comes from.
-    cy_micro: CarreauYasuda,
-    cy_source: String,
+    /// The melt's zero-shear viscosity η₀ and relaxation time λ in its own (DPD) units.
+    eta0: f64,
+    lambda: f64,
+    /// The melt's Carreau–Yasuda law in its own units, if known.
+    cy_micro: Option<CarreauYasuda>,
+    /// Where η₀, λ and the law come from.
+    source: String,
     /// λ of the Oldroyd-B closures.
     ob_lambda: f64,
 }
@@ -254,7 +385,7 @@ struct Case {
 impl Case {
     /// Polymer viscosity η_p = αη₀.
     fn eta_p(&self) -> f64 {
-        self.alpha * self.cy_micro.eta0
+        self.alpha * self.eta0
     }
     /// Zero-shear viscosity η⁰_tot = η_s + αη₀.
     fn eta_tot(&self) -> f64 {
@@ -262,7 +393,13 @@ impl Case {
     }
     /// The melt's law with η₀, η∞ scaled by α (λ* = 1: λ unchanged).
     fn cy_macro(&self) -> Result<CarreauYasuda, lhmm::Error> {
-        let c = &self.cy_micro;
+        let c = self
+            .cy_micro
+            .as_ref()
+            .ok_or(lhmm::Error::InvalidParameter {
+                name: "cy_params",
+                reason: "the melt has no Carreau–Yasuda law (give --cy-params)",
+            })?;
         CarreauYasuda::new(
             self.alpha * c.eta0,
             self.alpha * c.eta_inf,
@@ -274,7 +411,7 @@ impl Case {
     /// The relaxation time of the local Weissenberg number of a model.
     fn lambda_of(&self, m: Model) -> f64 {
         match m {
-            Model::Newtonian | Model::CarreauYasuda => self.cy_micro.lambda,
+            Model::Newtonian | Model::CarreauYasuda | Model::Lhmm => self.lambda,
             Model::OldroydB => self.ob_lambda,
         }
     }
@@ -351,8 +488,13 @@ fn read_cy_params(path: &Path, chain: u32) -> Result<CarreauYasuda, String> {
 /// A macro flow that can be stepped: plain SPH or SPH coupled to closures.
 trait Flow {
     fn sph(&self) -> &Sph<'_>;
-    /// One stable step, not past `t`; returns Δt.
+    /// One stable step, not past `t` (on an exchange schedule: the fixed Δt_SPH, which
+    /// may pass `t`); returns Δt.
     fn step_to(&mut self, t: f64) -> Result<f64, lhmm::Error>;
+    /// Closure exchanges done so far (0 for plain SPH).
+    fn exchanges(&self) -> u64 {
+        0
+    }
 }
 
 impl Flow for Sph<'_> {
@@ -372,9 +514,14 @@ impl<C: lhmm::closure::StressClosure + Send> Flow for Lhmm<'_, '_, C> {
         Lhmm::sph(self)
     }
     fn step_to(&mut self, t: f64) -> Result<f64, lhmm::Error> {
-        let left = t - Lhmm::sph(self).time();
-        self.set_max_dt(left)?;
+        if self.exchange().is_none() {
+            let left = t - Lhmm::sph(self).time();
+            self.set_max_dt(left)?;
+        }
         self.step()
+    }
+    fn exchanges(&self) -> u64 {
+        Lhmm::exchanges(self)
     }
 }
 
@@ -397,6 +544,8 @@ fn couple<'a, C: lhmm::closure::StressClosure + Send + 'a>(
 #[derive(Clone, Debug)]
 struct Fields {
     t: f64,
+    /// The transient snapshot (else the end of the run).
+    transient: bool,
     pos: Vec<DVec2>,
     speed: Vec<f64>,
     /// λ√(γ̇:γ̇), γ̇ = ∇v + ∇vᵀ.
@@ -410,7 +559,7 @@ struct Fields {
 /// Newtonian model, η_CY(γ̇) for Carreau–Yasuda).
 fn polymer_stress(model: Model, case: &Case, sph: &Sph<'_>, i: usize) -> [f64; 4] {
     match model {
-        Model::OldroydB => {
+        Model::OldroydB | Model::Lhmm => {
             let t: SymMat3 = sph.extra_stress(i);
             [t.xx, t.xy, t.yy, t.zz]
         }
@@ -432,13 +581,14 @@ fn rate_magnitude(l: &DMat2) -> f64 {
     std::f64::consts::SQRT_2 * shear_rate(l)
 }
 
-fn fields(model: Model, case: &Case, sph: &Sph<'_>) -> Fields {
+fn fields(model: Model, case: &Case, sph: &Sph<'_>, transient: bool) -> Fields {
     let lambda = case.lambda_of(model);
     let fluid: Vec<usize> = (0..sph.len())
         .filter(|&i| sph.kind(i) == ParticleKind::Fluid)
         .collect();
     Fields {
         t: sph.time(),
+        transient,
         pos: fluid.iter().map(|&i| sph.positions()[i]).collect(),
         speed: fluid
             .iter()
@@ -575,6 +725,28 @@ struct RunResult {
     max_density_dev: f64,
     steps: u64,
     wall_s: f64,
+    /// The micro side of an LHMM run.
+    lhmm: Option<LhmmInfo>,
+}
+
+/// The micro side of an LHMM run.
+#[derive(Clone, Copy, Debug)]
+struct LhmmInfo {
+    boxes: usize,
+    beads: usize,
+    k_prime: u64,
+    m_bar: usize,
+    dt_sph: f64,
+    exchanges: u64,
+    /// Seconds spent building and equilibrating the boxes.
+    build_s: f64,
+}
+
+impl LhmmInfo {
+    /// DPD bead-steps of the run (equilibration excluded).
+    fn bead_steps(&self) -> f64 {
+        self.exchanges as f64 * self.k_prime as f64 * (self.boxes * self.beads) as f64
+    }
 }
 
 impl RunResult {
@@ -648,14 +820,14 @@ fn sph_params(
     let c_sound = (10.0 * u_max).max((100.0 * dp / RHO).sqrt());
     let eta = match model {
         Model::Newtonian => case.eta_tot(),
-        Model::CarreauYasuda | Model::OldroydB => ETA_S,
+        Model::CarreauYasuda | Model::OldroydB | Model::Lhmm => ETA_S,
     };
     let mut p = SphParams::new(kernel, cyl.domain()?, RHO, c_sound, eta)?;
     match model {
         Model::Newtonian => {}
         Model::CarreauYasuda => p.carreau_yasuda = Some(case.cy_macro()?),
         // The polymer viscosity enters the viscous time-step limit.
-        Model::OldroydB => p.extra_viscosity = case.eta_p(),
+        Model::OldroydB | Model::Lhmm => p.extra_viscosity = case.eta_p(),
     }
     p.body_force = BodyForce::Uniform(DVec2::new(FORCE, 0.0));
     // Particles pass the cylinder for hundreds of time units: shifting keeps their
@@ -665,12 +837,34 @@ fn sph_params(
     Ok((p, cyl))
 }
 
+/// The equilibrated micro boxes of the fluid particles, point k seeded `seed + k` (in
+/// parallel with the feature `parallel`).
+fn micro_points(
+    spec: &MicroBoxSpec,
+    n: usize,
+) -> Result<Vec<MaterialPoint<MicroDpd<HeapStorage>>>, lhmm::Error> {
+    #[cfg(feature = "parallel")]
+    {
+        use rayon::prelude::*;
+        (0..n)
+            .into_par_iter()
+            .map(|k| spec.build(k).map(MaterialPoint::new))
+            .collect()
+    }
+    #[cfg(not(feature = "parallel"))]
+    {
+        (0..n)
+            .map(|k| spec.build(k).map(MaterialPoint::new))
+            .collect()
+    }
+}
+
 /// Runs one model at `n` points per side from rest to steady state and through the
-/// averaging window.
+/// averaging window; `maps_here`: record the field maps and VTK snapshots.
 fn run(
     model: Model,
     n: usize,
-    finest: bool,
+    maps_here: bool,
     case: &Case,
     o: &Options,
     bar: &Progress,
@@ -694,6 +888,9 @@ fn run(
         sph.stable_dt()
     };
     let mut ob_points: Vec<MaterialPoint<OldroydB>> = Vec::new();
+    let mut dpd_points: Vec<MaterialPoint<MicroDpd<HeapStorage>>> = Vec::new();
+    // (filled below for the LHMM model only)
+    let mut lhmm_info = None;
     let mut flow: Box<dyn Flow + '_> = match model {
         Model::Newtonian | Model::CarreauYasuda => Box::new(sph),
         Model::OldroydB => {
@@ -707,8 +904,50 @@ fn run(
                 every,
             )?
         }
+        Model::Lhmm => {
+            let spec = pr.micro;
+            bar.message(format!(
+                "building {} boxes of {} beads",
+                sph.n_fluid(),
+                spec.beads()
+            ));
+            let built = Instant::now();
+            dpd_points.append(&mut micro_points(&spec, sph.n_fluid())?);
+            // Δt_SPH ≤ half the stable step at rest (the flow speeds up from rest).
+            let ex = micro_melt::exchange(pr.k_prime, 0.5 * dt0)?;
+            lhmm_info = Some(LhmmInfo {
+                boxes: dpd_points.len(),
+                beads: spec.beads(),
+                k_prime: pr.k_prime,
+                m_bar: ex.macro_steps,
+                dt_sph: ex.dt_macro,
+                exchanges: 0,
+                build_s: built.elapsed().as_secs_f64(),
+            });
+            bar.println(&format!(
+                "LHMM Δh = 1/{}: {} boxes of {} beads ({}×{}×{} r_c³), k' = {}, δt = {}, M̄ = {}, Δt_SPH = {:.4e}; built in {:.1} s",
+                fmt_inverse(n as f64 / L),
+                dpd_points.len(),
+                spec.beads(),
+                spec.edge[0],
+                spec.edge[1],
+                spec.edge[2],
+                pr.k_prime,
+                ex.interval(),
+                ex.macro_steps,
+                ex.dt_macro,
+                built.elapsed().as_secs_f64()
+            ));
+            Box::new(Lhmm::with_exchange(
+                sph,
+                &mut dpd_points,
+                UnitsMapping::paper(case.alpha)?,
+                ex,
+            )?)
+        }
     };
-    let interval = pr.steady_window / 100.0;
+    let sc = pr.schedule(model);
+    let interval = sc.steady_window / 100.0;
     let mut history = History::new(&OBSERVED, interval, 0.0).map_err(|_| {
         Failure::Setup(lhmm::Error::InvalidParameter {
             name: "steady_window",
@@ -716,9 +955,9 @@ fn run(
         })
     })?;
     let criterion = SteadyCriterion {
-        window: pr.steady_window,
-        tol: pr.steady_tol,
-        hold: pr.steady_hold,
+        window: sc.steady_window,
+        tol: sc.steady_tol,
+        hold: sc.steady_hold,
         watched: vec![0, 1],
     };
     let bins = GapBins { bins: pr.bins };
@@ -728,15 +967,17 @@ fn run(
     let mut prof_hist: Vec<(Vec<f64>, Vec<f64>, Vec<f64>)> = Vec::new();
     let mut snapshots = Vec::new();
     let mut maps = Vec::new();
-    let mut stops: VecDeque<f64> = PROFILE_TIMES
+    let mut stops: Vec<f64> = PROFILE_TIMES
         .iter()
         .copied()
         .chain(std::iter::once(T_TRANSIENT))
-        .filter(|&t| t < pr.t_max)
+        .filter(|&t| t < sc.t_max)
         .collect();
-    stops.make_contiguous().sort_by(f64::total_cmp);
+    stops.sort_by(f64::total_cmp);
+    stops.dedup();
+    let mut stops: VecDeque<f64> = stops.into();
     let mut steady_at: Option<f64> = None;
-    let mut t_end = pr.t_max;
+    let mut t_end = sc.t_max;
     let mut steps = 0u64;
     let mut max_density_dev = 0.0f64;
     loop {
@@ -748,21 +989,52 @@ fn run(
             stops.pop_front();
         }
         let target = stops.front().map_or(t_end, |&s| s.min(t_end));
-        let dt = flow.step_to(target).map_err(|error| Failure::Step {
-            t,
-            step: steps,
-            error,
-        })?;
+        let dt = match flow.step_to(target) {
+            Ok(dt) => dt,
+            Err(error) => {
+                // What led to it: the history so far.
+                let path = o
+                    .out
+                    .join(format!("history_{}_n{n}_failed.csv", model.tag()));
+                if let Err(e) = fs::write(&path, history_text(&history, &criterion)) {
+                    bar.println(&format!("warning: cannot write {}: {e}", path.display()));
+                }
+                return Err(Failure::Step {
+                    t,
+                    step: steps,
+                    error,
+                });
+            }
+        };
         steps += 1;
         let sph = flow.sph();
         let t = sph.time();
         let (mut ke, mut flux) = (0.0, 0.0);
+        // The polymer stress against the zero-shear law αη₀(∇v + ∇vᵀ): RMS of the law and
+        // of the departure from it over the fluid, and the largest √(γ̇:γ̇).
+        let (mut law2, mut res2, mut rate_max) = (0.0, 0.0, 0.0f64);
+        let mut nf = 0usize;
         for i in (0..sph.len()).filter(|&i| sph.kind(i) == ParticleKind::Fluid) {
             let (m, v, rho) = (sph.masses()[i], sph.velocities()[i], sph.densities()[i]);
             ke += 0.5 * m * v.length_squared();
             flux += m / rho * v.x;
             max_density_dev = max_density_dev.max((rho / RHO - 1.0).abs());
+            let g = sph.velocity_gradients()[i];
+            let s = g + g.transpose();
+            let eta_p = case.eta_p();
+            let z = [
+                eta_p * s.x_axis.x,
+                eta_p * s.y_axis.x,
+                eta_p * s.y_axis.y,
+                0.0,
+            ];
+            let tp = polymer_stress(model, case, sph, i);
+            law2 += stress_norm2(&z);
+            res2 += stress_norm2(&[tp[0] - z[0], tp[1] - z[1], tp[2] - z[2], tp[3]]);
+            rate_max = rate_max.max(rate_magnitude(&g));
+            nf += 1;
         }
+        let nf = nf.max(1) as f64;
         let drag: f64 = sph.wall_forces().iter().map(|f| f.x).sum();
         let (s, c) = bins.sample(sph);
         for k in 0..pr.bins {
@@ -770,7 +1042,15 @@ fn run(
             bin_w[k] += dt * c[k];
             bin_n[k] += c[k];
         }
-        if history.add(t, dt, &[ke, drag, flux / (L * L)]) {
+        let observed = [
+            ke,
+            drag,
+            flux / (L * L),
+            (law2 / nf).sqrt(),
+            (res2 / nf).sqrt(),
+            rate_max,
+        ];
+        if history.add(t, dt, &observed) {
             prof_hist.push((
                 std::mem::replace(&mut bin_sum, vec![0.0; pr.bins]),
                 std::mem::replace(&mut bin_w, vec![0.0; pr.bins]),
@@ -778,23 +1058,25 @@ fn run(
             ));
             if steady_at.is_none() && criterion.is_steady(&history) {
                 steady_at = Some(t);
-                t_end = t + pr.average_window;
+                t_end = t + sc.average_window;
                 bar.println(&format!(
                     "{} Δh = 1/{}: steady at t = {t:.1} (δE, δF < {} over W = {} for {})",
                     model.name(),
                     fmt_inverse(n as f64 / L),
-                    pr.steady_tol,
-                    pr.steady_window,
-                    pr.steady_hold
+                    sc.steady_tol,
+                    sc.steady_window,
+                    sc.steady_hold
                 ));
             }
         }
-        let at_stop = stops.front().is_some_and(|&s| (t - s).abs() < 1e-9);
-        if at_stop {
+        // A fixed step (exchange schedule) may pass a stop: served at the first t ≥ it.
+        let stop = stops.front().copied().filter(|&s| t >= s - 1e-9);
+        if let Some(at) = stop {
+            stops.pop_front();
             let (s, c) = bins.sample(sph);
             snapshots.push(Profile::from_sums(t, &s, &c, c.clone()));
-            if finest && (t - T_TRANSIENT).abs() < 1e-9 {
-                maps.push(fields(model, case, sph));
+            if maps_here && (at - T_TRANSIENT).abs() < 1e-9 {
+                maps.push(fields(model, case, sph, true));
                 output::write_vtk(
                     &o.out.join(format!("{}_n{n}_t{t:.1}.vtk", model.tag())),
                     sph,
@@ -820,12 +1102,12 @@ fn run(
         let (s, c) = bins.sample(sph);
         snapshots.push(Profile::from_sums(t_end, &s, &c, c.clone()));
     }
-    if finest {
-        maps.push(fields(model, case, sph));
+    if maps_here {
+        maps.push(fields(model, case, sph, false));
     }
     let window = match steady_at {
         Some(ts) => (ts, t_end),
-        None => ((t_end - pr.average_window).max(0.0), t_end),
+        None => ((t_end - sc.average_window).max(0.0), t_end),
     };
     let range = history.window(window.0, window.1);
     let est = |k: usize| {
@@ -875,7 +1157,7 @@ fn run(
         mean: profile.centre(),
         err: window_estimate(&centre_blocks).1,
     };
-    if finest {
+    if maps_here {
         output::write_vtk(
             &o.out.join(format!("{}_n{n}_t{t_end:.1}.vtk", model.tag())),
             sph,
@@ -907,7 +1189,16 @@ fn run(
         max_density_dev,
         steps,
         wall_s: start.elapsed().as_secs_f64(),
+        lhmm: lhmm_info.map(|i| LhmmInfo {
+            exchanges: flow.exchanges(),
+            ..i
+        }),
     })
+}
+
+/// |τ|² = τ_xx² + 2τ_xy² + τ_yy² + τ_zz² of (xx, xy, yy, zz).
+fn stress_norm2(t: &[f64; 4]) -> f64 {
+    t[0] * t[0] + 2.0 * t[1] * t[1] + t[2] * t[2] + t[3] * t[3]
 }
 
 /// Benchmark 2 of the paper: a periodic array of cylinders run to steady state at three
@@ -926,24 +1217,42 @@ struct Args {
     /// Run size (each preset's line says what it reduces against the paper's set-up)
     #[arg(value_enum, default_value_t = PresetName::Quick)]
     preset: PresetName,
-    /// Macro models to run, comma-separated
-    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [Model::Newtonian, Model::CarreauYasuda, Model::OldroydB])]
-    models: Vec<Model>,
+    /// Macro models to run, comma-separated (default: all four; without --cy-params and
+    /// with the melt8 polymer, all but cy)
+    #[arg(long, value_enum, value_delimiter = ',')]
+    models: Option<Vec<Model>>,
+    /// The polymer melt of the case: our N = 8 melt (that of the LHMM boxes) or the paper's N = 16
+    #[arg(long, value_enum, default_value_t = Polymer::Melt8)]
+    polymer: Polymer,
     /// The paper's β = αη₀/(αη₀ + η_s) (eq. 3), in (0, 1): 0.46 or 0.65 in the paper; sets α
     #[arg(long, value_parser = unit_interval, allow_negative_numbers = true, default_value_t = BETA_DEFAULT)]
     beta: f64,
     /// The stress weight α directly (> 0), instead of from --beta
     #[arg(long, value_parser = cli::positive, allow_negative_numbers = true)]
     alpha: Option<f64>,
-    /// The rheometer's table1.csv: Carreau–Yasuda law of the melt (else Table I, N = 16)
+    /// The rheometer's table1.csv: η₀ and the Carreau–Yasuda law of the melt (else the
+    /// measured η₀, λ of the N = 8 melt, or the paper's Table I N = 16)
     #[arg(long, value_name = "FILE")]
     cy_params: Option<PathBuf>,
-    /// The chain length N of the row read from --cy-params
-    #[arg(long, value_name = "N", default_value_t = 16, value_parser = clap::value_parser!(u32).range(1..))]
-    cy_chain: u32,
-    /// Relaxation time of the Oldroyd-B closures [macro time] (> 0; 10 gives Wi ≈ 0.1)
-    #[arg(long, value_name = "T", value_parser = cli::positive, allow_negative_numbers = true, default_value_t = 10.0)]
-    ob_lambda: f64,
+    /// The chain length N of the row read from --cy-params (default: 8 for melt8, 16 for table-i16)
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..))]
+    cy_chain: Option<u32>,
+    /// Lattice points per side of the LHMM runs, comma-separated, instead of the preset's
+    #[arg(long, value_name = "N,..", value_delimiter = ',', value_parser = lattice_points)]
+    lhmm_n: Option<Vec<usize>>,
+    /// Edges of each LHMM micro box [r_c], x,y,z (x, y ≥ 5; z ≥ 3)
+    #[arg(long, value_name = "X,Y,Z", value_delimiter = ',', value_parser = cli::positive, num_args = 1)]
+    micro_box: Option<Vec<f64>>,
+    /// k': DPD steps of each micro box per exchange (δt = k'·Δt_DPD, Δt_DPD = 0.01); ≥ 1
+    #[arg(long, value_name = "K", value_parser = clap::value_parser!(u64).range(1..))]
+    k_prime: Option<u64>,
+    /// Tolerance of the steady-state test for the LHMM runs (> 0; the preset's by default)
+    #[arg(long, value_name = "TOL", value_parser = cli::positive, allow_negative_numbers = true)]
+    lhmm_steady_tol: Option<f64>,
+    /// Relaxation time of the Oldroyd-B closures [macro time] (> 0; default: the melt8
+    /// melt's λ, Wi ≈ 0.03 — its linear-viscoelastic model; 10 with table-i16, Wi ≈ 0.1)
+    #[arg(long, value_name = "T", value_parser = cli::positive, allow_negative_numbers = true)]
+    ob_lambda: Option<f64>,
     /// Lattice points per box side, comma-separated, instead of the preset's (three for
     /// the extrapolation; each ≥ 12)
     #[arg(long, value_name = "N,N,N", value_delimiter = ',', value_parser = lattice_points)]
@@ -996,17 +1305,38 @@ fn lattice_points(s: &str) -> Result<usize, String> {
 
 fn main() {
     let args: Args = cli::parse();
-    for (k, m) in args.models.iter().enumerate() {
-        if args.models[..k].contains(m) {
+    let models: Vec<Model> = match &args.models {
+        Some(m) => m.clone(),
+        None if args.cy_params.is_none() && args.polymer == Polymer::Melt8 => {
+            vec![Model::Newtonian, Model::OldroydB, Model::Lhmm]
+        }
+        None if args.polymer == Polymer::TableI16 => {
+            vec![Model::Newtonian, Model::CarreauYasuda, Model::OldroydB]
+        }
+        None => vec![
+            Model::Newtonian,
+            Model::CarreauYasuda,
+            Model::OldroydB,
+            Model::Lhmm,
+        ],
+    };
+    let value_name = |m: &Model| {
+        m.to_possible_value()
+            .map_or("?".into(), |v| v.get_name().to_string())
+    };
+    for (k, m) in models.iter().enumerate() {
+        if models[..k].contains(m) {
             cli::fail(
                 cli::EXIT_USAGE,
-                format!(
-                    "model `{}` is given twice in --models",
-                    m.to_possible_value()
-                        .map_or("?".into(), |v| v.get_name().to_string())
-                ),
+                format!("model `{}` is given twice in --models", value_name(m)),
             );
         }
+    }
+    if models.contains(&Model::Lhmm) && args.polymer != Polymer::Melt8 {
+        cli::fail(
+            cli::EXIT_USAGE,
+            "--models lhmm: the micro boxes are the N = 8 melt (--polymer melt8)",
+        );
     }
     let mut preset = Preset::of(args.preset);
     if let Some(n) = &args.n {
@@ -1017,55 +1347,122 @@ fn main() {
         }
         preset.n = n;
     }
+    if let Some(n) = &args.lhmm_n {
+        let mut n = n.clone();
+        n.sort_unstable();
+        n.dedup();
+        preset.lhmm_n = n;
+    }
+    // The LHMM resolutions are among the others' (for the comparisons at equal Δh).
+    for n in preset.lhmm_n.clone() {
+        if !preset.n.contains(&n) {
+            preset.n.push(n);
+        }
+    }
+    preset.n.sort_unstable();
+    if let Some(e) = &args.micro_box {
+        match e[..] {
+            [x, y, z] if x >= 5.0 && y >= 5.0 && z >= 3.0 => preset.micro.edge = [x, y, z],
+            _ => cli::fail(
+                cli::EXIT_USAGE,
+                "--micro-box: three edges X,Y,Z with X, Y ≥ 5 and Z ≥ 3 (r_c)",
+            ),
+        }
+    }
+    preset.k_prime = args.k_prime.unwrap_or(preset.k_prime);
+    preset.lhmm.steady_tol = args.lhmm_steady_tol.unwrap_or(preset.lhmm.steady_tol);
     preset.steady_tol = args.steady_tol.unwrap_or(preset.steady_tol);
     preset.steady_window = args.steady_window.unwrap_or(preset.steady_window);
     preset.steady_hold = args.steady_hold.unwrap_or(preset.steady_hold);
     preset.average_window = args.average_window.unwrap_or(preset.average_window);
     preset.t_max = args.t_max.unwrap_or(preset.t_max);
-    let (cy_micro, cy_source) = match &args.cy_params {
-        Some(path) => match read_cy_params(path, args.cy_chain) {
+    let chain = args.cy_chain.unwrap_or(match args.polymer {
+        Polymer::Melt8 => micro_melt::CHAIN as u32,
+        Polymer::TableI16 => 16,
+    });
+    if args.polymer == Polymer::Melt8 && chain != micro_melt::CHAIN as u32 {
+        cli::fail(
+            cli::EXIT_USAGE,
+            format!("--cy-chain {chain}: the melt8 polymer is the N = 8 row"),
+        );
+    }
+    let (eta0, lambda, cy_micro, source) = match (&args.cy_params, args.polymer) {
+        (Some(path), _) => match read_cy_params(path, chain) {
             Ok(cy) => (
-                cy,
-                format!(
-                    "the rheometer's fit in {} (N = {})",
-                    path.display(),
-                    args.cy_chain
-                ),
+                cy.eta0,
+                cy.lambda,
+                Some(cy),
+                format!("the rheometer's fit in {} (N = {chain})", path.display()),
             ),
             Err(e) => cli::fail(cli::EXIT_USAGE, format!("--cy-params: {e}")),
         },
-        None => {
+        (None, Polymer::Melt8) => (
+            micro_melt::ETA0_MEASURED,
+            micro_melt::LAMBDA_MEASURED,
+            None,
+            "the N = 8 melt as measured by tests/closure_micro_dpd.rs (no Carreau–Yasuda law without --cy-params)".to_string(),
+        ),
+        (None, Polymer::TableI16) => {
             let [eta0, eta_inf, lambda, a, n] = TABLE_I_N16;
             match CarreauYasuda::new(eta0, eta_inf, lambda, a, n) {
-                Ok(cy) => (cy, "the paper's Table I, N = 16".to_string()),
+                Ok(cy) => (
+                    eta0,
+                    lambda,
+                    Some(cy),
+                    "the paper's Table I, N = 16".to_string(),
+                ),
                 Err(e) => cli::fail(cli::EXIT_FAILED, format!("Table I row: {e}")),
             }
         }
     };
+    if cy_micro.is_none() && models.contains(&Model::CarreauYasuda) {
+        cli::fail(
+            cli::EXIT_USAGE,
+            "--models cy with the melt8 polymer needs its fit: --cy-params out/rheometer/table1.csv",
+        );
+    }
     let alpha = args
         .alpha
-        .unwrap_or(args.beta * ETA_S / ((1.0 - args.beta) * cy_micro.eta0));
+        .unwrap_or(args.beta * ETA_S / ((1.0 - args.beta) * eta0));
     let case = Case {
-        beta: alpha * cy_micro.eta0 / (alpha * cy_micro.eta0 + ETA_S),
+        beta: alpha * eta0 / (alpha * eta0 + ETA_S),
         alpha,
+        eta0,
+        lambda,
         cy_micro,
-        cy_source,
-        ob_lambda: args.ob_lambda,
+        source,
+        ob_lambda: args.ob_lambda.unwrap_or(match args.polymer {
+            Polymer::Melt8 => lambda,
+            Polymer::TableI16 => 10.0,
+        }),
     };
     let out = cli::output_dir(&args.out);
-    print_case(&case, &preset, &out);
+    print_case(&case, &preset, &out, &models);
     let threads = args.threads.unwrap_or_else(cli::available_threads);
-    let finest = preset.n.iter().copied().max().unwrap_or(0);
+    let runs_at = |m: Model, n: usize| m != Model::Lhmm || preset.lhmm_n.contains(&n);
+    // Maps, VTK and the time histories at the finest Δh at which every model runs.
+    let map_n = preset
+        .n
+        .iter()
+        .copied()
+        .filter(|&n| models.iter().all(|&m| runs_at(m, n)))
+        .max()
+        .unwrap_or_else(|| preset.n.iter().copied().max().unwrap_or(0));
     let options = Options {
         preset: preset.clone(),
         allow_unsteady: args.allow_unsteady,
         out: out.clone(),
     };
-    // Jobs, most expensive first (the finest runs, and the coupled model within them).
+    // Jobs, most expensive first: the LHMM runs, then the finest runs, the coupled model
+    // within them.
     let mut jobs: Vec<(Model, usize)> = Vec::new();
-    for &n in preset.n.iter().rev() {
-        for &m in &args.models {
-            jobs.push((m, n));
+    for lhmm_first in [true, false] {
+        for &n in preset.n.iter().rev() {
+            for &m in &models {
+                if (m == Model::Lhmm) == lhmm_first && runs_at(m, n) {
+                    jobs.push((m, n));
+                }
+            }
         }
     }
     let bars = Bars::new();
@@ -1088,7 +1485,7 @@ fn main() {
                 let (m, n) = jobs[j];
                 let bar = &progress[j];
                 let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                    run(m, n, n == finest, &case, &options, bar)
+                    run(m, n, n == map_n, &case, &options, bar)
                 }))
                 .unwrap_or(Err(Failure::Setup(lhmm::Error::InvalidState {
                     reason: "the run's thread panicked",
@@ -1134,20 +1531,25 @@ fn main() {
         }
     }
     // Coarse to fine within each model, models in the order asked.
-    results.sort_by_key(|r| {
-        (
-            args.models.iter().position(|m| *m == r.model).unwrap_or(0),
-            r.n,
-        )
-    });
+    results.sort_by_key(|r| (models.iter().position(|m| *m == r.model).unwrap_or(0), r.n));
     for r in results.iter().filter(|r| r.steady_at.is_none()) {
+        if r.model == Model::Lhmm && preset.lhmm_cut {
+            println!(
+                "note: {} at {}: cut at t = {} by the preset (a pipeline check, not steady)",
+                r.model.name(),
+                r.label(),
+                preset.lhmm.t_max
+            );
+            continue;
+        }
+        let sc = preset.schedule(r.model);
         let msg = format!(
             "{} at {}: not steady by t_max = {} (δE, δF ≥ {} over W = {}); averaged over [{:.1}, {:.1}]",
             r.model.name(),
             r.label(),
-            preset.t_max,
-            preset.steady_tol,
-            preset.steady_window,
+            sc.t_max,
+            sc.steady_tol,
+            sc.steady_window,
             r.window.0,
             r.window.1
         );
@@ -1158,10 +1560,10 @@ fn main() {
         }
     }
     if !results.is_empty() {
-        let summary = summarise(&case, &preset, &results, &args.models);
+        let summary = summarise(&case, &preset, &results, &models);
         print!("{summary}");
         let written = fs::write(out.join("summary.txt"), &summary)
-            .and_then(|_| write_results(&out, &case, &preset, &results, &args.models));
+            .and_then(|_| write_results(&out, &case, &preset, &results, &models, map_n));
         match written {
             Ok(()) => println!(
                 "wrote {}/{{summary.txt, summary.csv, run_*.csv, history_*.csv, gap_profile_*.csv, *.vtk, fields_*.png, gap_profiles.png, gap_convergence.png, history.png, convergence_*.png}}",
@@ -1185,9 +1587,8 @@ fn main() {
     }
 }
 
-fn print_case(case: &Case, preset: &Preset, out: &Path) {
+fn print_case(case: &Case, preset: &Preset, out: &Path, models: &[Model]) {
     let c = case.solid_fraction();
-    let cy = &case.cy_micro;
     let u0 = case.u_stokes();
     println!(
         "periodic array of cylinders, preset `{}`, output in {}",
@@ -1198,16 +1599,22 @@ fn print_case(case: &Case, preset: &Preset, out: &Path) {
         "  box {L} × {L}, R = {R} (c = {c:.4}), ρ = {RHO}, body force F = {FORCE} on the fluid, η_s = {ETA_S}"
     );
     println!(
-        "  polymer: Carreau–Yasuda of {}: η₀ = {}, η∞ = {}, λ = {}, a = {}, n = {}",
-        case.cy_source, cy.eta0, cy.eta_inf, cy.lambda, cy.a, cy.n
+        "  polymer: {}: η₀ = {}, λ = {}",
+        case.source, case.eta0, case.lambda
     );
+    if let Some(cy) = &case.cy_micro {
+        println!(
+            "  its Carreau–Yasuda law: η₀ = {}, η∞ = {}, λ = {}, a = {}, n = {}",
+            cy.eta0, cy.eta_inf, cy.lambda, cy.a, cy.n
+        );
+    }
     println!(
         "  α = {:.4e}, β = {:.3}, η_p = αη₀ = {:.5}, η⁰_tot = {:.5}; Stokes estimate at η⁰_tot: U = {u0:.4e}, Wi = Uλ/R = {:.2}, Re = ρUR/η⁰_tot = {:.3}",
         case.alpha,
         case.beta,
         case.eta_p(),
         case.eta_tot(),
-        u0 * cy.lambda / R,
+        u0 * case.lambda / R,
         RHO * u0 * R / case.eta_tot()
     );
     println!(
@@ -1232,17 +1639,49 @@ fn print_case(case: &Case, preset: &Preset, out: &Path) {
         preset.bins,
         (L - 2.0 * R) / preset.bins as f64
     );
+    if models.contains(&Model::Lhmm) {
+        let m = &preset.micro;
+        let n: Vec<String> = preset
+            .lhmm_n
+            .iter()
+            .map(|&n| format!("1/{}", fmt_inverse(n as f64 / L)))
+            .collect();
+        println!(
+            "  LHMM: one {}×{}×{} r_c³ box of N = {} chains ({} beads, ρ = 3, {} equilibration steps) per fluid particle at Δh = {}; k' = {}, δt = k'·Δt_DPD = {}; steady: δE, δF < {} over W = {} held for {}, then averaged over {}; t_max = {}{}",
+            m.edge[0],
+            m.edge[1],
+            m.edge[2],
+            micro_melt::CHAIN,
+            m.beads(),
+            m.equilibration_steps,
+            n.join(", "),
+            preset.k_prime,
+            preset.k_prime as f64 * lhmm::dpd::DpdParams::STANDARD.dt,
+            preset.lhmm.steady_tol,
+            preset.lhmm.steady_window,
+            preset.lhmm.steady_hold,
+            preset.lhmm.average_window,
+            preset.lhmm.t_max,
+            if preset.lhmm_cut {
+                " (cut there: not expected steady)"
+            } else {
+                ""
+            }
+        );
+    }
     println!("  reduces: {}", preset.reduces());
 }
 
-/// Richardson extrapolation of `value(r)` over a model's runs (three resolutions).
+/// Richardson extrapolation of `value(r)` over a model's three finest runs (`runs`
+/// ordered coarse to fine).
 fn extrapolate(
     runs: &[&RunResult],
     value: impl Fn(&RunResult) -> Estimate,
 ) -> Option<Extrapolation> {
-    if runs.len() != 3 {
+    if runs.len() < 3 {
         return None;
     }
+    let runs = &runs[runs.len() - 3..];
     let h = [runs[0].dx, runs[1].dx, runs[2].dx];
     let v: Vec<Estimate> = runs.iter().map(|r| value(r)).collect();
     richardson(
@@ -1362,6 +1801,59 @@ fn summarise(case: &Case, preset: &Preset, results: &[RunResult], models: &[Mode
             );
         }
     }
+    for r in results {
+        if let (Some(nw), true) = (
+            results
+                .iter()
+                .find(|q| q.model == Model::Newtonian && q.n == r.n),
+            r.model != Model::Newtonian,
+        ) {
+            let _ = writeln!(
+                s,
+                "{} vs Newtonian at the same η⁰_tot, {}: U {:+.2} % ± {:.2} %, F/(η⁰U) {:+.2} %",
+                r.model.name(),
+                r.label(),
+                100.0 * (r.u.mean / nw.u.mean - 1.0),
+                100.0 * (r.u.err / nw.u.mean).hypot(nw.u.err * r.u.mean / (nw.u.mean * nw.u.mean)),
+                100.0 * (r.k.mean / nw.k.mean - 1.0)
+            );
+        }
+    }
+    let _ = writeln!(
+        s,
+        "\npolymer stress against the zero-shear law αη₀S (S = ∇v + ∇vᵀ), RMS over the fluid, mean over the averaging window:"
+    );
+    for r in results.iter().filter(|r| r.model != Model::Newtonian) {
+        let w = r.history.window(r.window.0, r.window.1);
+        let law = steady::mean(&r.history.values(3)[w.clone()]);
+        let res = steady::mean(&r.history.values(4)[w.clone()]);
+        let rate = steady::mean(&r.history.values(5)[w]);
+        let _ = writeln!(
+            s,
+            "  {} {}: |αη₀S| = {law:.3e}, |τ_p − αη₀S| = {res:.3e} (ratio {:.2}); max √(γ̇:γ̇) = {rate:.3e}",
+            r.model.name(),
+            r.label(),
+            res / law
+        );
+    }
+    for r in results {
+        let Some(i) = r.lhmm else { continue };
+        let _ = writeln!(
+            s,
+            "LHMM {}: {} boxes × {} beads, k' = {}, M̄ = {}, Δt_SPH = {:.4e}, {} exchanges, {:.3e} bead-steps in {:.1} s ({:.3e} bead-steps/s incl. the SPH; boxes built in {:.1} s)",
+            r.label(),
+            i.boxes,
+            i.beads,
+            i.k_prime,
+            i.m_bar,
+            i.dt_sph,
+            i.exchanges,
+            i.bead_steps(),
+            r.wall_s - i.build_s,
+            i.bead_steps() / (r.wall_s - i.build_s).max(1e-9),
+            i.build_s
+        );
+    }
     let _ = writeln!(
         s,
         "steady state: δE, δF < {} over W = {}, held for {}; averages over the next {} (preset `{}`)",
@@ -1441,19 +1933,10 @@ fn write_run(out: &Path, case: &Case, bins: usize, r: &RunResult) -> std::io::Re
         out.join(format!("run_{tag}.csv")),
         format!("{SUMMARY_HEADER}{}", summary_row(case, r)),
     )?;
-    let largest = r.criterion.largest_changes(&r.history);
-    let mut h = String::from("t,kinetic_energy,drag,u_superficial,steady_change\n");
-    for (k, t) in r.history.times().iter().enumerate() {
-        let _ = writeln!(
-            h,
-            "{t},{:e},{:e},{:e},{}",
-            r.history.values(0)[k],
-            r.history.values(1)[k],
-            r.history.values(2)[k],
-            largest[k].map_or(String::new(), |d| format!("{d:e}"))
-        );
-    }
-    fs::write(out.join(format!("history_{tag}.csv")), h)?;
+    fs::write(
+        out.join(format!("history_{tag}.csv")),
+        history_text(&r.history, &r.criterion),
+    )?;
     let mut g = String::from("height_above_centre,u_avg,u_avg_err,samples_avg");
     for p in &r.snapshots {
         let _ = write!(g, ",u_t{:.2},samples_t{:.2}", p.t, p.t);
@@ -1474,12 +1957,31 @@ fn write_run(out: &Path, case: &Case, bins: usize, r: &RunResult) -> std::io::Re
     fs::write(out.join(format!("gap_profile_{tag}.csv")), g)
 }
 
+/// A history as CSV: t, the [`OBSERVED`] quantities and the steady-state test's largest δ.
+fn history_text(history: &History, criterion: &SteadyCriterion) -> String {
+    let largest = criterion.largest_changes(history);
+    let mut h = format!("t,{},steady_change\n", OBSERVED.join(","));
+    for (k, t) in history.times().iter().enumerate() {
+        let _ = write!(h, "{t}");
+        for q in 0..OBSERVED.len() {
+            let _ = write!(h, ",{:e}", history.values(q)[k]);
+        }
+        let _ = writeln!(
+            h,
+            ",{}",
+            largest[k].map_or(String::new(), |d| format!("{d:e}"))
+        );
+    }
+    h
+}
+
 fn write_results(
     out: &Path,
     case: &Case,
     preset: &Preset,
     results: &[RunResult],
     models: &[Model],
+    map_n: usize,
 ) -> std::io::Result<()> {
     let mut csv = String::from(SUMMARY_HEADER);
     for r in results {
@@ -1489,7 +1991,7 @@ fn write_results(
     fs::write(out.join("summary.csv"), csv)?;
     write_maps(out, case, results)?;
     write_profile_plots(out, preset, results, models)?;
-    write_history_plot(out, results, models)?;
+    write_history_plot(out, results, models, map_n)?;
     write_convergence_plot(out, case, results, models)
 }
 
@@ -1518,7 +2020,7 @@ fn write_maps(out: &Path, case: &Case, results: &[RunResult]) -> std::io::Result
                 disks: vec![(0.5 * L, 0.5 * L, R)],
                 range: None,
             };
-            let stage = if (f.t - T_TRANSIENT).abs() < 1e-6 {
+            let stage = if f.transient {
                 "transient"
             } else if r.steady_at.is_some() {
                 "steady"
@@ -1554,7 +2056,8 @@ fn write_maps(out: &Path, case: &Case, results: &[RunResult]) -> std::io::Result
                         match r.model {
                             Model::Newtonian => "αη₀ S",
                             Model::CarreauYasuda => "η_CY S",
-                            Model::OldroydB => "closure's",
+                            Model::OldroydB => "Oldroyd-B closures'",
+                            Model::Lhmm => "α dev σ_IK of the boxes",
                         }
                     ),
                     "α√(π:π)/τ* (dimensionless)",
@@ -1644,7 +2147,7 @@ fn write_profile_plots(
         over_time.push(p);
         let mut curves: Vec<Vec<(f64, f64)>> = runs.iter().map(|r| arch(&r.profile)).collect();
         let mut ext = Vec::new();
-        if runs.len() == 3 {
+        if runs.len() >= 3 {
             for (k, &c) in centres.iter().enumerate() {
                 if runs.iter().any(|r| r.profile.samples[k] <= 0.0) {
                     continue;
@@ -1704,60 +2207,90 @@ fn write_profile_plots(
     plot::save(&out.join("gap_convergence.png"), &converged)
 }
 
-/// Kinetic energy and drag against time (finest run of each model), normalised by their
-/// steady means, and the steady-state test's δ on a log scale.
-fn write_history_plot(out: &Path, results: &[RunResult], models: &[Model]) -> std::io::Result<()> {
-    let fine = results.iter().map(|r| r.n).max().unwrap_or(0);
-    let at = format!("Δh = 1/{}", fmt_inverse(fine as f64 / L));
+/// 10^k below the largest |value| (a plot unit), and its label `10^k`.
+fn decade(values: impl Iterator<Item = f64>) -> (f64, String) {
+    let top = values.fold(0.0f64, |a, v| a.max(v.abs()));
+    if !(top > 0.0 && top.is_finite()) {
+        return (1.0, "1".into());
+    }
+    let k = top.log10().floor() as i32;
+    (10f64.powi(k), format!("10^{k}"))
+}
+
+/// Against time, for each model at Δh = 1/`map_n` (the resolution every model ran,
+/// Fig. 1(d) of the paper): kinetic energy and superficial velocity (absolute), drag over
+/// the body force on the fluid, the steady-state test's δ, and the polymer stress's RMS
+/// departure from the zero-shear law αη₀(∇v + ∇vᵀ) next to the RMS of that law.
+fn write_history_plot(
+    out: &Path,
+    results: &[RunResult],
+    models: &[Model],
+    map_n: usize,
+) -> std::io::Result<()> {
+    let at = format!("Δh = 1/{}", fmt_inverse(map_n as f64 / L));
+    let runs: Vec<(usize, &RunResult)> = models
+        .iter()
+        .enumerate()
+        .filter_map(|(mi, &m)| {
+            results
+                .iter()
+                .find(|r| r.model == m && r.n == map_n)
+                .map(|r| (mi, r))
+        })
+        .collect();
+    let (e_unit, e_label) = decade(runs.iter().flat_map(|(_, r)| r.history.values(0).to_vec()));
+    let t_axis = || Axis::new("t", "macro time");
     let mut e = Panel::new(
-        format!("kinetic energy, {at}"),
-        Axis::new("t", "macro time"),
-        Axis::dimensionless("E_kin / steady mean"),
+        format!("kinetic energy of the fluid, {at}"),
+        t_axis(),
+        Axis::new("E_kin", &format!("{e_label} macro energy per unit depth")),
+    )
+    .legend(Legend::LowerRight);
+    let mut u = Panel::new(
+        format!("superficial velocity, {at}"),
+        t_axis(),
+        Axis::new("U", V_LABEL),
     )
     .legend(Legend::LowerRight);
     let mut f = Panel::new(
         format!("drag on the cylinder, {at}"),
-        Axis::new("t", "macro time"),
+        t_axis(),
         Axis::dimensionless("drag / body force on the fluid"),
     )
     .legend(Legend::LowerRight);
     let mut d = Panel::new(
         format!("steady-state test, {at}"),
-        Axis::new("t", "macro time"),
+        t_axis(),
         Axis::dimensionless("max(δE, δF) over the window").log(),
     )
     .legend(Legend::UpperRight);
-    let mut tol = 0.0;
-    let mut t_last = 0.0f64;
-    for (mi, &m) in models.iter().enumerate() {
-        let Some(r) = results.iter().filter(|r| r.model == m).max_by_key(|r| r.n) else {
-            continue;
-        };
+    let mut noise = Panel::new(
+        format!("polymer stress vs the zero-shear law αη₀S, {at}"),
+        t_axis(),
+        Axis::new("RMS over the fluid", "macro stress").log(),
+    )
+    .legend(Legend::LowerRight);
+    let series = |r: &RunResult, k: usize, scale: f64| -> Vec<(f64, f64)> {
+        r.history
+            .times()
+            .iter()
+            .zip(r.history.values(k))
+            .map(|(&t, &v)| (t, v / scale))
+            .collect()
+    };
+    for &(mi, r) in &runs {
+        let m = r.model;
         let colour = PALETTE[mi % PALETTE.len()];
-        let t = r.history.times();
-        let range = r.history.window(r.window.0, r.window.1);
-        let e_mean = steady::mean(&r.history.values(0)[range]);
-        e.push(Series::line(
-            m.name(),
-            colour,
-            t.iter()
-                .zip(r.history.values(0))
-                .map(|(&t, &v)| (t, v / e_mean))
-                .collect(),
-        ));
-        f.push(Series::line(
-            m.name(),
-            colour,
-            t.iter()
-                .zip(r.history.values(1))
-                .map(|(&t, &v)| (t, v / r.body))
-                .collect(),
-        ));
+        e.push(Series::line(m.name(), colour, series(r, 0, e_unit)));
+        u.push(Series::line(m.name(), colour, series(r, 2, V_UNIT)));
+        f.push(Series::line(m.name(), colour, series(r, 1, r.body)));
         let largest = r.criterion.largest_changes(&r.history);
         d.push(Series::line(
             m.name(),
             colour,
-            t.iter()
+            r.history
+                .times()
+                .iter()
                 .zip(&largest)
                 .filter_map(|(&t, d)| d.map(|d| (t, d.max(1e-7))))
                 .collect(),
@@ -1765,15 +2298,28 @@ fn write_history_plot(out: &Path, results: &[RunResult], models: &[Model]) -> st
         if let Some(ts) = r.steady_at {
             d.push(Series::crosses("", colour, vec![(ts, r.criterion.tol)]));
         }
-        tol = r.criterion.tol;
-        t_last = t_last.max(r.t_end);
+        d.push(Series::dashed(
+            &format!("tolerance {} (× = steady)", r.criterion.tol),
+            colour,
+            vec![(0.0, r.criterion.tol), (r.t_end, r.criterion.tol)],
+        ));
+        if m.coupled() || m == Model::CarreauYasuda {
+            let positive = |v: Vec<(f64, f64)>| -> Vec<(f64, f64)> {
+                v.into_iter().filter(|p| p.1 > 0.0).collect()
+            };
+            noise.push(Series::line(
+                &format!("{}: |τ_p − αη₀S|", m.name()),
+                colour,
+                positive(series(r, 4, 1.0)),
+            ));
+            noise.push(Series::dashed(
+                &format!("{}: |αη₀S|", m.name()),
+                colour,
+                positive(series(r, 3, 1.0)),
+            ));
+        }
     }
-    d.push(Series::dashed(
-        "tolerance (× = steady)",
-        BLACK,
-        vec![(0.0, tol), (t_last, tol)],
-    ));
-    plot::save(&out.join("history.png"), &[e, f, d])
+    plot::save(&out.join("history.png"), &[e, u, f, d, noise])
 }
 
 /// One quantity of a run, with its error.
