@@ -312,7 +312,7 @@ impl Preset {
     fn reduces(&self) -> &'static str {
         match self.name {
             "smoke" => "resolution (Δh = 1/4–1/6.25 for the paper's 1/16–1/25: 2.2–3.5 spacings per radius), tolerance and windows: a pipeline check; LHMM at Δh = 1/4 only, 224-bead 3D boxes (the paper's: 23 100 beads, 2D), cut at t = 8 (not steady)",
-            "quick" => "resolution (Δh = 1/8–1/12.5 for the paper's 1/16–1/25) and the averaging window; LHMM at Δh = 1/4 only (16², 240 boxes; the other models run there too, for the comparison), 224-bead 3D boxes (the paper's: 23 100 beads, 2D), steady tolerance 2e-2 for the LHMM run (its drag and energy carry the boxes' noise)",
+            "quick" => "resolution (Δh = 1/8–1/12.5 for the paper's 1/16–1/25) and the averaging window; LHMM at Δh = 1/4 only (16², 240 boxes; the other models run there too, for the comparison), 224-bead 3D boxes (the paper's: 23 100 beads, 2D), the LHMM run's steady test δE, δF < 0.1 over W = 40 held 10, averaged over 60, t_max 200 (its drag and energy carry the boxes' noise)",
             _ => "nothing in the set-up (the kernel is Wendland C2, support 3Δh, where the paper's is Lucy, support 4Δh; the LHMM boxes are 3D N = 8, 900 beads)",
         }
     }
@@ -1566,7 +1566,7 @@ fn main() {
             .and_then(|_| write_results(&out, &case, &preset, &results, &models, map_n));
         match written {
             Ok(()) => println!(
-                "wrote {}/{{summary.txt, summary.csv, run_*.csv, history_*.csv, gap_profile_*.csv, *.vtk, fields_*.png, gap_profiles.png, gap_convergence.png, history.png, convergence_*.png}}",
+                "wrote {}/{{summary.txt, summary.csv, run_*.csv, history_*.csv, gap_profile_*.csv, *.vtk, fields_*.png, gap_profiles.png, gap_convergence.png, history.png, history_noise.png, convergence_*.png}}",
                 out.display()
             ),
             Err(e) => failures.push(format!("output: {e}")),
@@ -1806,7 +1806,7 @@ fn summarise(case: &Case, preset: &Preset, results: &[RunResult], models: &[Mode
             results
                 .iter()
                 .find(|q| q.model == Model::Newtonian && q.n == r.n),
-            r.model != Model::Newtonian,
+            r.model != Model::Newtonian && r.steady_at.is_some(),
         ) {
             let _ = writeln!(
                 s,
@@ -1996,7 +1996,11 @@ fn write_results(
 }
 
 /// Four maps per model and time: |v|, local Wi, α√(π:π)/τ* and N₁/τ*; VTK extras.
+/// Then `fields_compare_<stage>.png`: the models side by side (a row each) on common
+/// colour ranges per quantity, except the LHMM stresses, whose micro noise is an order of
+/// magnitude above the others' signal: they keep their own range (as their titles say).
 fn write_maps(out: &Path, case: &Case, results: &[RunResult]) -> std::io::Result<()> {
+    let mut compare: Vec<(&'static str, Model, Vec<FieldMap>)> = Vec::new();
     for r in results.iter().filter(|r| !r.maps.is_empty()) {
         let ts = tau_star(case, r);
         let lambda = case.lambda_of(r.model);
@@ -2077,7 +2081,76 @@ fn write_maps(out: &Path, case: &Case, results: &[RunResult]) -> std::io::Result
                 &maps,
                 2,
             )?;
+            let stage = if f.transient { "transient" } else { "end" };
+            compare.push((stage, r.model, maps.to_vec()));
         }
+    }
+    for stage in ["transient", "end"] {
+        let rows: Vec<&(&str, Model, Vec<FieldMap>)> =
+            compare.iter().filter(|c| c.0 == stage).collect();
+        if rows.len() < 2 {
+            continue;
+        }
+        let mut grid = Vec::new();
+        for q in 0..4 {
+            let noisy_free: Vec<_> = rows.iter().filter(|c| c.1 != Model::Lhmm).collect();
+            let from = if q >= 2 && !noisy_free.is_empty() {
+                noisy_free
+            } else {
+                rows.iter().collect()
+            };
+            let (lo, hi) = from
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |a, c| {
+                    let (l, h) = c.2[q].colour_range();
+                    (a.0.min(l), a.1.max(h))
+                });
+            grid.push((lo, hi));
+        }
+        let mut maps = Vec::new();
+        let others = rows.iter().any(|c| c.1 != Model::Lhmm);
+        for c in &rows {
+            for (q, m) in c.2.iter().enumerate() {
+                let mut m = m.clone();
+                let own = q >= 2 && c.1 == Model::Lhmm && others;
+                if !own {
+                    m.range = Some(grid[q]);
+                }
+                m.title = format!(
+                    "{}: {}{}",
+                    c.1.name(),
+                    ["|v|", "local Wi", "α√(π:π)/τ*", "N₁/τ*"][q],
+                    if own { " (own range: micro noise)" } else { "" }
+                );
+                maps.push(m);
+            }
+        }
+        let t: Vec<String> = rows
+            .iter()
+            .map(|c| {
+                format!(
+                    "{:.1}",
+                    results
+                        .iter()
+                        .find(|r| r.model == c.1 && !r.maps.is_empty())
+                        .and_then(|r| r
+                            .maps
+                            .iter()
+                            .find(|f| f.transient == (stage == "transient")))
+                        .map_or(0.0, |f| f.t)
+                )
+            })
+            .collect();
+        particle_map::save(
+            &out.join(format!("fields_compare_{stage}.png")),
+            &format!(
+                "Periodic array of cylinders, {} (t = {}): one row per model, common colour ranges per column",
+                if stage == "transient" { "transient" } else { "end of each run" },
+                t.join(", ")
+            ),
+            &maps,
+            4,
+        )?;
     }
     Ok(())
 }
@@ -2319,7 +2392,8 @@ fn write_history_plot(
             ));
         }
     }
-    plot::save(&out.join("history.png"), &[e, u, f, d, noise])
+    plot::save(&out.join("history.png"), &[e, u, f])?;
+    plot::save(&out.join("history_noise.png"), &[d, noise])
 }
 
 /// One quantity of a run, with its error.

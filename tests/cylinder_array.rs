@@ -1,15 +1,21 @@
 //! The analysis behind `examples/cylinder.rs`: the steady-state test and the Richardson
 //! extrapolation (`examples/common/steady.rs`, `examples/common/convergence.rs`) against
-//! analytic sequences, and the paper's periodic array of cylinders (Newtonian, coarse)
-//! run to that steady state against Sangani & Acrivos (1982).
+//! analytic sequences, the paper's periodic array of cylinders (Newtonian, coarse) run to
+//! that steady state against Sangani & Acrivos (1982), and its LHMM start-up (one DPD box
+//! of the N = 8 melt per fluid particle, `examples/common/micro_melt.rs`) against the
+//! Oldroyd-B closures of the same melt.
 
 #[path = "../examples/common/convergence.rs"]
 mod convergence;
+#[path = "../examples/common/micro_melt.rs"]
+mod micro_melt;
 #[path = "../examples/common/steady.rs"]
 mod steady;
 
 use convergence::{richardson, Convergence};
 use glam::DVec2;
+use lhmm::closure::{OldroydB, StressClosure};
+use lhmm::coupling::{Exchange, Lhmm, MaterialPoint, UnitsMapping};
 use lhmm::sph::reference::sangani_acrivos_drag;
 use lhmm::sph::setup::CylinderArray;
 use lhmm::sph::{
@@ -212,4 +218,117 @@ fn paper_cylinder_array_newtonian_drag_at_steady_state() {
     assert!((20.0..100.0).contains(&ts), "{ts}");
     assert!((k / k_sa - 1.0).abs() < 0.02, "{k} vs {k_sa}");
     assert!((drag / body - 1.0).abs() < 0.01, "{drag} vs {body}");
+}
+
+/// The PAC of the paper at Δh = 1/4 (16² lattice, 240 fluid particles) with solvent
+/// η_s = 0.08 and, when `eta_p` > 0, a polymer of that viscosity carried by closures
+/// (its viscosity in the viscous step limit); c² = 100 Δp/ρ as the driver. Calls `f`
+/// with the filled flow.
+fn with_coarse_pac<R>(eta_p: f64, f: impl FnOnce(Sph<'_>) -> R) -> R {
+    let (l, r, force, n) = (4.0, 0.56, 1e-3, 16);
+    let dx = l / n as f64;
+    let kernel = Kernel::new(KernelKind::WendlandC2, 1.5 * dx).unwrap();
+    let cyl = CylinderArray {
+        cell: l,
+        radius: r,
+        n,
+        depth: kernel.support() + dx,
+    };
+    let c = cyl.solid_fraction();
+    let c_sound = (100.0 * force * (1.0 - c) * l * l / (2.0 * r)).sqrt();
+    let mut p = SphParams::new(kernel, cyl.domain().unwrap(), 1.0, c_sound, 0.08).unwrap();
+    p.extra_viscosity = eta_p;
+    p.body_force = BodyForce::Uniform(DVec2::new(force, 0.0));
+    p.shifting = 0.05;
+    p.ghost_velocity = GhostVelocity::Extrapolated;
+    let (nf, nw) = cyl.counts();
+    let cap = nf + nw;
+    let mut storage = SphStorage::new(Sph::storage_len(&p, cap, 48).unwrap());
+    let mut sph = Sph::new(p, storage.buffers(), cap, 48).unwrap();
+    cyl.fill(&mut sph, 1.0).unwrap();
+    f(sph)
+}
+
+/// Superficial velocity U = (1/L²) Σ (m/ρ) v_x.
+fn superficial(sph: &Sph<'_>) -> f64 {
+    (0..sph.len())
+        .filter(|&i| sph.kind(i) == ParticleKind::Fluid)
+        .map(|i| sph.masses()[i] / sph.densities()[i] * sph.velocities()[i].x)
+        .sum::<f64>()
+        / 16.0
+}
+
+/// Runs a coupled PAC on `ex` to t = 6, returning the mean U over t ∈ [3, 6].
+fn start_up<C: StressClosure + Send>(
+    sph: Sph<'_>,
+    points: &mut [MaterialPoint<C>],
+    map: UnitsMapping,
+    ex: Exchange,
+) -> f64 {
+    let mut lhmm = Lhmm::with_exchange(sph, points, map, ex).unwrap();
+    let (mut sum, mut span) = (0.0, 0.0);
+    while lhmm.sph().time() < 6.0 - 1e-9 {
+        let dt = lhmm.step().unwrap();
+        if lhmm.sph().time() > 3.0 {
+            sum += dt * superficial(lhmm.sph());
+            span += dt;
+        }
+    }
+    sum / span
+}
+
+/// The LHMM start-up of the PAC (β = 0.46 with the N = 8 melt's measured η₀ = 4.0:
+/// α = 0.017, η_p = αη₀ = 0.068; 240 flow-following boxes of 224 beads, k' = 25,
+/// δt = 0.25, λ* = 1) against two independent references on the same schedule: Oldroyd-B
+/// closures of the same melt (η_p = αη₀, λ = 2.9, the melt's measured relaxation time;
+/// at Wi = Uλ/R ≈ 0.03 the linear-viscoelastic limit of any polymer model) and the
+/// solvent alone (η_p = 0). The mean superficial velocity over t ∈ [3, 6] of the LHMM run
+/// must match the Oldroyd-B one within the boxes' noise and be clearly below the
+/// solvent-only one (the boxes carry the polymer viscosity). Measured: LHMM/OB − 1 =
+/// −1.6 %, solvent-only/OB − 1 = +25 %; the tolerance 8 % is about three times the
+/// scatter of 3-unit means of U in the driver's LHMM run (`smoke`, Δh = 1/4: its U over
+/// 20-unit windows scatters by 4.5 %, the drag noise integrated over the viscous time).
+#[test]
+fn lhmm_start_up_carries_the_melt_viscosity() {
+    let (beta, eta_s) = (0.46, 0.08);
+    let alpha = UnitsMapping::epsilon_from_beta(beta, eta_s, micro_melt::ETA0_MEASURED).unwrap();
+    let eta_p = alpha * micro_melt::ETA0_MEASURED;
+    let spec = micro_melt::MicroBoxSpec {
+        edge: [5.0, 5.0, 3.0],
+        equilibration_steps: 300,
+        seed: 1000,
+    };
+    // Δt_SPH ≤ half the stable step at rest, as the driver.
+    let ex = with_coarse_pac(eta_p, |mut sph| {
+        sph.prepare().unwrap();
+        micro_melt::exchange(25, 0.5 * sph.stable_dt()).unwrap()
+    });
+    assert!((ex.interval() - 0.25).abs() < 1e-12);
+    let u_lhmm = with_coarse_pac(eta_p, |sph| {
+        let mut boxes: Vec<_> = (0..sph.n_fluid())
+            .map(|k| MaterialPoint::new(spec.build(k).unwrap()))
+            .collect();
+        start_up(sph, &mut boxes, UnitsMapping::paper(alpha).unwrap(), ex)
+    });
+    let u_ob = with_coarse_pac(eta_p, |sph| {
+        let mut ob: Vec<_> = (0..sph.n_fluid())
+            .map(|_| MaterialPoint::new(OldroydB::new(eta_p, micro_melt::LAMBDA_MEASURED).unwrap()))
+            .collect();
+        start_up(sph, &mut ob, UnitsMapping::IDENTITY, ex)
+    });
+    // The solvent alone: closures of vanishing polymer viscosity.
+    let u_solvent = with_coarse_pac(0.0, |sph| {
+        let mut none: Vec<_> = (0..sph.n_fluid())
+            .map(|_| MaterialPoint::new(OldroydB::new(1e-12, 1.0).unwrap()))
+            .collect();
+        start_up(sph, &mut none, UnitsMapping::IDENTITY, ex)
+    });
+    eprintln!(
+        "PAC start-up, mean U over t in [3, 6]: LHMM {u_lhmm:.4e}, Oldroyd-B {u_ob:.4e} ({:+.2} %), solvent only {u_solvent:.4e} ({:+.2} %)",
+        100.0 * (u_lhmm / u_ob - 1.0),
+        100.0 * (u_solvent / u_ob - 1.0)
+    );
+    assert!((u_lhmm / u_ob - 1.0).abs() < 0.08, "{u_lhmm} vs {u_ob}");
+    assert!(u_solvent / u_ob - 1.0 > 0.15, "{u_solvent} vs {u_ob}");
+    assert!(u_solvent / u_lhmm - 1.0 > 0.08, "{u_solvent} vs {u_lhmm}");
 }
