@@ -14,7 +14,7 @@ mod steady;
 
 use convergence::{richardson, Convergence};
 use glam::DVec2;
-use lhmm::closure::{OldroydB, StressClosure};
+use lhmm::closure::{Newtonian, OldroydB, StressClosure};
 use lhmm::coupling::{Exchange, Lhmm, MaterialPoint, UnitsMapping};
 use lhmm::sph::reference::sangani_acrivos_drag;
 use lhmm::sph::setup::CylinderArray;
@@ -220,11 +220,11 @@ fn paper_cylinder_array_newtonian_drag_at_steady_state() {
     assert!((drag / body - 1.0).abs() < 0.01, "{drag} vs {body}");
 }
 
-/// The PAC of the paper at Δh = 1/4 (16² lattice, 240 fluid particles) with solvent
-/// η_s = 0.08 and, when `eta_p` > 0, a polymer of that viscosity carried by closures
-/// (its viscosity in the viscous step limit); c² = 100 Δp/ρ as the driver. Calls `f`
-/// with the filled flow.
-fn with_coarse_pac<R>(eta_p: f64, f: impl FnOnce(Sph<'_>) -> R) -> R {
+/// The PAC of the paper at Δh = 1/4 (16² lattice, 240 fluid particles), Newtonian
+/// viscosity η_s = 0.08 + `eta_n` and a polymer viscosity `eta_p` carried by closures
+/// (in the viscous step limit only); c² = 100 Δp/ρ as the driver. Calls `f` with the
+/// filled flow.
+fn with_coarse_pac<R>(eta_n: f64, eta_p: f64, f: impl FnOnce(Sph<'_>) -> R) -> R {
     let (l, r, force, n) = (4.0, 0.56, 1e-3, 16);
     let dx = l / n as f64;
     let kernel = Kernel::new(KernelKind::WendlandC2, 1.5 * dx).unwrap();
@@ -236,7 +236,7 @@ fn with_coarse_pac<R>(eta_p: f64, f: impl FnOnce(Sph<'_>) -> R) -> R {
     };
     let c = cyl.solid_fraction();
     let c_sound = (100.0 * force * (1.0 - c) * l * l / (2.0 * r)).sqrt();
-    let mut p = SphParams::new(kernel, cyl.domain().unwrap(), 1.0, c_sound, 0.08).unwrap();
+    let mut p = SphParams::new(kernel, cyl.domain().unwrap(), 1.0, c_sound, 0.08 + eta_n).unwrap();
     p.extra_viscosity = eta_p;
     p.body_force = BodyForce::Uniform(DVec2::new(force, 0.0));
     p.shifting = 0.05;
@@ -258,7 +258,12 @@ fn superficial(sph: &Sph<'_>) -> f64 {
         / 16.0
 }
 
-/// Runs a coupled PAC on `ex` to t = 6, returning the mean U over t ∈ [3, 6].
+/// The start-up window [t0, t1] over which U is averaged: a couple of viscous times
+/// ρ(1 − c)L²/(Kη) (5.7 at η_s + αη₀, 10.5 at η_s) in, where the viscosity, not the
+/// inertia, sets U.
+const WINDOW: (f64, f64) = (6.0, 10.0);
+
+/// Runs a coupled PAC on `ex` to the end of [`WINDOW`], returning the mean U over it.
 fn start_up<C: StressClosure + Send>(
     sph: Sph<'_>,
     points: &mut [MaterialPoint<C>],
@@ -267,10 +272,24 @@ fn start_up<C: StressClosure + Send>(
 ) -> f64 {
     let mut lhmm = Lhmm::with_exchange(sph, points, map, ex).unwrap();
     let (mut sum, mut span) = (0.0, 0.0);
-    while lhmm.sph().time() < 6.0 - 1e-9 {
+    while lhmm.sph().time() < WINDOW.1 - 1e-9 {
         let dt = lhmm.step().unwrap();
-        if lhmm.sph().time() > 3.0 {
+        if lhmm.sph().time() > WINDOW.0 {
             sum += dt * superficial(lhmm.sph());
+            span += dt;
+        }
+    }
+    sum / span
+}
+
+/// The same for plain SPH (Newtonian at the flow's η).
+fn start_up_newtonian(mut sph: Sph<'_>, dt: f64) -> f64 {
+    let (mut sum, mut span) = (0.0, 0.0);
+    while sph.time() < WINDOW.1 - 1e-9 {
+        sph.prepare().unwrap();
+        sph.advance(dt).unwrap();
+        if sph.time() > WINDOW.0 {
+            sum += dt * superficial(&sph);
             span += dt;
         }
     }
@@ -279,15 +298,17 @@ fn start_up<C: StressClosure + Send>(
 
 /// The LHMM start-up of the PAC (β = 0.46 with the N = 8 melt's measured η₀ = 4.0:
 /// α = 0.017, η_p = αη₀ = 0.068; 240 flow-following boxes of 224 beads, k' = 25,
-/// δt = 0.25, λ* = 1) against two independent references on the same schedule: Oldroyd-B
-/// closures of the same melt (η_p = αη₀, λ = 2.9, the melt's measured relaxation time;
-/// at Wi = Uλ/R ≈ 0.03 the linear-viscoelastic limit of any polymer model) and the
-/// solvent alone (η_p = 0). The mean superficial velocity over t ∈ [3, 6] of the LHMM run
-/// must match the Oldroyd-B one within the boxes' noise and be clearly below the
-/// solvent-only one (the boxes carry the polymer viscosity). Measured: LHMM/OB − 1 =
-/// −1.6 %, solvent-only/OB − 1 = +25 %; the tolerance 8 % is about three times the
-/// scatter of 3-unit means of U in the driver's LHMM run (`smoke`, Δh = 1/4: its U over
-/// 20-unit windows scatters by 4.5 %, the drag noise integrated over the viscous time).
+/// δt = 0.25, λ* = 1; `examples/cylinder.rs`' `quick` LHMM set-up) against references
+/// on the same exchange schedule and stress path: Newtonian closures τ_p = αη₀(∇v + ∇vᵀ)
+/// (the melt's independently measured η₀ acting at once), and the solvent alone. The mean
+/// superficial velocity over t ∈ [6, 10] of the LHMM run must match the Newtonian
+/// closures' within the boxes' noise, and lie nearer to it than the solvent-only flow
+/// does (the boxes carry the polymer viscosity, with α from the measured η₀). Measured:
+/// LHMM +2.9 %, solvent only +16.9 %; Oldroyd-B closures of the melt's λ = 2.9 (all of η_p
+/// in one slow mode) +6.5 %, SPH-only at η_s + αη₀ (the viscous form: the coarse
+/// lattice's discretisation difference) −4.0 %. The tolerance 8 % is about twice the
+/// scatter of U over 20-unit windows in the driver's LHMM run at this Δh (4.5 %: the
+/// boxes' stress noise on the cylinder wall integrated over the viscous time).
 #[test]
 fn lhmm_start_up_carries_the_melt_viscosity() {
     let (beta, eta_s) = (0.46, 0.08);
@@ -295,40 +316,52 @@ fn lhmm_start_up_carries_the_melt_viscosity() {
     let eta_p = alpha * micro_melt::ETA0_MEASURED;
     let spec = micro_melt::MicroBoxSpec {
         edge: [5.0, 5.0, 3.0],
-        equilibration_steps: 300,
+        equilibration_steps: 500,
         seed: 1000,
     };
     // Δt_SPH ≤ half the stable step at rest, as the driver.
-    let ex = with_coarse_pac(eta_p, |mut sph| {
+    let ex = with_coarse_pac(0.0, eta_p, |mut sph| {
         sph.prepare().unwrap();
         micro_melt::exchange(25, 0.5 * sph.stable_dt()).unwrap()
     });
     assert!((ex.interval() - 0.25).abs() < 1e-12);
-    let u_lhmm = with_coarse_pac(eta_p, |sph| {
+    let u_lhmm = with_coarse_pac(0.0, eta_p, |sph| {
         let mut boxes: Vec<_> = (0..sph.n_fluid())
             .map(|k| MaterialPoint::new(spec.build(k).unwrap()))
             .collect();
         start_up(sph, &mut boxes, UnitsMapping::paper(alpha).unwrap(), ex)
     });
-    let u_ob = with_coarse_pac(eta_p, |sph| {
+    let u_ob = with_coarse_pac(0.0, eta_p, |sph| {
         let mut ob: Vec<_> = (0..sph.n_fluid())
             .map(|_| MaterialPoint::new(OldroydB::new(eta_p, micro_melt::LAMBDA_MEASURED).unwrap()))
             .collect();
         start_up(sph, &mut ob, UnitsMapping::IDENTITY, ex)
     });
-    // The solvent alone: closures of vanishing polymer viscosity.
-    let u_solvent = with_coarse_pac(0.0, |sph| {
-        let mut none: Vec<_> = (0..sph.n_fluid())
-            .map(|_| MaterialPoint::new(OldroydB::new(1e-12, 1.0).unwrap()))
+    let u_newtonian = with_coarse_pac(0.0, eta_p, |sph| {
+        let mut nw: Vec<_> = (0..sph.n_fluid())
+            .map(|_| MaterialPoint::new(Newtonian::new(eta_p).unwrap()))
             .collect();
-        start_up(sph, &mut none, UnitsMapping::IDENTITY, ex)
+        start_up(sph, &mut nw, UnitsMapping::IDENTITY, ex)
     });
+    let u_viscous = with_coarse_pac(eta_p, 0.0, |sph| start_up_newtonian(sph, ex.dt_macro));
+    let u_solvent = with_coarse_pac(0.0, 0.0, |sph| start_up_newtonian(sph, ex.dt_macro));
     eprintln!(
-        "PAC start-up, mean U over t in [3, 6]: LHMM {u_lhmm:.4e}, Oldroyd-B {u_ob:.4e} ({:+.2} %), solvent only {u_solvent:.4e} ({:+.2} %)",
-        100.0 * (u_lhmm / u_ob - 1.0),
-        100.0 * (u_solvent / u_ob - 1.0)
+        "PAC start-up, mean U over t in [{}, {}]: LHMM {u_lhmm:.4e} ({:+.2} % vs the Newtonian closures), Newtonian closures eta_p = alpha eta0 {u_newtonian:.4e}, Oldroyd-B {u_ob:.4e} ({:+.2} %), SPH-only at eta_s + alpha eta0 {u_viscous:.4e} ({:+.2} %), solvent only {u_solvent:.4e} ({:+.2} %)",
+        WINDOW.0,
+        WINDOW.1,
+        100.0 * (u_lhmm / u_newtonian - 1.0),
+        100.0 * (u_ob / u_newtonian - 1.0),
+        100.0 * (u_viscous / u_newtonian - 1.0),
+        100.0 * (u_solvent / u_newtonian - 1.0)
     );
-    assert!((u_lhmm / u_ob - 1.0).abs() < 0.08, "{u_lhmm} vs {u_ob}");
-    assert!(u_solvent / u_ob - 1.0 > 0.15, "{u_solvent} vs {u_ob}");
-    assert!(u_solvent / u_lhmm - 1.0 > 0.08, "{u_solvent} vs {u_lhmm}");
+    let (off, solvent) = (u_lhmm / u_newtonian - 1.0, u_solvent / u_newtonian - 1.0);
+    // The window tells the polymer viscosity apart from none ...
+    assert!(solvent > 0.1, "{u_solvent} vs {u_newtonian}");
+    // ... and the LHMM run is the melt's viscosity within the noise, nearer to it than
+    // to the solvent alone.
+    assert!(off.abs() < 0.08, "{u_lhmm} vs {u_newtonian}");
+    assert!(
+        off.abs() < 0.5 * solvent,
+        "{u_lhmm} vs {u_newtonian}, {u_solvent}"
+    );
 }
