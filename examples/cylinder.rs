@@ -56,6 +56,12 @@
 //! standard error from 8 blocks combined with half the drift between the window's
 //! halves). A run that is not steady by `--t-max` is reported as such and the driver
 //! exits 1, unless `--allow-unsteady` (its averages then cover the last window).
+//! The LHMM runs use the same test and averages on their own schedule (`quick`: δE,
+//! δF < 0.1 over W = 40 held for 10, averaged over 60; `--lhmm-steady-tol`): their drag
+//! and energy carry the boxes' stress noise — at Δh = 1/4 with 224-bead boxes the
+//! half-window means of U and E scatter by about 5 %, so a tolerance of 1e-2 would never
+//! be met by a steady flow; 0.1 is twice that scatter, and only a drift larger than it
+//! can be told from the noise.
 //!
 //! **Gap profile.** u_x along the vertical line through the cylinder centre, over the gap
 //! from the cylinder's top (height R above the centre) to its periodic image's bottom
@@ -2334,13 +2340,19 @@ fn write_history_plot(
     let mut d = Panel::new(
         format!("steady-state test, {at}"),
         t_axis(),
-        Axis::dimensionless("max(δE, δF) over the window").log(),
+        Axis::dimensionless("max(δE, δF) over the window")
+            .log()
+            .range(1e-4, 2.0),
     )
     .legend(Legend::UpperRight);
+    let mut tolerances: Vec<f64> = Vec::new();
+    let t_last = runs.iter().map(|(_, r)| r.t_end).fold(0.0, f64::max);
     let mut noise = Panel::new(
         format!("polymer stress vs the zero-shear law αη₀S, {at}"),
         t_axis(),
-        Axis::new("RMS over the fluid", "macro stress").log(),
+        Axis::new("RMS over the fluid", "macro stress")
+            .log()
+            .range(1e-5, 0.1),
     )
     .legend(Legend::LowerRight);
     let series = |r: &RunResult, k: usize, scale: f64| -> Vec<(f64, f64)> {
@@ -2371,12 +2383,15 @@ fn write_history_plot(
         if let Some(ts) = r.steady_at {
             d.push(Series::crosses("", colour, vec![(ts, r.criterion.tol)]));
         }
-        d.push(Series::dashed(
-            &format!("tolerance {} (× = steady)", r.criterion.tol),
-            colour,
-            vec![(0.0, r.criterion.tol), (r.t_end, r.criterion.tol)],
-        ));
-        if m.coupled() || m == Model::CarreauYasuda {
+        if !tolerances.contains(&r.criterion.tol) {
+            tolerances.push(r.criterion.tol);
+            d.push(Series::dashed(
+                &format!("tolerance {} (× = steady)", r.criterion.tol),
+                BLACK,
+                vec![(0.0, r.criterion.tol), (t_last, r.criterion.tol)],
+            ));
+        }
+        if m.coupled() {
             let positive = |v: Vec<(f64, f64)>| -> Vec<(f64, f64)> {
                 v.into_iter().filter(|p| p.1 > 0.0).collect()
             };
