@@ -1360,9 +1360,11 @@ fn main() {
         preset.lhmm_n = n;
     }
     // The LHMM resolutions are among the others' (for the comparisons at equal Δh).
-    for n in preset.lhmm_n.clone() {
-        if !preset.n.contains(&n) {
-            preset.n.push(n);
+    if models.contains(&Model::Lhmm) {
+        for n in preset.lhmm_n.clone() {
+            if !preset.n.contains(&n) {
+                preset.n.push(n);
+            }
         }
     }
     preset.n.sort_unstable();
