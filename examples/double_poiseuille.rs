@@ -1,148 +1,293 @@
-//! Benchmark 1 of the paper: double (reverse) Poiseuille flow started from rest,
-//! comparing the macro models — SPH-only (Newtonian at the zero-shear viscosity),
-//! Carreau–Yasuda (generalised Newtonian) and Oldroyd-B closures (viscoelastic, not
-//! thinning) — with CSV, VTK and PNG output in `out/double_poiseuille/`.
+//! Benchmark 1 of the paper: reverse (double) Poiseuille flow started from rest, on the
+//! paper's set-up and mapping (docs/design.md §9), with our micro melt: SPH-only
+//! (Newtonian at η⁰_tot), Carreau–Yasuda (the fit of the same melt), Oldroyd-B closures
+//! and the LHMM — one persistent DPD box of N = 8 FENE chains per SPH particle
+//! (`closure::MicroDpd` in the flow-following box `dpd::flow_box`), exchanged every
+//! δt = k'·Δt_DPD = M̄·Δt_SPH (`coupling::Exchange`) with the paper's λ\* = 1 mapping
+//! τ_p = α dev σ_IK (`UnitsMapping::paper`). CSV, VTK and PNG output in
+//! `out/double_poiseuille/`.
 //!
 //! ```sh
-//! cargo run --release --example double_poiseuille            # preset `quick` (~1 min)
-//! cargo run --release --example double_poiseuille -- smoke   # seconds
-//! cargo run --release --example double_poiseuille -- paper   # 48², t = 12 (tens of minutes)
-//! cargo run --release --example double_poiseuille -- --models newtonian,cy,oldroyd-b
-//! cargo run --release --example double_poiseuille -- smoke --g 2 --out DIR
-//! cargo run --release --example double_poiseuille -- --help      # presets, models, flags
+//! cargo run --release --features parallel --example double_poiseuille -- quick
+//! cargo run --release --features parallel --example double_poiseuille -- smoke --models newtonian,cy,lhmm
+//! cargo run --release --example double_poiseuille -- paper     # prints its cost estimate
+//! cargo run --release --example double_poiseuille -- --help    # presets, cases, flags
 //! ```
 //!
-//! Models: `newtonian`, `cy` (default both), `oldroyd-b` (Oldroyd-B closures through
-//! `coupling::Lhmm`; at this elasticity, E = λμ₀/(ρ(L/4)²) ≈ 18 and Wi ≈ 9 at the
-//! walls, the explicit SPH–Oldroyd-B coupling develops a particle instability after a
-//! few λ — the high-Weissenberg problem — so it is off by default) and `lhmm` (one
-//! persistent DPD box of N = 8 FENE chains per fluid particle, `closure::MicroDpd`,
-//! mapped with ε = η₀*/η₀(micro) and λ_m/λ_M; costly: use `smoke`, and
-//! `--features parallel` to advance the boxes on all cores).
+//! **Set-up** (docs/design.md §9): the periodic box [0, L)², L = 4, ρ = 1, the body force
+//! +F per unit mass for y < L/2 and −F above. Exact total shear stress
+//! τ_xy = Fρ(L/4 − y) on [0, L/2) and Fρ(y − 3L/4) above, τ_max = FρL/4.
 //!
-//! The box is periodic, [0, L)², with the body force +g for y < L/2 and −g above. In
-//! macro units ρ = 1, L = 1; the polymer is the paper's N = 16 melt (Table I) mapped to
-//! the macro scale by the units mapping of `lhmm::coupling::units`: ε = η₀*/η₀ sets the
-//! zero-shear polymer viscosity η₀* = 1, λ_M = 1 the macro relaxation time, and the
-//! solvent η_s = 0.1 gives the paper's β = η₀*/(η₀* + η_s) = 0.91 (eq. 3).
-//! Each model's profile at the end time is compared with its own semi-analytic steady
-//! solution: the parabolas u = ρg y(L/2 − y)/(2μ₀) (Newtonian and Oldroyd-B, μ₀ = η_s + η₀*) and the
-//! Carreau–Yasuda force-balance profile of each half (`sph::reference`).
+//! **Cases.** The paper's N = 8 row gives for each case (a, b, c) the polymer fraction
+//! β = αη₀/(αη₀ + η_s), Re = U₀L/(2η⁰_tot) and Wi = 2U₀λ/L (η⁰_tot = αη₀ + η_s, U₀ the
+//! mean velocity). With the λ\* = 1 mapping micro time is macro time, so our melt (λ ≈ 2.9
+//! DPD times against the paper's 89.75) reaches the paper's Wi at a 31× larger U₀/L.
+//! The driver keeps L = 4 and ρ = 1 and matches all three numbers:
 //!
-//! A model that fails (an `lhmm::Error`, e.g. a blown-up run) does not stop the others:
-//! everything they produce is written, then the driver names the failure and exits 1.
+//! U₀ = Wi·L/(2λ),   η⁰_tot = U₀L/(2Re),   α = βη⁰_tot/η₀,   η_s = (1 − β)η⁰_tot,
+//!
+//! and F such that the semi-analytic steady profile of the melt's Carreau–Yasuda law
+//! (η_s + αη_CY(γ̇), `sph::reference::carreau_yasuda_poiseuille`) has the mean velocity
+//! U₀ (for the Newtonian limit F = 48η⁰_tot U₀/(ρL²)). η₀, λ and the law are the melt's
+//! own (`--cy-params` table1.csv of the rheometer, else the measured set of
+//! `common/melt.rs`), never the paper's Table I.
+//!
+//! **Checks** (exit status 1 when one fails, after all output is written): steady state
+//! detected (the relative change of the mean velocity, and of the polymer stress, over a
+//! window of 2λ below a tolerance), then over an averaging window: the x- and
+//! time-averaged total shear stress (solvent + polymer) in y-bins within 5 % of τ_max of
+//! the exact line; the profile within 5 % of its peak of the reference — the Newtonian
+//! parabola at η⁰_tot for SPH-only and Oldroyd-B, and for the LHMM in cases a and b; the
+//! Carreau–Yasuda profile for the CY model, and for the LHMM in case c, where the LHMM
+//! must also be flatter (peak/mean velocity) than the parabola.
 
 #[path = "common/cli.rs"]
 mod cli;
-#[path = "common/fluid.rs"]
-mod fluid;
+#[path = "common/melt.rs"]
+mod melt;
 #[path = "common/output.rs"]
 mod output;
+#[path = "common/particle_map.rs"]
+mod particle_map;
 #[path = "common/plot.rs"]
 mod plot;
 #[path = "common/progress.rs"]
 mod progress;
+#[path = "common/steady.rs"]
+mod steady;
 
+use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use clap::{Parser, ValueEnum};
-
-use fluid::{macro_cy, ETA0_STAR, ETA_S, LAMBDA_MACRO, RHO, SHIFTING, STENCIL};
-use glam::DVec2;
+use glam::{DMat2, DVec2};
 use lhmm::closure::{MicroDpd, OldroydB};
 use lhmm::coupling::{Exchange, Lhmm, MaterialPoint, UnitsMapping};
-use lhmm::dpd::{build_melt, Boundary, BoundaryKind, DpdParams, FeneParams, HeapStorage, MeltSpec};
+use lhmm::dpd::{
+    build_melt, melt_capacity, Boundary, BoundaryKind, DpdParams, FeneParams, HeapStorage, MeltSpec,
+};
 use lhmm::rheology::CarreauYasuda;
 use lhmm::sph::reference::{carreau_yasuda_poiseuille, reverse_poiseuille};
 use lhmm::sph::setup::PeriodicBox;
-use lhmm::sph::{BodyForce, Kernel, KernelKind, ParticleKind, Sph, SphParams, SphStorage};
+use lhmm::sph::{
+    BodyForce, Kernel, KernelKind, ParticleKind, Sph, SphParams, SphStorage, ViscousForm,
+};
+use particle_map::FieldMap;
 use plot::{Axis, Legend, Panel, Series, BLACK, PALETTE};
 use progress::{Bars, Progress};
+use steady::{History, SteadyCriterion};
 
-const L: f64 = 1.0;
-/// Body force: Newtonian wall shear rate ρgL/(4μ₀) ≈ 9 ⇒ Wi ≈ 9 at the walls.
-const G_DEFAULT: f64 = 40.0;
-/// Peak start-up velocity of the Oldroyd-B run over its steady peak (measured 4.8 at
-/// the smoke preset).
-const OB_OVERSHOOT: f64 = 6.0;
+/// Box side L (the paper's 4 × 4 box).
+const L: f64 = 4.0;
+/// Density ρ.
+const RHO: f64 = 1.0;
+/// Neighbour-stencil capacity of the SPH runs.
+const STENCIL: usize = 48;
+/// Particle-shifting coefficient D (Lind et al. 2012), `SphParams::shifting`.
+const SHIFTING: f64 = 0.05;
+/// Chain length of the micro melt.
+const CHAIN: u32 = 8;
+/// The paper's k' = 64 DPD steps per exchange.
+const K_PRIME_DEFAULT: u64 = 64;
+/// Tolerance of the momentum and profile checks, as a fraction of τ_max and of the
+/// reference peak velocity (the issue's 5 %).
+const CHECK_TOL: f64 = 0.05;
+/// Peak start-up velocity over the steady peak that the sound speed allows for in the
+/// elastic models (Mach ≤ 0.1 at twice the steady peak).
+const ELASTIC_OVERSHOOT: f64 = 2.0;
 
-/// Run sizes of one preset.
-struct Preset {
-    name: &'static str,
-    /// Particles per side.
-    n: usize,
-    /// End time (macro units) and the snapshot times of the profiles.
-    t_end: f64,
-    snapshots: Vec<f64>,
-    /// Body force ±g (`--g`).
-    g: f64,
-    /// k': DPD steps of each LHMM box per exchange (`--k-prime`).
-    k_prime: u64,
-}
-
-/// The presets on the command line.
+/// A case of the paper's reverse-Poiseuille table (docs/design.md §9, row N = 8).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-enum PresetName {
-    /// 16² particles, t_end = 1 (seconds)
-    Smoke,
-    /// 24² particles, t_end = 6 (about a minute)
-    Quick,
-    /// 48² particles, t_end = 12 (tens of minutes)
-    Paper,
+enum CaseName {
+    /// F = 1.8e-4 in the paper: β = 0.15, Re = 0.24, Wi = 0.13
+    A,
+    /// F = 1e-3 in the paper: β = 0.15, Re = 1.3, Wi = 0.7
+    B,
+    /// F = 1e-2 in the paper: β = 0.77, Re = 1.5, Wi = 4.15
+    C,
 }
 
-impl Preset {
-    fn of(name: PresetName) -> Self {
-        match name {
-            PresetName::Smoke => Preset::smoke(),
-            PresetName::Quick => Preset::quick(),
-            PresetName::Paper => Preset::paper(),
+impl CaseName {
+    /// The paper's (β, Re, Wi, F) of the N = 8 row.
+    fn paper(self) -> (f64, f64, f64, f64) {
+        match self {
+            CaseName::A => (0.15, 0.24, 0.13, 1.8e-4),
+            CaseName::B => (0.15, 1.3, 0.7, 1e-3),
+            CaseName::C => (0.77, 1.5, 4.15, 1e-2),
         }
     }
-    fn smoke() -> Self {
-        Preset {
-            name: "smoke",
-            n: 16,
-            t_end: 1.0,
-            snapshots: vec![0.02, 0.1, 0.3, 1.0],
-            g: G_DEFAULT,
-            k_prime: K_PRIME_DEFAULT,
+    fn letter(self) -> char {
+        match self {
+            CaseName::A => 'a',
+            CaseName::B => 'b',
+            CaseName::C => 'c',
         }
     }
-    fn quick() -> Self {
-        Preset {
-            name: "quick",
-            n: 24,
-            t_end: 6.0,
-            snapshots: vec![0.02, 0.1, 0.3, 1.0, 2.0, 6.0],
-            g: G_DEFAULT,
-            k_prime: K_PRIME_DEFAULT,
-        }
+    /// Case c is the thinning one: the LHMM is checked against the CY profile there.
+    fn thinning(self) -> bool {
+        self == CaseName::C
     }
-    fn paper() -> Self {
-        Preset {
-            name: "paper",
-            n: 48,
-            t_end: 12.0,
-            snapshots: vec![0.02, 0.1, 0.3, 1.0, 2.0, 4.0, 12.0],
-            g: G_DEFAULT,
-            k_prime: K_PRIME_DEFAULT,
+}
+
+/// One case as run: its dimensionless numbers and the macro parameters they give.
+#[derive(Clone, Debug)]
+struct Design {
+    case: CaseName,
+    beta: f64,
+    re: f64,
+    wi: f64,
+    /// The melt: its CY law (η₀, λ of it) and where it comes from.
+    melt: CarreauYasuda,
+    /// Target mean velocity U₀ = Wi·L/(2λ).
+    u0: f64,
+    /// η⁰_tot = U₀L/(2Re), α = βη⁰_tot/η₀, η_s = (1 − β)η⁰_tot.
+    eta_tot: f64,
+    alpha: f64,
+    eta_s: f64,
+    /// Body force per unit mass F.
+    force: f64,
+}
+
+impl Design {
+    fn new(
+        case: CaseName,
+        melt: CarreauYasuda,
+        wi: Option<f64>,
+        beta: Option<f64>,
+    ) -> Result<Self, String> {
+        let (beta_p, re, wi_p, _) = case.paper();
+        let wi = wi.unwrap_or(wi_p);
+        let beta = beta.unwrap_or(beta_p);
+        let u0 = wi * L / (2.0 * melt.lambda);
+        let eta_tot = u0 * L / (2.0 * re);
+        let alpha = beta * eta_tot / melt.eta0;
+        let eta_s = (1.0 - beta) * eta_tot;
+        let mut d = Design {
+            case,
+            beta,
+            re,
+            wi,
+            melt,
+            u0,
+            eta_tot,
+            alpha,
+            eta_s,
+            force: 48.0 * eta_tot * u0 / (RHO * L * L),
+        };
+        // F with the CY mean velocity U₀: the mean grows monotonically with F;
+        // bisection in ln F between the Newtonian F (the CY fluid is never more viscous)
+        // and a bracket found by halving.
+        let (mut hi, mut lo) = (d.force, d.force);
+        while d.mean_cy(lo)? > u0 {
+            lo *= 0.5;
         }
+        for _ in 0..60 {
+            let mid = (lo * hi).sqrt();
+            if d.mean_cy(mid)? > u0 {
+                hi = mid;
+            } else {
+                lo = mid;
+            }
+        }
+        d.force = (lo * hi).sqrt();
+        Ok(d)
+    }
+
+    /// The total law η_s + αη_CY(γ̇) (a CY law with η₀, η∞ scaled and shifted).
+    fn total_cy(&self) -> Result<CarreauYasuda, String> {
+        let m = &self.melt;
+        CarreauYasuda::new(
+            self.alpha * m.eta0 + self.eta_s,
+            self.alpha * m.eta_inf + self.eta_s,
+            m.lambda,
+            m.a,
+            m.n,
+        )
+        .map_err(|e| format!("the macro Carreau–Yasuda law: {e}"))
+    }
+
+    /// The polymer part αη_CY(γ̇) for the SPH's generalised-Newtonian model.
+    fn polymer_cy(&self) -> Result<CarreauYasuda, lhmm::Error> {
+        let m = &self.melt;
+        CarreauYasuda::new(
+            self.alpha * m.eta0,
+            self.alpha * m.eta_inf,
+            m.lambda,
+            m.a,
+            m.n,
+        )
+    }
+
+    /// Steady CY velocity at distance `s` ∈ [0, L/2] from the lower "wall" y = 0 of the
+    /// lower half at force `f`.
+    fn u_cy(&self, f: f64, s: f64) -> Result<f64, String> {
+        carreau_yasuda_poiseuille(&self.total_cy()?, RHO * f, 0.25 * L, s)
+            .map_err(|e| format!("the CY reference profile: {e}"))
+    }
+
+    /// Mean velocity of the lower half of the CY profile at force `f` (Gauss–Legendre).
+    fn mean_cy(&self, f: f64) -> Result<f64, String> {
+        let mut sum = 0.0;
+        // Symmetric about L/4: the mean over [0, L/4], 16-point midpoint panels × 3-point Gauss.
+        let (n, h) = (16, 0.25 * L / 16.0);
+        let gl = [
+            (-0.774_596_669_241_483_4, 5.0 / 9.0),
+            (0.0, 8.0 / 9.0),
+            (0.774_596_669_241_483_4, 5.0 / 9.0),
+        ];
+        for k in 0..n {
+            let c = (k as f64 + 0.5) * h;
+            for (x, w) in gl {
+                sum += 0.5 * w * h * self.u_cy(f, c + 0.5 * h * x)?;
+            }
+        }
+        Ok(sum / (0.25 * L))
+    }
+
+    fn tau_max(&self) -> f64 {
+        self.force * RHO * L / 4.0
+    }
+
+    /// Wall shear rate of the CY profile, from η(γ̇)γ̇ = τ_max (bisection).
+    fn wall_rate(&self) -> Result<f64, String> {
+        let cy = self.total_cy()?;
+        let tau = self.tau_max();
+        let (mut lo, mut hi) = (0.0, tau / cy.eta_inf.max(1e-300));
+        for _ in 0..200 {
+            let mid = 0.5 * (lo + hi);
+            let v = cy.viscosity(mid).map_err(|e| e.to_string())? * mid;
+            if v > tau {
+                hi = mid;
+            } else {
+                lo = mid;
+            }
+        }
+        Ok(0.5 * (lo + hi))
+    }
+}
+
+/// The exact total shear stress τ_xy(y) (docs/design.md §9).
+fn tau_exact(d: &Design, y: f64) -> f64 {
+    let y = y.rem_euclid(L);
+    if y < 0.5 * L {
+        d.force * RHO * (0.25 * L - y)
+    } else {
+        d.force * RHO * (y - 0.75 * L)
     }
 }
 
 /// The macro models (`--models`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 enum Model {
-    /// SPH-only, Newtonian at the zero-shear viscosity η_s + η₀*
+    /// SPH-only, Newtonian at η⁰_tot = η_s + αη₀
     Newtonian,
-    /// generalised Newtonian: the N = 16 Carreau–Yasuda law (Table I, mapped)
+    /// generalised Newtonian: η_s + α·(the melt's Carreau–Yasuda law)
     #[value(name = "cy")]
     CarreauYasuda,
-    /// one Oldroyd-B closure per fluid particle (viscoelastic; unstable at Wi ≈ 9)
+    /// one Oldroyd-B closure per particle (η_p = αη₀, the melt's λ; viscoelastic, not thinning)
     OldroydB,
-    /// one persistent DPD box of N = 8 FENE chains per fluid particle (costly)
+    /// one persistent DPD box of N = 8 FENE chains per particle (costly: `--features parallel`)
     Lhmm,
 }
 
@@ -163,83 +308,298 @@ impl Model {
             Model::Lhmm => "lhmm",
         }
     }
-    /// Legend of the model's reference profile [`steady`].
-    fn reference(&self) -> &'static str {
-        match self {
-            Model::Newtonian | Model::OldroydB => "steady parabola, μ₀ = η_s + η₀*",
-            Model::CarreauYasuda => "steady Carreau–Yasuda profile (semi-analytic)",
-            Model::Lhmm => "zero-shear steady parabola (reference only)",
+    fn has_polymer(&self) -> bool {
+        matches!(self, Model::OldroydB | Model::Lhmm)
+    }
+    /// Whether the model's profile is checked against the CY profile (else the parabola).
+    fn cy_reference(&self, case: CaseName) -> bool {
+        *self == Model::CarreauYasuda || (*self == Model::Lhmm && case.thinning())
+    }
+}
+
+/// Run sizes of one preset.
+struct Preset {
+    name: &'static str,
+    /// Particles per side.
+    n: usize,
+    /// The cases and a Weissenberg number of each that replaces the paper's (a reduced
+    /// case), if any.
+    cases: Vec<(CaseName, Option<f64>)>,
+    /// Longest run, in units of the melt's λ.
+    t_max: f64,
+    /// Profile snapshot times, in units of λ.
+    snapshots: Vec<f64>,
+    /// Micro box edges (r_c).
+    box_edges: [f64; 3],
+    /// DPD steps of equilibration of each box before the run.
+    equilibration: u64,
+    /// Whether the profile checks against the semi-analytic references are claimed (at
+    /// 16² the SPH-only run itself is 3.3 % off its parabola: `smoke` reports them
+    /// and claims the comparison of the LHMM with the SPH run of the same law instead).
+    claim_reference: bool,
+}
+
+/// The presets on the command line.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+enum PresetName {
+    /// 16², case a, 576-bead boxes (about a minute on 2 idle cores with --features parallel)
+    Smoke,
+    /// 24², case a and case c at Wi = 0.9, 576-bead boxes (≤ 10 min on 2 idle cores)
+    Quick,
+    /// the paper's table: 40², cases a–c, ≈ 23 500-bead boxes, t ≈ 2000 — prints its cost
+    /// estimate (run it with --run)
+    Paper,
+}
+
+/// Micro box of `smoke` and `quick`: 8 × 8 × 3 r_c³, 576 beads (72 chains).
+const SMALL_BOX: [f64; 3] = [8.0, 8.0, 3.0];
+
+/// Weissenberg number of the reduced case c of `quick`: the CY wall rate stays near the
+/// top rate the rheometer measured (γ̇ = 2), where the fit is data, not extrapolation.
+const WI_C_REDUCED: f64 = 0.9;
+
+impl Preset {
+    fn of(name: PresetName) -> Self {
+        let snapshots = vec![0.25, 0.5, 1.0, 2.0, 4.0];
+        match name {
+            PresetName::Smoke => Preset {
+                name: "smoke",
+                n: 16,
+                cases: vec![(CaseName::A, None)],
+                t_max: 6.0,
+                snapshots,
+                box_edges: SMALL_BOX,
+                equilibration: 300,
+                claim_reference: false,
+            },
+            PresetName::Quick => Preset {
+                name: "quick",
+                n: 24,
+                cases: vec![(CaseName::A, None), (CaseName::C, Some(WI_C_REDUCED))],
+                t_max: 8.0,
+                snapshots,
+                box_edges: SMALL_BOX,
+                equilibration: 300,
+                claim_reference: true,
+            },
+            PresetName::Paper => Preset {
+                name: "paper",
+                n: 40,
+                cases: vec![
+                    (CaseName::A, None),
+                    (CaseName::B, None),
+                    (CaseName::C, None),
+                ],
+                // The paper's t ≈ 2000 is ≈ 22 of its λ = 89.75; for our melt 22λ.
+                t_max: 22.0,
+                snapshots: vec![0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0],
+                // 3 × 28 × 28 × 10 = 23 520 beads (the paper's box: ≈ 23 100).
+                box_edges: [28.0, 28.0, 10.0],
+                equilibration: 3000,
+                claim_reference: true,
+            },
         }
     }
 }
 
-/// Zero-shear viscosity and relaxation time of the LHMM micro melt (N = 8 FENE chains in
-/// the standard DPD fluid, 10×10×3 box), measured by `tests/closure_micro_dpd.rs`:
-/// η₀ = 4.0 ± 0.3, λ = N₁/(2η₀γ̇²) = 2.9 at γ̇ = 0.1.
-const MICRO_ETA0: f64 = 4.0;
-const MICRO_LAMBDA: f64 = 2.9;
-/// The paper's k' = 64 DPD steps per exchange.
-const K_PRIME_DEFAULT: u64 = 64;
-
-/// One LHMM material point: an equilibrated N = 8 melt in a flow-following periodic box
-/// (10×10×3 r_c³, 900 beads; the whole box is the stress sample), its own seed.
-fn micro_box(seed: u64) -> Result<MicroDpd<HeapStorage>, lhmm::Error> {
-    let p = DpdParams::STANDARD;
-    let b = Boundary::new([10.0, 10.0, 3.0], BoundaryKind::Periodic)?;
-    let mut spec = MeltSpec::new(8, 1000 + seed);
-    spec.equilibration_steps = 300;
-    let n = (p.density * b.volume()) as usize;
-    let dpd = build_melt(HeapStorage::new(n), p, FeneParams::DEFAULT, b, &spec)?;
-    MicroDpd::from_melt(dpd, UnitsMapping::IDENTITY)
+/// Run options shared by all cases.
+struct Options {
+    k_prime: u64,
+    steady_tol: f64,
+    steady_window: f64,
+    average: f64,
+    cy_form: ViscousForm,
 }
 
-fn steady(model: Model, y: f64, g: f64) -> Result<f64, lhmm::Error> {
-    match model {
-        // LHMM: the zero-shear parabola (the micro box's own Carreau–Yasuda law is the
-        // rheometer's to measure).
-        Model::Newtonian | Model::OldroydB | Model::Lhmm => {
-            Ok(reverse_poiseuille(y, L, (ETA_S + ETA0_STAR) / RHO, g))
+/// A y-binned, x-averaged field: bins of width L/n_bins, edges at multiples of it (so the
+/// kinks of the exact stress at y = 0 and L/2 are bin edges).
+#[derive(Clone, Debug)]
+struct Binned {
+    sum: Vec<f64>,
+    weight: f64,
+}
+
+impl Binned {
+    fn new(n: usize) -> Self {
+        Binned {
+            sum: vec![0.0; n],
+            weight: 0.0,
         }
-        Model::CarreauYasuda => {
-            // η_s + η_CY(γ̇) is itself a Carreau–Yasuda law with η₀, η∞ shifted by η_s.
-            let cy = macro_cy();
-            let total =
-                CarreauYasuda::new(cy.eta0 + ETA_S, cy.eta_inf + ETA_S, cy.lambda, cy.a, cy.n)?;
-            let y = y.rem_euclid(L);
-            let (s, sign) = if y < 0.5 * L {
-                (y, 1.0)
-            } else {
-                (y - 0.5 * L, -1.0)
-            };
-            Ok(sign * carreau_yasuda_poiseuille(&total, RHO * g, 0.25 * L, s)?)
+    }
+    fn add(&mut self, values: &[f64], w: f64) {
+        for (s, v) in self.sum.iter_mut().zip(values) {
+            *s += w * v;
         }
+        self.weight += w;
+    }
+    fn mean(&self) -> Vec<f64> {
+        self.sum
+            .iter()
+            .map(|s| s / self.weight.max(1e-300))
+            .collect()
     }
 }
 
-/// Row-averaged u_x(y) of the fluid (rows of the initial lattice).
-fn profile(sph: &Sph<'_>, n: usize) -> Vec<(f64, f64)> {
-    let dy = L / n as f64;
-    let (mut sum, mut cnt) = (vec![0.0; n], vec![0usize; n]);
+fn bin_of(y: f64, n: usize) -> usize {
+    ((y.rem_euclid(L) / (L / n as f64)) as usize).min(n - 1)
+}
+
+fn bin_centre(k: usize, n: usize) -> f64 {
+    (k as f64 + 0.5) * L / n as f64
+}
+
+/// Per-bin means over the fluid particles of u_x, the solvent (viscous) shear stress
+/// η(∂u/∂y + ∂v/∂x) and the polymer shear stress τ_p,xy.
+fn bin_fields(sph: &Sph<'_>, n: usize) -> [Vec<f64>; 3] {
+    let (mut u, mut s, mut p) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    let mut c = vec![0.0f64; n];
+    let (x, v, g, eta) = (
+        sph.positions(),
+        sph.velocities(),
+        sph.velocity_gradients(),
+        sph.viscosities(),
+    );
     for i in (0..sph.len()).filter(|&i| sph.kind(i) == ParticleKind::Fluid) {
-        let k = ((sph.positions()[i].y / dy) as usize).min(n - 1);
-        sum[k] += sph.velocities()[i].x;
-        cnt[k] += 1;
+        let k = bin_of(x[i].y, n);
+        u[k] += v[i].x;
+        s[k] += eta[i] * shear_of(&g[i]);
+        p[k] += sph.extra_stress(i).xy;
+        c[k] += 1.0;
     }
-    (0..n)
-        .filter(|&k| cnt[k] > 0)
-        .map(|k| ((k as f64 + 0.5) * dy, sum[k] / cnt[k] as f64))
-        .collect()
+    for k in 0..n {
+        let w = 1.0 / c[k].max(1.0);
+        u[k] *= w;
+        s[k] *= w;
+        p[k] *= w;
+    }
+    [u, s, p]
 }
 
+/// ∂u/∂y + ∂v/∂x of a gradient L_ab = ∂v_a/∂x_b (glam's columns are ∂v/∂x, ∂v/∂y).
+fn shear_of(g: &DMat2) -> f64 {
+    g.y_axis.x + g.x_axis.y
+}
+
+/// The model's reference profile, averaged over bin `k` of `n` (3-point Gauss on each of
+/// 4 sub-panels: the bin mean of the parabola exactly, of the CY profile to ~1e-6).
+fn reference_bin(model: Model, d: &Design, k: usize, n: usize) -> Result<f64, String> {
+    let (a, w) = (k as f64 * L / n as f64, L / n as f64);
+    let gl = [
+        (-0.774_596_669_241_483_4, 5.0 / 9.0),
+        (0.0, 8.0 / 9.0),
+        (0.774_596_669_241_483_4, 5.0 / 9.0),
+    ];
+    let mut sum = 0.0;
+    for p in 0..4 {
+        let c = a + (p as f64 + 0.5) * 0.25 * w;
+        for (x, wt) in gl {
+            sum += 0.5 * wt * 0.25 * reference(model, d, c + 0.125 * w * x)?;
+        }
+    }
+    Ok(sum)
+}
+
+/// The model's steady reference profile at y.
+fn reference(model: Model, d: &Design, y: f64) -> Result<f64, String> {
+    if model.cy_reference(d.case) {
+        let y = y.rem_euclid(L);
+        let (s, sign) = if y < 0.5 * L {
+            (y, 1.0)
+        } else {
+            (y - 0.5 * L, -1.0)
+        };
+        Ok(sign * d.u_cy(d.force, s)?)
+    } else {
+        Ok(reverse_poiseuille(y, L, d.eta_tot / RHO, d.force))
+    }
+}
+
+/// Zero-shear parabola (the Newtonian reference) at y.
+fn parabola(d: &Design, y: f64) -> f64 {
+    reverse_poiseuille(y, L, d.eta_tot / RHO, d.force)
+}
+
+/// The LHMM boxes' statistics at one exchange: SNR = rms over y-bins of the bin mean of
+/// the boxes' polymer σ_xy / rms of its spread about that mean within the bins.
+#[derive(Clone, Copy, Debug, Default)]
+struct ExchangeStats {
+    t: f64,
+    snr: f64,
+    signal: f64,
+    noise: f64,
+    max_grad: f64,
+}
+
+fn exchange_stats(
+    sph: &Sph<'_>,
+    points: &[MaterialPoint<MicroDpd<HeapStorage>>],
+    n: usize,
+) -> ExchangeStats {
+    let (mut s, mut s2, mut c) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    for p in points {
+        let i = p.particle();
+        let k = bin_of(sph.positions()[i].y, n);
+        s[k] += p.stress.xy;
+        s2[k] += p.stress.xy * p.stress.xy;
+        c[k] += 1.0;
+    }
+    let (mut sig, mut var, mut nb) = (0.0, 0.0, 0.0);
+    for k in 0..n {
+        if c[k] >= 2.0 {
+            let m = s[k] / c[k];
+            sig += m * m;
+            var += (s2[k] - c[k] * m * m) / (c[k] - 1.0);
+            nb += 1.0;
+        }
+    }
+    let (signal, noise) = ((sig / nb).sqrt(), (var.max(0.0) / nb).sqrt());
+    let max_grad = points
+        .iter()
+        .map(|p| {
+            let g = &sph.velocity_gradients()[p.particle()];
+            (g.x_axis.length_squared() + g.y_axis.length_squared()).sqrt()
+        })
+        .fold(0.0, f64::max);
+    ExchangeStats {
+        t: sph.time(),
+        snr: signal / noise,
+        signal,
+        noise,
+        max_grad,
+    }
+}
+
+/// What one model's run produced (also when it stopped early: everything up to there).
 struct RunResult {
     model: Model,
-    profiles: Vec<(f64, Vec<(f64, f64)>)>,
+    /// (t, binned u_x) at the snapshot times.
+    profiles: Vec<(f64, Vec<f64>)>,
+    /// (t, E_kin) per sample.
     energy: Vec<(f64, f64)>,
-    steady_error: f64,
-    u_peak: f64,
-    u_transient: f64,
+    /// (t, binned peak velocity) per sample.
+    peaks: Vec<(f64, f64)>,
+    /// Time when steady state was detected, and the end of the averaging window.
+    t_steady: Option<f64>,
+    t_end: f64,
+    /// Time-averaged binned u_x, solvent and polymer shear stress over the window.
+    u_avg: Vec<f64>,
+    solvent_avg: Vec<f64>,
+    polymer_avg: Vec<f64>,
+    /// Per-exchange statistics of the LHMM boxes.
+    exchanges: Vec<ExchangeStats>,
+    /// Final particle map of |τ_p| (x, y, value).
+    polymer_map: Vec<(f64, f64, f64)>,
     steps: u64,
     wall_s: f64,
+    setup_s: f64,
+    /// Bead-steps of the micro boxes, beads per box, boxes.
+    bead_steps: f64,
+    beads: usize,
+    boxes: usize,
+    /// Exchange schedule: δt, M̄, Δt_SPH (LHMM) and the largest stable step seen.
+    schedule: Option<(f64, usize, f64)>,
+    /// Why it stopped early, if it did.
+    failure: Option<String>,
 }
 
 enum Flow<'s, 'p> {
@@ -256,211 +616,513 @@ impl Flow<'_, '_> {
             Flow::Micro(c) => c.sph(),
         }
     }
-    fn step_to(&mut self, t: f64) -> Result<(), lhmm::Error> {
+    /// One step, not past `t_next` (the next sample time) except on the fixed LHMM
+    /// schedule, whose exchanges are the samples. Returns Δt.
+    fn step(&mut self, t_next: f64) -> Result<f64, lhmm::Error> {
         match self {
             Flow::Plain(s) => {
                 s.prepare()?;
-                let dt = s.stable_dt().min(t - s.time());
-                s.advance(dt)
+                let dt = s.stable_dt().min(t_next - s.time());
+                s.advance(dt)?;
+                Ok(dt)
             }
             Flow::Coupled(c) => {
-                let left = t - c.sph().time();
+                let left = t_next - c.sph().time();
                 c.set_max_dt(left)?;
-                c.step().map(|_| ())
+                c.step()
             }
-            // A fixed step on the exchange schedule: the last step may pass `t`.
-            Flow::Micro(c) => c.step().map(|_| ()),
+            Flow::Micro(c) => c.step(),
         }
     }
 }
 
-/// Why a model's run stopped.
-enum Failure {
-    /// Building the flow.
-    Setup(lhmm::Error),
-    /// A step failed at time `t`, step `step`.
-    Step {
-        t: f64,
-        step: u64,
-        error: lhmm::Error,
-    },
-    /// Writing a snapshot.
-    Output(std::io::Error),
+/// One LHMM material point: an equilibrated N = 8 melt in a flow-following periodic box
+/// of edges `edges` (the whole box is the stress sample), its own seed.
+fn micro_box(
+    seed: u64,
+    edges: [f64; 3],
+    equilibration: u64,
+) -> Result<MicroDpd<HeapStorage>, lhmm::Error> {
+    let p = DpdParams::STANDARD;
+    let b = Boundary::new(edges, BoundaryKind::Periodic)?;
+    let mut spec = MeltSpec::new(CHAIN as usize, 1000 + seed);
+    spec.equilibration_steps = equilibration;
+    let n = melt_capacity(p.density, &b, CHAIN as usize)?;
+    let dpd = build_melt(HeapStorage::new(n), p, FeneParams::DEFAULT, b, &spec)?;
+    MicroDpd::from_melt(dpd, UnitsMapping::IDENTITY)
 }
 
-impl From<lhmm::Error> for Failure {
-    fn from(e: lhmm::Error) -> Self {
-        Failure::Setup(e)
-    }
-}
-
-impl std::fmt::Display for Failure {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            Failure::Setup(e) => write!(f, "set-up failed: {e}"),
-            Failure::Step { t, step, error } => {
-                write!(f, "stopped at t = {t:.4} (step {step}): {error}")
-            }
-            Failure::Output(e) => write!(f, "cannot write a snapshot: {e}"),
-        }
-    }
-}
-
-/// Runs `model` from rest to the preset's end time, writing a VTK snapshot at each
-/// snapshot time; reports the simulated time on `bar` (thousandths of t_end).
-fn run(model: Model, preset: &Preset, out: &Path, bar: &Progress) -> Result<RunResult, Failure> {
-    bar.message("setting up");
+/// Runs `model` on design `d` from rest until steady state plus the averaging window (or
+/// t_max), writing a VTK snapshot at each snapshot time; reports on `bar`.
+fn run(
+    model: Model,
+    d: &Design,
+    preset: &Preset,
+    opt: &Options,
+    out: &Path,
+    bar: &Progress,
+) -> RunResult {
     let start = Instant::now();
-    let dx = L / preset.n as f64;
-    let kernel = Kernel::new(KernelKind::WendlandC2, 1.5 * dx)?;
-    let pbox = PeriodicBox {
-        dx,
-        nx: preset.n,
-        ny: preset.n,
+    let n = preset.n;
+    let lambda = d.melt.lambda;
+    let t_max = preset.t_max * lambda;
+    let mut r = RunResult {
+        model,
+        profiles: Vec::new(),
+        energy: Vec::new(),
+        peaks: Vec::new(),
+        t_steady: None,
+        t_end: 0.0,
+        u_avg: vec![0.0; n],
+        solvent_avg: vec![0.0; n],
+        polymer_avg: vec![0.0; n],
+        exchanges: Vec::new(),
+        polymer_map: Vec::new(),
+        steps: 0,
+        wall_s: 0.0,
+        setup_s: 0.0,
+        bead_steps: 0.0,
+        beads: 0,
+        boxes: 0,
+        schedule: None,
+        failure: None,
     };
-    // Sound speed ≥ 10 × the largest velocity: the steady peak, and for the elastic
-    // model its start-up overshoot (OB_OVERSHOOT × the steady peak, measured).
-    let mut u_max = 0.0f64;
-    for k in 0..200 {
-        u_max = u_max.max(steady(model, 0.5 * L * k as f64 / 200.0, preset.g)?.abs());
+    if let Err(e) = run_into(&mut r, model, d, preset, opt, out, bar, t_max, start) {
+        r.failure = Some(e);
     }
-    let u_top = if model == Model::OldroydB || model == Model::Lhmm {
-        OB_OVERSHOOT * u_max
+    r.wall_s = start.elapsed().as_secs_f64();
+    r
+}
+
+#[allow(clippy::too_many_arguments)]
+fn run_into(
+    r: &mut RunResult,
+    model: Model,
+    d: &Design,
+    preset: &Preset,
+    opt: &Options,
+    out: &Path,
+    bar: &Progress,
+    t_max: f64,
+    start: Instant,
+) -> Result<(), String> {
+    let err = |e: lhmm::Error| format!("set-up: {e}");
+    bar.message("setting up");
+    let n = preset.n;
+    let lambda = d.melt.lambda;
+    let dx = L / n as f64;
+    let kernel = Kernel::new(KernelKind::WendlandC2, 1.5 * dx).map_err(err)?;
+    let pbox = PeriodicBox { dx, nx: n, ny: n };
+    // Sound speed: Mach 0.1 at the peak of the reference (the parabola is the larger
+    // of the two at a given F), twice that for the elastic models' start-up overshoot.
+    let mut u_top = 0.0f64;
+    for k in 0..=100 {
+        let y = 0.5 * L * k as f64 / 100.0;
+        u_top = u_top
+            .max(reference(model, d, y)?.abs())
+            .max(parabola(d, y).abs());
+    }
+    if model.has_polymer() {
+        u_top *= ELASTIC_OVERSHOOT;
+    }
+    let eta_sph = if model == Model::Newtonian {
+        d.eta_tot
     } else {
-        u_max
+        d.eta_s
     };
-    let eta_sph = match model {
-        Model::Newtonian => ETA_S + ETA0_STAR,
-        Model::CarreauYasuda | Model::OldroydB | Model::Lhmm => ETA_S,
-    };
-    let mut p = SphParams::new(kernel, pbox.domain()?, RHO, 10.0 * u_top, eta_sph)?;
-    // Particles shear past each other over many box lengths: shifting keeps the
-    // particle distribution isotropic.
+    let mut p = SphParams::new(
+        kernel,
+        pbox.domain().map_err(err)?,
+        RHO,
+        10.0 * u_top,
+        eta_sph,
+    )
+    .map_err(err)?;
     p.shifting = SHIFTING;
-    if model == Model::OldroydB || model == Model::Lhmm {
-        // The polymer viscosity enters the viscous time-step limit.
-        p.extra_viscosity = ETA0_STAR;
+    if model.has_polymer() {
+        p.extra_viscosity = d.alpha * d.melt.eta0;
     }
     if model == Model::CarreauYasuda {
-        p.carreau_yasuda = Some(macro_cy());
+        p.carreau_yasuda = Some(d.polymer_cy().map_err(err)?);
+        p.carreau_yasuda_form = opt.cy_form;
     }
     p.body_force = BodyForce::SplitY {
         y_split: 0.5 * L,
-        below: DVec2::new(preset.g, 0.0),
-        above: DVec2::new(-preset.g, 0.0),
+        below: DVec2::new(d.force, 0.0),
+        above: DVec2::new(-d.force, 0.0),
     };
     let cap = pbox.particles();
-    let mut storage = SphStorage::new(Sph::storage_len(&p, cap, STENCIL)?);
-    let mut sph = Sph::new(p, storage.buffers(), cap, STENCIL)?;
-    pbox.fill(&mut sph, RHO)?;
+    let mut storage = SphStorage::new(Sph::storage_len(&p, cap, STENCIL).map_err(err)?);
+    let mut sph = Sph::new(p, storage.buffers(), cap, STENCIL).map_err(err)?;
+    pbox.fill(&mut sph, RHO).map_err(err)?;
+    let interval = opt.k_prime as f64 * DpdParams::STANDARD.dt;
     let mut points: Vec<MaterialPoint<OldroydB>> = Vec::new();
     let mut micro: Vec<MaterialPoint<MicroDpd<HeapStorage>>> = Vec::new();
-    let mut flow = if model == Model::OldroydB {
-        for _ in 0..sph.n_fluid() {
-            points.push(MaterialPoint::new(OldroydB::new(ETA0_STAR, LAMBDA_MACRO)?));
+    let map = UnitsMapping::paper(d.alpha).map_err(err)?;
+    let mut flow = match model {
+        Model::OldroydB => {
+            for _ in 0..sph.n_fluid() {
+                points.push(MaterialPoint::new(
+                    OldroydB::new(d.alpha * d.melt.eta0, lambda).map_err(err)?,
+                ));
+            }
+            Flow::Coupled(Lhmm::new(sph, &mut points, UnitsMapping::IDENTITY, 1).map_err(err)?)
         }
-        Flow::Coupled(Lhmm::new(sph, &mut points, UnitsMapping::IDENTITY, 1)?)
-    } else if model == Model::Lhmm {
-        for k in 0..sph.n_fluid() {
-            micro.push(MaterialPoint::new(micro_box(k as u64)?));
+        Model::Lhmm => {
+            let nf = sph.n_fluid();
+            for k in 0..nf {
+                micro.push(MaterialPoint::new(
+                    micro_box(k as u64, preset.box_edges, preset.equilibration).map_err(err)?,
+                ));
+                bar.message(format!("equilibrating box {}/{nf}", k + 1));
+            }
+            r.beads = micro[0].closure.dpd().len();
+            r.boxes = nf;
+            // δt = k'·Δt_DPD (λ* = 1: micro time = macro time) in M̄ fixed SPH steps of
+            // at most half the stable step of the state at rest.
+            sph.prepare().map_err(err)?;
+            let m_bar = (interval / (0.5 * sph.stable_dt())).ceil().max(1.0) as usize;
+            let ex = Exchange::from_micro(opt.k_prime, DpdParams::STANDARD.dt, m_bar, &map)
+                .map_err(err)?;
+            r.schedule = Some((ex.interval(), m_bar, ex.dt_macro));
+            Flow::Micro(Lhmm::with_exchange(sph, &mut micro, map, ex).map_err(err)?)
         }
-        // ε = η₀*/η₀(micro), λ_m of the micro melt, λ_M of the macro fluid.
-        let map = UnitsMapping::new(ETA0_STAR / MICRO_ETA0, MICRO_LAMBDA, LAMBDA_MACRO)?;
-        // Exchange every k' DPD steps, δt = k'·Δt_DPD·λ_M/λ_m, in M̄ fixed SPH steps of at
-        // most half the stable step of the initial state (the flow speeds up from rest).
-        sph.prepare()?;
-        let interval =
-            Exchange::from_micro(preset.k_prime, DpdParams::STANDARD.dt, 1, &map)?.interval();
-        let m_bar = (interval / (0.5 * sph.stable_dt())).ceil().max(1.0) as usize;
-        let ex = Exchange::new(interval / m_bar as f64, m_bar)?;
-        bar.println(&format!(
-            "LHMM exchange: k' = {} DPD steps, δt = {interval:.4}, M̄ = {m_bar}, Δt_SPH = {:.3e}",
-            preset.k_prime, ex.dt_macro
-        ));
-        Flow::Micro(Lhmm::with_exchange(sph, &mut micro, map, ex)?)
-    } else {
-        Flow::Plain(sph)
+        Model::Newtonian | Model::CarreauYasuda => Flow::Plain(sph),
     };
-    let (mut profiles, mut energy) = (Vec::new(), Vec::new());
-    let mut steps = 0u64;
-    let e_every = preset.t_end / 400.0;
-    let mut next_e = 0.0f64;
-    let mut u_transient = 0.0f64;
-    for &t_snap in &preset.snapshots {
-        while flow.sph().time() < t_snap - 1e-12 {
-            if let Err(error) = flow.step_to(t_snap) {
-                return Err(Failure::Step {
-                    t: flow.sph().time(),
-                    step: steps,
-                    error,
-                });
-            }
-            steps += 1;
-            let t = flow.sph().time();
-            bar.set((1000.0 * t / preset.t_end) as u64);
-            bar.message(format!("t = {t:.3}"));
-            u_transient = flow
-                .sph()
-                .velocities()
-                .iter()
-                .fold(u_transient, |m, v| m.max(v.length()));
-            if flow.sph().time() >= next_e {
-                energy.push((flow.sph().time(), output::kinetic_energy(flow.sph())));
-                next_e += e_every;
+    r.setup_s = start.elapsed().as_secs_f64();
+    let names: &[&'static str] = &["u_mean", "tau_p", "e_kin", "u_peak"];
+    let mut history = History::new(names, interval, 0.0)?;
+    let criterion = SteadyCriterion {
+        window: opt.steady_window * lambda,
+        tol: opt.steady_tol,
+        hold: 0.5 * lambda,
+        watched: if model.has_polymer() {
+            vec![0, 1]
+        } else {
+            vec![0]
+        },
+    };
+    let mut averages = [Binned::new(n), Binned::new(n), Binned::new(n)];
+    let mut t_end = t_max;
+    let mut snaps = preset.snapshots.iter().map(|s| s * lambda).peekable();
+    let tau_max = d.tau_max();
+    let mut exchanges_seen = 0u64;
+    let run_start = Instant::now();
+    loop {
+        let t0 = flow.sph().time();
+        let t_next = (history.times().last().copied().unwrap_or(0.0) + interval).min(t_end);
+        let dt = flow
+            .step(t_next)
+            .map_err(|e| format!("stopped at t = {t0:.4} (step {}): {e}", r.steps))?;
+        r.steps += 1;
+        let t = flow.sph().time();
+        let sph = flow.sph();
+        let [u, solvent, polymer] = bin_fields(sph, n);
+        if r.t_steady.is_some() {
+            averages[0].add(&u, dt);
+            averages[1].add(&solvent, dt);
+            averages[2].add(&polymer, dt);
+        }
+        // Sampled: mean velocity of each half, U = ⟨u_x · sign⟩; the polymer stress
+        // projected on the exact shape ⟨τ_p,xy τ_exact/τ_max⟩; E_kin; binned peak.
+        let (mut um, mut tp) = (0.0, 0.0);
+        for k in 0..n {
+            let y = bin_centre(k, n);
+            um += if y < 0.5 * L { u[k] } else { -u[k] };
+            tp += polymer[k] * tau_exact(d, y) / tau_max;
+        }
+        let peak = u.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        let ek = output::kinetic_energy(sph);
+        if let Flow::Micro(c) = &flow {
+            if c.exchanges() > exchanges_seen {
+                exchanges_seen = c.exchanges();
+                r.exchanges.push(exchange_stats(c.sph(), c.points(), n));
             }
         }
-        profiles.push((flow.sph().time(), profile(flow.sph(), preset.n)));
-        output::write_vtk(
-            &out.join(format!("{}_t{:.3}.vtk", model.tag(), t_snap)),
-            flow.sph(),
-            &format!("double Poiseuille, {}, t = {t_snap}", model.name()),
-        )
-        .map_err(Failure::Output)?;
+        if snaps.peek().is_some_and(|&s| t >= s - 1e-9) {
+            let s = snaps.next().unwrap_or(t);
+            r.profiles.push((t, u.clone()));
+            output::write_vtk(
+                &out.join(format!(
+                    "case_{}_{}_t{:.2}.vtk",
+                    d.case.letter(),
+                    model.tag(),
+                    s
+                )),
+                flow.sph(),
+                &format!(
+                    "double Poiseuille case {}, {}, t = {t:.3}",
+                    d.case.letter(),
+                    model.name()
+                ),
+            )
+            .map_err(|e| format!("cannot write a snapshot: {e}"))?;
+        }
+        let q = [um / n as f64, tp / n as f64, ek, peak];
+        if history.add(t, dt, &q) {
+            r.energy.push((t, ek));
+            r.peaks.push((t, q[3]));
+            if r.t_steady.is_none() && criterion.is_steady(&history) {
+                r.t_steady = Some(t);
+                t_end = (t + opt.average * lambda).min(t_max.max(t + opt.average * lambda));
+            }
+        }
+        let frac = if r.t_steady.is_some() {
+            t / t_end
+        } else {
+            0.9 * t / t_max
+        };
+        bar.set((1000.0 * frac) as u64);
+        bar.message(match r.t_steady {
+            Some(ts) => format!("t = {t:.2}, steady at {ts:.1}, averaging to {t_end:.1}"),
+            None => format!("t = {t:.2} (≤ {t_max:.1}), not steady yet"),
+        });
+        if t >= t_end - 1e-9 {
+            break;
+        }
     }
-    let last = profiles.last().map_or(&[][..], |p| &p.1[..]);
-    let u_peak = last.iter().map(|p| p.1.abs()).fold(0.0, f64::max);
-    let mut steady_error = 0.0f64;
-    for &(y, u) in last {
-        steady_error = steady_error.max((u - steady(model, y, preset.g)?).abs() / u_max);
+    if let Some((dtx, m_bar, _)) = r.schedule {
+        let _ = (dtx, m_bar);
+        r.bead_steps = (r.boxes * r.beads) as f64 * opt.k_prime as f64 * exchanges_seen as f64;
     }
-    Ok(RunResult {
-        model,
-        profiles,
-        energy,
-        steady_error,
-        u_peak,
-        u_transient,
-        steps,
-        wall_s: start.elapsed().as_secs_f64(),
-    })
+    let _ = run_start;
+    r.t_end = flow.sph().time();
+    r.u_avg = averages[0].mean();
+    r.solvent_avg = averages[1].mean();
+    r.polymer_avg = averages[2].mean();
+    let sph = flow.sph();
+    r.profiles.push((r.t_end, bin_fields(sph, n)[0].clone()));
+    r.polymer_map = (0..sph.len())
+        .filter(|&i| sph.kind(i) == ParticleKind::Fluid)
+        .map(|i| {
+            let t = sph.extra_stress(i);
+            let x = sph.positions()[i];
+            (
+                x.x,
+                x.y,
+                (t.xx * t.xx + 2.0 * t.xy * t.xy + t.yy * t.yy).sqrt(),
+            )
+        })
+        .collect();
+    output::write_vtk(
+        &out.join(format!("case_{}_{}_end.vtk", d.case.letter(), model.tag())),
+        sph,
+        &format!(
+            "double Poiseuille case {}, {}, t = {:.3}",
+            d.case.letter(),
+            model.name(),
+            r.t_end
+        ),
+    )
+    .map_err(|e| format!("cannot write a snapshot: {e}"))?;
+    if r.t_steady.is_none() {
+        return Err(format!(
+            "no steady state by t_max = {t_max:.1} ({} λ)",
+            preset.t_max
+        ));
+    }
+    Ok(())
 }
 
-/// Benchmark 1 of the paper: double (reverse) Poiseuille flow from rest, macro models
-/// side by side; CSV, VTK and PNG output.
+/// One check of a run (module docs); an unclaimed one is printed as information only.
+struct Check {
+    what: String,
+    value: f64,
+    limit: f64,
+    pass: bool,
+    claimed: bool,
+}
+
+/// Peak/mean of |u| over the bins: 1.5 for the parabola, less for a flatter profile.
+fn flatness(u: &[f64]) -> f64 {
+    let peak = u.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    let mean = u.iter().map(|x| x.abs()).sum::<f64>() / u.len() as f64;
+    peak / mean
+}
+
+/// The checks of run `r`; `partner` is the SPH run of the same law at the same
+/// resolution (for the LHMM: SPH-only in cases a, b, Carreau–Yasuda in case c).
+fn checks(
+    r: &RunResult,
+    d: &Design,
+    preset: &Preset,
+    partner: Option<&RunResult>,
+) -> Result<Vec<Check>, String> {
+    let n = preset.n;
+    let mut c = vec![Check {
+        what: "steady state detected".into(),
+        value: r.t_steady.unwrap_or(f64::NAN),
+        limit: f64::NAN,
+        pass: r.t_steady.is_some() && r.failure.is_none(),
+        claimed: true,
+    }];
+    if r.t_steady.is_none() {
+        return Ok(c);
+    }
+    let tau_max = d.tau_max();
+    let e_tau = (0..n)
+        .map(|k| {
+            (r.solvent_avg[k] + r.polymer_avg[k] - tau_exact(d, bin_centre(k, n))).abs() / tau_max
+        })
+        .fold(0.0, f64::max);
+    c.push(Check {
+        what: "momentum: max |τ_total − Fρ(L/4 − y)| / τ_max".into(),
+        value: e_tau,
+        limit: CHECK_TOL,
+        pass: e_tau <= CHECK_TOL,
+        claimed: true,
+    });
+    let refs: Vec<f64> = (0..n)
+        .map(|k| reference_bin(r.model, d, k, n))
+        .collect::<Result<_, _>>()?;
+    let v_max = refs.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    let e_u = (0..n)
+        .map(|k| (r.u_avg[k] - refs[k]).abs() / v_max)
+        .fold(0.0, f64::max);
+    let which = if r.model.cy_reference(d.case) {
+        "CY profile (semi-analytic)"
+    } else {
+        "Newtonian parabola, η⁰_tot"
+    };
+    c.push(Check {
+        what: format!("profile: max |ū − u_ref| / v_max vs the {which}"),
+        value: e_u,
+        limit: CHECK_TOL,
+        pass: e_u <= CHECK_TOL,
+        claimed: preset.claim_reference,
+    });
+    if r.model == Model::Lhmm && !d.case.thinning() {
+        // The LHMM's own melt thins already at case a's rates: how far from its CY law.
+        let cy: Vec<f64> = (0..n)
+            .map(|k| reference_bin(Model::CarreauYasuda, d, k, n))
+            .collect::<Result<_, _>>()?;
+        let e = (0..n)
+            .map(|k| (r.u_avg[k] - cy[k]).abs() / v_max)
+            .fold(0.0, f64::max);
+        c.push(Check {
+            what: "profile: max |ū − u_CY| / v_max vs the melt's CY profile".into(),
+            value: e,
+            limit: CHECK_TOL,
+            pass: e <= CHECK_TOL,
+            claimed: false,
+        });
+    }
+    if let Some(p) = partner.filter(|p| p.t_steady.is_some()) {
+        let e = (0..n)
+            .map(|k| (r.u_avg[k] - p.u_avg[k]).abs() / v_max)
+            .fold(0.0, f64::max);
+        c.push(Check {
+            what: format!(
+                "profile: max |ū − ū_{}| / v_max (same resolution)",
+                p.model.tag()
+            ),
+            value: e,
+            limit: CHECK_TOL,
+            pass: e <= CHECK_TOL,
+            claimed: true,
+        });
+    }
+    if r.model.cy_reference(d.case) && d.case.thinning() {
+        let par: Vec<f64> = (0..n)
+            .map(|k| reference_bin(Model::Newtonian, d, k, n))
+            .collect::<Result<_, _>>()?;
+        let (f_run, f_ref, f_par) = (flatness(&r.u_avg), flatness(&refs), flatness(&par));
+        let limit = 0.5 * (f_par + f_ref);
+        c.push(Check {
+            what: format!("flatter than the parabola: peak/mean below the midpoint of parabola {f_par:.4} and CY {f_ref:.4}"),
+            value: f_run,
+            limit,
+            pass: f_run < limit,
+            claimed: true,
+        });
+    }
+    Ok(c)
+}
+
+/// The command line.
 #[derive(Parser)]
 #[command(
-    about = "Benchmark 1: double (reverse) Poiseuille flow from rest, macro models compared \
-             with their semi-analytic steady profiles; CSV, VTK, PNG output",
-    after_help = "Macro units: ρ = 1, box side L = 1, relaxation time λ_M = 1, η₀* = 1, \
-                  η_s = 0.1. Exit status: 0 done, 1 a model failed, 2 bad input."
+    about = "Benchmark 1: reverse (double) Poiseuille flow from rest on the paper's set-up \
+             (L = 4, ρ = 1, the λ* = 1 mapping), SPH-only vs Carreau–Yasuda vs LHMM (DPD boxes \
+             of an N = 8 FENE melt); checks of momentum, profiles and steady state; CSV, VTK, PNG",
+    after_help = "Units: the DPD units of the micro melt (λ* = 1: micro time = macro time). \
+                  Exit status: 0 done and every check passed, 1 a model failed or a check \
+                  missed, 2 bad input."
 )]
 struct Args {
     /// Run size
     #[arg(value_enum, default_value_t = PresetName::Quick)]
     preset: PresetName,
     /// Macro models to run, comma-separated
-    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [Model::Newtonian, Model::CarreauYasuda])]
+    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [Model::Newtonian, Model::CarreauYasuda, Model::Lhmm])]
     models: Vec<Model>,
-    /// Body force per unit mass, +g below y = L/2 and −g above [macro acceleration L/λ_M²];
-    /// > 0 (Wi ≈ 9 at the walls at the default)
-    #[arg(long, value_name = "G", value_parser = cli::positive, allow_negative_numbers = true, default_value_t = G_DEFAULT)]
-    g: f64,
-    /// k': DPD steps per LHMM exchange (the paper's 64); ≥ 1
+    /// Cases of the paper's table to run (default: the preset's), comma-separated
+    #[arg(long, value_enum, value_delimiter = ',')]
+    cases: Vec<CaseName>,
+    /// Weissenberg number Wi = 2U₀λ/L replacing the case's (reduced runs); > 0
+    #[arg(long, value_name = "WI", value_parser = cli::positive, allow_negative_numbers = true)]
+    wi: Option<f64>,
+    /// Polymer fraction β = αη₀/η⁰_tot replacing the case's; 0 < β < 1
+    #[arg(long, value_name = "B", value_parser = fraction, allow_negative_numbers = true)]
+    beta: Option<f64>,
+    /// SPH particles per side (default: the preset's); even, ≥ 8
+    #[arg(long, value_name = "N", value_parser = resolution)]
+    n: Option<usize>,
+    /// k': DPD steps per LHMM exchange (δt = k'·Δt_DPD; the paper's 64); ≥ 1
     #[arg(long, value_name = "K", value_parser = clap::value_parser!(u64).range(1..), default_value_t = K_PRIME_DEFAULT)]
     k_prime: u64,
+    /// The rheometer's table1.csv: the melt's Carreau–Yasuda law and η₀ (row N = 8);
+    /// default the measured set of examples/common/melt.rs
+    #[arg(long, value_name = "FILE")]
+    cy_params: Option<PathBuf>,
+    /// How the CY model's viscosity enters the SPH momentum equation
+    #[arg(long, value_enum, default_value_t = CyForm::Pair)]
+    cy_form: CyForm,
+    /// Steady state: relative change of the watched means over the window below this; > 0
+    #[arg(long, value_name = "TOL", value_parser = cli::positive, allow_negative_numbers = true, default_value_t = 0.02)]
+    steady_tol: f64,
+    /// Steady-state window, in units of the melt's λ; > 0
+    #[arg(long, value_name = "W", value_parser = cli::positive, allow_negative_numbers = true, default_value_t = 1.0)]
+    steady_window: f64,
+    /// Averaging window after steady state, in units of λ; > 0
+    #[arg(long, value_name = "T", value_parser = cli::positive, allow_negative_numbers = true, default_value_t = 1.5)]
+    average: f64,
+    /// Longest run, in units of λ (default: the preset's); > 0
+    #[arg(long, value_name = "T", value_parser = cli::positive, allow_negative_numbers = true)]
+    t_max: Option<f64>,
+    /// Run the `paper` preset instead of printing its cost estimate
+    #[arg(long)]
+    run: bool,
     /// Output directory (created if missing)
     #[arg(long, value_name = "DIR", default_value = "out/double_poiseuille")]
     out: PathBuf,
+}
+
+/// `--cy-form`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+enum CyForm {
+    /// pair viscosity (ηᵢ + ηⱼ) in the Laplacian
+    Pair,
+    /// divergence of the stress 2η_CY D (ViscousForm::StressDivergence)
+    Stress,
+}
+
+fn fraction(s: &str) -> Result<f64, String> {
+    let x = cli::positive(s)?;
+    if x < 1.0 {
+        Ok(x)
+    } else {
+        Err(format!("must be below 1, got {s}"))
+    }
+}
+
+fn resolution(s: &str) -> Result<usize, String> {
+    let n = cli::count_usize(s)?;
+    if n >= 8 && n % 2 == 0 {
+        Ok(n)
+    } else {
+        Err(format!("must be even and at least 8, got {s}"))
+    }
 }
 
 fn main() {
@@ -469,80 +1131,110 @@ fn main() {
         if args.models[..k].contains(m) {
             cli::fail(
                 cli::EXIT_USAGE,
-                format!(
-                    "model `{}` is given twice in --models",
-                    m.to_possible_value()
-                        .map_or("?".into(), |v| v.get_name().to_string())
-                ),
+                format!("model `{}` is given twice in --models", m.tag()),
             );
         }
     }
     let mut preset = Preset::of(args.preset);
-    preset.k_prime = args.k_prime;
-    preset.g = args.g;
-    let out = cli::output_dir(&args.out);
+    if let Some(n) = args.n {
+        preset.n = n;
+    }
+    if let Some(t) = args.t_max {
+        preset.t_max = t;
+    }
+    if !args.cases.is_empty() {
+        preset.cases = args.cases.iter().map(|&c| (c, None)).collect();
+    }
+    let (melt, source) = match &args.cy_params {
+        Some(path) => match melt::read_cy_params(path, CHAIN) {
+            Ok(cy) => (cy, format!("{} (row N = {CHAIN})", path.display())),
+            Err(e) => cli::fail(cli::EXIT_USAGE, format!("--cy-params: {e}")),
+        },
+        None => (melt::melt_n8(), melt::MELT_N8_SOURCE.to_string()),
+    };
+    let opt = Options {
+        k_prime: args.k_prime,
+        steady_tol: args.steady_tol,
+        steady_window: args.steady_window,
+        average: args.average,
+        cy_form: match args.cy_form {
+            CyForm::Pair => ViscousForm::PairViscosity,
+            CyForm::Stress => ViscousForm::StressDivergence,
+        },
+    };
+    let mut designs = Vec::new();
+    for &(case, wi) in &preset.cases {
+        match Design::new(case, melt, args.wi.or(wi), args.beta) {
+            Ok(d) => designs.push(d),
+            Err(e) => cli::fail(cli::EXIT_USAGE, format!("case {}: {e}", case.letter())),
+        }
+    }
     println!(
-        "double Poiseuille, preset `{}` ({}² particles, t_end = {}), output in {}",
+        "double Poiseuille, preset `{}`: {}² SPH particles in L = {L}, ρ = {RHO}; models {}",
         preset.name,
         preset.n,
-        preset.t_end,
-        out.display()
-    );
-    let cy = macro_cy();
-    println!(
-        "macro fluid: ρ = {RHO}, η_s = {ETA_S}, η₀* = {ETA0_STAR}, CY (N = 16, Table I mapped): η∞* = {:.4}, λ = {}, a = {}, n = {}; g = ±{}",
-        cy.eta_inf, cy.lambda, cy.a, cy.n, preset.g
-    );
-    let bars = Bars::new();
-    let outcomes: Vec<(Model, Result<RunResult, Failure>)> = std::thread::scope(|s| {
-        let handles: Vec<_> = args
-            .models
-            .iter()
-            .map(|&m| {
-                let bar = bars.add(m.name(), 1000);
-                let (preset, out) = (&preset, &out);
-                s.spawn(move || {
-                    let r = run(m, preset, out, &bar);
-                    match &r {
-                        Ok(_) => bar.finish(format!("t = {}", preset.t_end)),
-                        Err(e) => bar.abandon(format!("FAILED: {e}")),
-                    }
-                    r
-                })
-            })
-            .collect();
         args.models
             .iter()
-            .zip(handles)
-            .map(|(&m, h)| {
-                let r = h
-                    .join()
-                    .unwrap_or(Err(Failure::Setup(lhmm::Error::InvalidState {
-                        reason: "the model's thread panicked",
-                    })));
-                (m, r)
-            })
-            .collect()
-    });
-    let mut results = Vec::new();
+            .map(|m| m.tag())
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    println!(
+        "melt N = {CHAIN}: η₀ = {:.3}, η∞ = {:.3}, λ = {:.3}, a = {:.3}, n = {:.3} — {source}",
+        melt.eta0, melt.eta_inf, melt.lambda, melt.a, melt.n
+    );
+    for d in &designs {
+        let (beta_p, re_p, wi_p, f_p) = d.case.paper();
+        println!(
+            "case {}: β = {:.3}, Re = {:.3}, Wi = {:.3} (paper: {beta_p} / {re_p} / {wi_p} at F = {f_p:e}) ⇒ U₀ = {:.4}, η⁰_tot = {:.4}, α = {:.4e}, η_s = {:.4}, F = {:.4e}, τ_max = {:.4e}, CY wall rate {:.3}",
+            d.case.letter(), d.beta, d.re, d.wi, d.u0, d.eta_tot, d.alpha, d.eta_s, d.force, d.tau_max(),
+            d.wall_rate().unwrap_or(f64::NAN)
+        );
+    }
+    if args.preset == PresetName::Paper && !args.run {
+        paper_estimate(&preset, &designs, opt.k_prime);
+        return;
+    }
+    let out = cli::output_dir(&args.out);
     let mut failures = Vec::new();
-    for (m, r) in outcomes {
-        match r {
-            Ok(r) => results.push(r),
-            Err(e) => failures.push(format!("{}: {e}", m.name())),
+    let mut all = Vec::new();
+    for d in &designs {
+        let bars = Bars::new();
+        let results: Vec<RunResult> = std::thread::scope(|s| {
+            let handles: Vec<_> = args
+                .models
+                .iter()
+                .map(|&m| {
+                    let bar = bars.add(&format!("case {} {}", d.case.letter(), m.name()), 1000);
+                    let (preset, out, opt) = (&preset, &out, &opt);
+                    s.spawn(move || {
+                        let r = run(m, d, preset, opt, out, &bar);
+                        match &r.failure {
+                            None => bar.finish(format!("t = {:.2}", r.t_end)),
+                            Some(e) => bar.abandon(format!("FAILED: {e}")),
+                        }
+                        r
+                    })
+                })
+                .collect();
+            handles.into_iter().filter_map(|h| h.join().ok()).collect()
+        });
+        if results.len() != args.models.len() {
+            failures.push(format!(
+                "case {}: a model's thread panicked",
+                d.case.letter()
+            ));
         }
-    }
-    if !results.is_empty() {
-        print_table(&results);
-        if let Err(e) = write_results(&out, &preset, &results) {
-            failures.push(format!("output: {e}"));
-        } else {
-            println!(
-                "wrote {}/{{profiles_*.csv, energy_*.csv, *_t*.vtk, profiles.png, kinetic_energy.png}}",
-                out.display()
-            );
+        match report(d, &preset, &opt, &results, &out) {
+            Ok(mut f) => failures.append(&mut f),
+            Err(e) => failures.push(format!("case {}: output: {e}", d.case.letter())),
         }
+        all.push((d.clone(), results));
     }
+    if let Err(e) = write_energy(&out, &all) {
+        failures.push(format!("output: {e}"));
+    }
+    println!("wrote {}/ (CSV, VTK, PNG)", out.display());
     if !failures.is_empty() {
         for f in &failures {
             eprintln!("error: {f}");
@@ -550,84 +1242,381 @@ fn main() {
         cli::fail(
             cli::EXIT_FAILED,
             format!(
-                "{} of {} model(s) failed; the others' results are written",
-                failures.len(),
-                args.models.len()
+                "{} failure(s); everything the runs produced is written",
+                failures.len()
             ),
         );
     }
 }
 
-fn print_table(results: &[RunResult]) {
+/// Prints the `paper` preset's cost from a measured bead-step rate (a short timing of one
+/// box of the preset's size on this machine).
+fn paper_estimate(preset: &Preset, designs: &[Design], k_prime: u64) {
     println!(
-        "{:<24} {:>10} {:>12} {:>12} {:>22} {:>9}",
-        "model", "u_peak", "max |v|", "steps", "L∞(t_end) vs steady", "wall s"
+        "measuring the bead-step rate of one {:?} box (a few seconds) …",
+        preset.box_edges
     );
-    for r in results {
+    let t0 = Instant::now();
+    let mut m = match micro_box(0, preset.box_edges, 20) {
+        Ok(m) => m,
+        Err(e) => cli::fail(cli::EXIT_FAILED, format!("cannot build the paper box: {e}")),
+    };
+    let beads = m.dpd().len();
+    let build_s = t0.elapsed().as_secs_f64();
+    let t1 = Instant::now();
+    let steps = 100u64;
+    let shear = lhmm::tensor::mat3_from_rows([[0.0, 0.01, 0.0], [0.0; 3], [0.0; 3]]);
+    if let Err(e) =
+        lhmm::closure::StressClosure::advance(&mut m, &shear, steps as f64 * DpdParams::STANDARD.dt)
+    {
+        cli::fail(cli::EXIT_FAILED, format!("cannot step the paper box: {e}"));
+    }
+    let rate = (beads as u64 * steps) as f64 / t1.elapsed().as_secs_f64();
+    let boxes = preset.n * preset.n;
+    let dt = DpdParams::STANDARD.dt;
+    println!(
+        "one box: {beads} beads ({:.1} s to build); {:.3e} bead-steps/s on one core (measured now, shared machine)",
+        build_s, rate
+    );
+    for (label, t) in [
+        ("t = 2000 (the paper's run)", 2000.0),
+        (
+            "t = 22λ of our melt (the paper's 2000 in its λ)",
+            preset.t_max * designs[0].melt.lambda,
+        ),
+    ] {
+        let bead_steps = boxes as f64 * beads as f64 * (t / dt + preset.equilibration as f64);
+        let core_h = bead_steps / rate / 3600.0;
         println!(
-            "{:<24} {:>10.4} {:>12.4} {:>12} {:>21.2}% {:>9.1}",
+            "{label}: {boxes} boxes × {beads} beads × {:.0} DPD steps = {bead_steps:.2e} bead-steps per model and case ⇒ {core_h:.3e} core-hours ({:.1} days on 2 cores; {} cases); memory {:.1} GB (120 B/bead)",
+            t / dt,
+            core_h / 48.0,
+            designs.len(),
+            boxes as f64 * beads as f64 * 120.0 / 1e9
+        );
+    }
+    println!(
+        "exchange: k' = {k_prime}, δt = {:.2}; the paper ran 10⁷–2·10⁸ beads per case on GPUs/MPI. Run it anyway with `paper --run`.",
+        k_prime as f64 * dt
+    );
+}
+
+/// Prints the case's table and checks, writes its CSV and PNG; returns the failures.
+fn report(
+    d: &Design,
+    preset: &Preset,
+    opt: &Options,
+    results: &[RunResult],
+    out: &Path,
+) -> std::io::Result<Vec<String>> {
+    let c = d.case.letter();
+    let mut failures = Vec::new();
+    let newtonian_overshoot = results
+        .iter()
+        .find(|r| r.model == Model::Newtonian)
+        .map(overshoot);
+    println!("— case {c} —");
+    for r in results {
+        let mut line = format!(
+            "{}: t_end = {:.2}, steady at {}, {} steps, wall {:.1} s",
             r.model.name(),
-            r.u_peak,
-            r.u_transient,
+            r.t_end,
+            r.t_steady.map_or("—".into(), |t| format!("{t:.2}")),
             r.steps,
-            100.0 * r.steady_error,
             r.wall_s
         );
+        let _ = write!(
+            line,
+            ", overshoot of the binned peak {:+.1} %",
+            100.0 * overshoot(r)
+        );
+        if let Some(o) = newtonian_overshoot {
+            if r.model != Model::Newtonian {
+                let _ = write!(line, " (SPH-only {:+.1} %)", 100.0 * o);
+            }
+        }
+        println!("{line}");
+        if let Some((dtx, m_bar, dt_sph)) = r.schedule {
+            let steady: Vec<&ExchangeStats> = r
+                .exchanges
+                .iter()
+                .filter(|e| r.t_steady.is_some_and(|ts| e.t >= ts))
+                .collect();
+            let (snr, sig, noise) = if steady.is_empty() {
+                (f64::NAN, f64::NAN, f64::NAN)
+            } else {
+                let k = steady.len() as f64;
+                (
+                    steady.iter().map(|e| e.snr).sum::<f64>() / k,
+                    steady.iter().map(|e| e.signal).sum::<f64>() / k,
+                    steady.iter().map(|e| e.noise).sum::<f64>() / k,
+                )
+            };
+            let run_s = r.wall_s - r.setup_s;
+            println!(
+                "  boxes: {} × {} beads (N = {CHAIN}, {:?} r_c), k' = {}, δt = {dtx:.3}, M̄ = {m_bar}, Δt_SPH = {dt_sph:.3e}; {} exchanges; set-up {:.1} s, run {:.1} s, {:.3e} bead-steps/s (run, SPH included)",
+                r.boxes, r.beads, preset.box_edges, opt.k_prime, r.exchanges.len(), r.setup_s, run_s, r.bead_steps / run_s.max(1e-9)
+            );
+            println!(
+                "  SNR per exchange (steady window, y-bins of the boxes' τ_p,xy): {snr:.2} (bin-mean rms {sig:.3e}, spread {noise:.3e}; α·η₀·γ̇_wall = {:.3e}); first exchanges: {}; noise options: none (one box per particle, no smoothing)",
+                d.alpha * d.melt.eta0 * d.wall_rate().unwrap_or(f64::NAN),
+                r.exchanges.iter().take(4).map(|e| format!("t {:.2}: SNR {:.2}, spread {:.2e}, max‖∇v‖ {:.3}", e.t, e.snr, e.noise, e.max_grad)).collect::<Vec<_>>().join("; ")
+            );
+        }
+        if let Some(f) = &r.failure {
+            failures.push(format!("case {c}: {}: {f}", r.model.name()));
+        }
+        let partner = (r.model == Model::Lhmm)
+            .then(|| {
+                let law = if d.case.thinning() {
+                    Model::CarreauYasuda
+                } else {
+                    Model::Newtonian
+                };
+                results.iter().find(|p| p.model == law)
+            })
+            .flatten();
+        let cs = checks(r, d, preset, partner).map_err(std::io::Error::other)?;
+        for ch in &cs {
+            let verdict = match (ch.claimed, ch.pass) {
+                (false, _) => "info",
+                (true, true) => "pass",
+                (true, false) => "FAIL",
+            };
+            if ch.limit.is_nan() {
+                println!("  [{verdict}] {}", ch.what);
+            } else {
+                println!(
+                    "  [{verdict}] {} = {:.4} (limit {:.4})",
+                    ch.what, ch.value, ch.limit
+                );
+            }
+            if ch.claimed && !ch.pass {
+                failures.push(format!(
+                    "case {c}: {}: check failed: {}",
+                    r.model.name(),
+                    ch.what
+                ));
+            }
+        }
+    }
+    write_case(d, preset, results, out)?;
+    Ok(failures)
+}
+
+fn overshoot(r: &RunResult) -> f64 {
+    let steady = r.u_avg.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    let top = r.peaks.iter().fold(0.0f64, |m, p| m.max(p.1));
+    if steady > 0.0 {
+        top / steady - 1.0
+    } else {
+        f64::NAN
     }
 }
 
-/// CSV (one file of profiles per model, a column per snapshot; kinetic energy) and PNG
-/// (profiles of each model over time with its steady solution, the paper's Fig. 2(a);
-/// the kinetic energy of all models, its Fig. 1(d)).
-fn write_results(out: &Path, preset: &Preset, results: &[RunResult]) -> std::io::Result<()> {
-    let exact = |m: Model, y: f64| steady(m, y, preset.g).map_err(std::io::Error::other);
+/// CSV and PNG of one case: profiles at the snapshot times with the references (Fig.
+/// 2(a)), the stress decomposition vs the exact line, the particle map of |τ_p| (Fig.
+/// 1(c)), the LHMM exchange statistics.
+fn write_case(
+    d: &Design,
+    preset: &Preset,
+    results: &[RunResult],
+    out: &Path,
+) -> std::io::Result<()> {
+    let n = preset.n;
+    let c = d.case.letter();
+    let io = std::io::Error::other;
+    let mut profile_panels = Vec::new();
+    let mut stress_panels = Vec::new();
     for r in results {
+        let tag = r.model.tag();
+        let refs: Vec<f64> = (0..n)
+            .map(|k| reference_bin(r.model, d, k, n))
+            .collect::<Result<_, _>>()
+            .map_err(io)?;
         let header = std::iter::once("y".to_string())
-            .chain(r.profiles.iter().map(|(t, _)| format!("u_t{t:.3}")))
-            .chain(std::iter::once("u_steady_exact".to_string()))
+            .chain(r.profiles.iter().map(|(t, _)| format!("u_t{t:.2}")))
+            .chain(
+                [
+                    "u_time_averaged",
+                    "u_reference",
+                    "tau_solvent",
+                    "tau_polymer",
+                    "tau_total",
+                    "tau_exact",
+                ]
+                .map(String::from),
+            )
             .collect::<Vec<_>>()
             .join(",");
-        let mut rows: Vec<Vec<f64>> = Vec::new();
-        for k in 0..r.profiles[0].1.len() {
-            let y = r.profiles[0].1[k].0;
-            let mut row = vec![y];
-            row.extend(r.profiles.iter().map(|(_, p)| p[k].1));
-            row.push(exact(r.model, y)?);
-            rows.push(row);
-        }
+        let rows: Vec<Vec<f64>> = (0..n)
+            .map(|k| {
+                let y = bin_centre(k, n);
+                let mut row = vec![y];
+                row.extend(r.profiles.iter().map(|(_, p)| p[k]));
+                row.extend([
+                    r.u_avg[k],
+                    refs[k],
+                    r.solvent_avg[k],
+                    r.polymer_avg[k],
+                    r.solvent_avg[k] + r.polymer_avg[k],
+                    tau_exact(d, y),
+                ]);
+                row
+            })
+            .collect();
         output::write_csv(
-            &out.join(format!("profiles_{}.csv", r.model.tag())),
+            &out.join(format!("case_{c}_profiles_{tag}.csv")),
             &header,
             &rows,
         )?;
-    }
-    let mut panels = Vec::new();
-    for r in results {
         let mut panel = Panel::new(
-            r.model.name(),
-            Axis::new("u_x", "macro velocity"),
-            Axis::new("y", "macro length"),
+            format!("case {c}: {}", r.model.name()),
+            Axis::new("u_x", "DPD velocity r_c/τ"),
+            Axis::new("y", "DPD length r_c"),
         )
         .legend(Legend::UpperRight);
         for (k, (t, p)) in r.profiles.iter().enumerate() {
             panel.push(Series::line(
-                &format!("t = {t:.2}"),
+                &format!("t = {t:.1}"),
                 PALETTE[k % PALETTE.len()],
-                p.iter().map(|&(y, u)| (u, y)).collect(),
+                (0..n).map(|j| (p[j], bin_centre(j, n))).collect(),
+            ));
+        }
+        if r.t_steady.is_some() {
+            panel.push(Series::circles(
+                "time average",
+                BLACK,
+                (0..n).map(|j| (r.u_avg[j], bin_centre(j, n))).collect(),
             ));
         }
         let mut reference = Vec::with_capacity(201);
         for k in 0..=200 {
             let y = L * k as f64 / 200.0;
-            reference.push((exact(r.model, y)?, y));
+            reference.push((self::reference(r.model, d, y).map_err(io)?, y));
         }
-        panel.push(Series::dashed(r.model.reference(), BLACK, reference));
+        let label = if r.model.cy_reference(d.case) {
+            "steady CY profile"
+        } else {
+            "steady parabola, η⁰_tot"
+        };
+        panel.push(Series::dashed(label, BLACK, reference));
+        profile_panels.push(panel);
+        if r.t_steady.is_some() {
+            let pts = |f: &dyn Fn(usize) -> f64| {
+                (0..n).map(|k| (f(k), bin_centre(k, n))).collect::<Vec<_>>()
+            };
+            let mut sp = Panel::new(
+                format!("case {c}: {} shear stress", r.model.name()),
+                Axis::new("τ_xy", "DPD stress k_BT/r_c³"),
+                Axis::new("y", "DPD length r_c"),
+            )
+            .legend(Legend::UpperRight);
+            sp.push(Series::circles(
+                "total",
+                BLACK,
+                pts(&|k| r.solvent_avg[k] + r.polymer_avg[k]),
+            ));
+            sp.push(Series::crosses(
+                "solvent",
+                PALETTE[0],
+                pts(&|k| r.solvent_avg[k]),
+            ));
+            if r.model.has_polymer() {
+                sp.push(Series::crosses(
+                    "polymer",
+                    PALETTE[1],
+                    pts(&|k| r.polymer_avg[k]),
+                ));
+            }
+            sp.push(Series::dashed(
+                "exact Fρ(L/4 − y)",
+                BLACK,
+                (0..=200)
+                    .map(|k| {
+                        let y = L * k as f64 / 200.0;
+                        (tau_exact(d, y), y)
+                    })
+                    .collect(),
+            ));
+            stress_panels.push(sp);
+        }
+        if r.model.has_polymer() && !r.polymer_map.is_empty() {
+            let map = FieldMap {
+                title: format!("case {c}: {} |τ_p| at t = {:.1}", r.model.name(), r.t_end),
+                quantity: "|τ_p| [DPD stress k_BT/r_c³]".into(),
+                scale: particle_map::Scale::Sequential,
+                points: r.polymer_map.clone(),
+                tile: 1.1 * L / n as f64,
+                domain: [0.0, L, 0.0, L],
+                x_label: "x [r_c]".into(),
+                y_label: "y [r_c]".into(),
+                disks: Vec::new(),
+                range: None,
+            };
+            particle_map::save(
+                &out.join(format!("case_{c}_polymer_stress_map_{tag}.png")),
+                &map.title.clone(),
+                &[map],
+                1,
+            )?;
+        }
+        if !r.exchanges.is_empty() {
+            let rows: Vec<Vec<f64>> = r
+                .exchanges
+                .iter()
+                .map(|e| vec![e.t, e.snr, e.signal, e.noise, e.max_grad])
+                .collect();
+            output::write_csv(
+                &out.join(format!("case_{c}_exchanges_{tag}.csv")),
+                "t,snr,bin_mean_rms,spread_rms,max_grad_norm",
+                &rows,
+            )?;
+        }
+    }
+    plot::save(&out.join(format!("case_{c}_profiles.png")), &profile_panels)?;
+    if !stress_panels.is_empty() {
+        plot::save(&out.join(format!("case_{c}_stress.png")), &stress_panels)?;
+    }
+    Ok(())
+}
+
+/// Kinetic energy vs time of every model and case (Fig. 1(d)), normalised by the
+/// steady Newtonian E_kin of the case so that all cases share a readable scale.
+fn write_energy(out: &Path, all: &[(Design, Vec<RunResult>)]) -> std::io::Result<()> {
+    let mut panels = Vec::new();
+    for (d, results) in all {
+        let c = d.case.letter();
+        // E_kin of the steady parabola: ½ρ ∫∫ u² = ½ρ L ∫ u² dy.
+        let m = 2000;
+        let e_ref = 0.5
+            * RHO
+            * L
+            * (0..m)
+                .map(|k| parabola(d, (k as f64 + 0.5) * L / m as f64).powi(2))
+                .sum::<f64>()
+            * L
+            / m as f64;
+        let mut panel = Panel::new(
+            format!("case {c}: kinetic energy"),
+            Axis::new("t", "DPD time τ"),
+            Axis::dimensionless("E_kin / E_kin(steady Newtonian parabola)"),
+        )
+        .legend(Legend::LowerRight);
+        for (k, r) in results.iter().enumerate() {
+            let rows: Vec<Vec<f64>> = r.energy.iter().map(|&(t, e)| vec![t, e]).collect();
+            output::write_csv(
+                &out.join(format!("case_{c}_energy_{}.csv", r.model.tag())),
+                "t,kinetic_energy",
+                &rows,
+            )?;
+            panel.push(Series::line(
+                r.model.name(),
+                PALETTE[k % PALETTE.len()],
+                r.energy.iter().map(|&(t, e)| (t, e / e_ref)).collect(),
+            ));
+        }
         panels.push(panel);
     }
-    plot::save(&out.join("profiles.png"), &panels)?;
-    let energies: Vec<output::EnergySeries> = results
-        .iter()
-        .map(|r| (r.model.tag(), r.model.name(), r.energy.as_slice()))
-        .collect();
-    output::write_energy(out, &energies)
+    plot::save(&out.join("kinetic_energy.png"), &panels)
 }
