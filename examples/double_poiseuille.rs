@@ -64,6 +64,7 @@ use clap::{Parser, ValueEnum};
 use glam::{DMat2, DVec2};
 use lhmm::closure::{MicroDpd, OldroydB};
 use lhmm::coupling::{Exchange, Lhmm, MaterialPoint, UnitsMapping};
+use lhmm::dpd::flow_box::FlowBoxParams;
 use lhmm::dpd::{
     build_melt, melt_capacity, Boundary, BoundaryKind, DpdParams, FeneParams, HeapStorage, MeltSpec,
 };
@@ -803,6 +804,8 @@ fn run_into(
         },
     };
     let mut averages = [Binned::new(n), Binned::new(n), Binned::new(n)];
+    r.energy.push((0.0, 0.0));
+    r.peaks.push((0.0, 0.0));
     let mut t_end = t_max;
     let mut snaps = preset.snapshots.iter().map(|s| s * lambda).peekable();
     let tau_max = d.tau_max();
@@ -1362,6 +1365,16 @@ fn report(
                 d.alpha * d.melt.eta0 * d.wall_rate().unwrap_or(f64::NAN),
                 r.exchanges.iter().take(4).map(|e| format!("t {:.2}: SNR {:.2}, spread {:.2e}, max‖∇v‖ {:.3}", e.t, e.snr, e.noise, e.max_grad)).collect::<Vec<_>>().join("; ")
             );
+            // While the first block holds τ_p = 0 the solvent alone carries the force: at
+            // the kinks of ±F the start-up gradient grows as 2F√(t/(πν_s)) (the
+            // diffusion of a jump 2F in the force), which the boxes must be able to follow.
+            let bound = 2.0 * d.force * (dtx / (std::f64::consts::PI * d.eta_s / RHO)).sqrt();
+            let dpd = DpdParams::STANDARD;
+            let limit = (FlowBoxParams::DEFAULT.min_width / (3.0 * dpd.rc)).ln() / dpd.dt;
+            println!(
+                "  first block (τ_p = 0 for δt): solvent-only gradient at the force kinks ≤ 2F√(δt/(πν_s)) = {bound:.3}; the flow box follows ‖∇v‖ < ln(w_min/3r_c)/Δt_DPD = {limit:.1}; largest max‖∇v‖ at an exchange {:.3}",
+                r.exchanges.iter().map(|e| e.max_grad).fold(0.0, f64::max)
+            );
         }
         if let Some(f) = &r.failure {
             failures.push(format!("case {c}: {}: {f}", r.model.name()));
@@ -1556,7 +1569,7 @@ fn write_case(
             };
             particle_map::save(
                 &out.join(format!("case_{c}_polymer_stress_map_{tag}.png")),
-                &map.title.clone(),
+                &format!("polymer stress magnitude |τ_p| = (τ:τ)^½, case {c} (Fig. 1(c))"),
                 &[map],
                 1,
             )?;
