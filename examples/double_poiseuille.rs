@@ -192,6 +192,16 @@ impl Design {
             }
         }
         d.force = (lo * hi).sqrt();
+        // The boxes must follow the wall rate, and the CY law is the melt's only where
+        // the rheometer measured it: refuse rates beyond what a flow box can follow.
+        let dpd = DpdParams::STANDARD;
+        let limit = (FlowBoxParams::DEFAULT.min_width / (3.0 * dpd.rc)).ln() / dpd.dt;
+        let rate = d.wall_rate()?;
+        if !(rate < limit) {
+            return Err(format!(
+                "the wall shear rate {rate:.3e} of Wi = {wi} exceeds what a DPD flow box follows, ‖∇v‖ < ln(w_min/3r_c)/Δt_DPD = {limit:.1}: lower --wi"
+            ));
+        }
         Ok(d)
     }
 
