@@ -32,6 +32,14 @@
 //! own (`--cy-params` table1.csv of the rheometer, else the measured set of
 //! `common/melt.rs`), never the paper's Table I.
 //!
+//! **Noise options** of the LHMM stress: `--ensemble K` boxes per particle averaged
+//! (`closure::Ensemble`, 1/K of the variance), `--smooth` (the Shepard-normalised kernel
+//! smoothing of τ_p over the SPH neighbours, `Lhmm::set_stress_smoothing`); the model
+//! `synthetic` (`closure::SyntheticNoise`: the melt's η₀ plus a per-exchange noise of a
+//! box's measured size) shows what the noise alone does to the flow. The run prints the
+//! SNR per exchange: the rms over y-bins of the bin mean of the boxes' σ_xy over the rms
+//! of their spread within the bins.
+//!
 //! **Checks** (exit status 1 when one fails, after all output is written): steady state
 //! detected (the relative change of the mean velocity, and of the polymer stress, over a
 //! window of 2λ below a tolerance), then over an averaging window: the x- and
@@ -62,13 +70,14 @@ use std::time::Instant;
 
 use clap::{Parser, ValueEnum};
 use glam::{DMat2, DVec2};
-use lhmm::closure::{MicroDpd, OldroydB};
+use lhmm::closure::{Ensemble, MicroDpd, OldroydB, StressClosure, SyntheticNoise};
 use lhmm::coupling::{Exchange, Lhmm, MaterialPoint, UnitsMapping};
 use lhmm::dpd::flow_box::FlowBoxParams;
 use lhmm::dpd::{
     build_melt, melt_capacity, Boundary, BoundaryKind, DpdParams, FeneParams, HeapStorage, MeltSpec,
 };
 use lhmm::rheology::CarreauYasuda;
+use lhmm::rng::split_seed;
 use lhmm::sph::reference::{carreau_yasuda_poiseuille, reverse_poiseuille};
 use lhmm::sph::setup::PeriodicBox;
 use lhmm::sph::{
@@ -197,7 +206,7 @@ impl Design {
         let dpd = DpdParams::STANDARD;
         let limit = (FlowBoxParams::DEFAULT.min_width / (3.0 * dpd.rc)).ln() / dpd.dt;
         let rate = d.wall_rate()?;
-        if !(rate < limit) {
+        if rate.is_nan() || rate >= limit {
             return Err(format!(
                 "the wall shear rate {rate:.3e} of Wi = {wi} exceeds what a DPD flow box follows, ‖∇v‖ < ln(w_min/3r_c)/Δt_DPD = {limit:.1}: lower --wi"
             ));
@@ -300,6 +309,9 @@ enum Model {
     OldroydB,
     /// one persistent DPD box of N = 8 FENE chains per particle (costly: `--features parallel`)
     Lhmm,
+    /// closure::SyntheticNoise per particle: the melt's η₀ (Newtonian) plus a per-exchange
+    /// noise of --synthetic-std, on the LHMM schedule: what the noise alone does
+    Synthetic,
 }
 
 impl Model {
@@ -309,6 +321,7 @@ impl Model {
             Model::CarreauYasuda => "Carreau-Yasuda",
             Model::OldroydB => "Oldroyd-B closures",
             Model::Lhmm => "LHMM (DPD N = 8 boxes)",
+            Model::Synthetic => "synthetic η₀γ̇ + noise",
         }
     }
     fn tag(&self) -> &'static str {
@@ -317,10 +330,11 @@ impl Model {
             Model::CarreauYasuda => "carreau_yasuda",
             Model::OldroydB => "oldroyd_b",
             Model::Lhmm => "lhmm",
+            Model::Synthetic => "synthetic",
         }
     }
     fn has_polymer(&self) -> bool {
-        matches!(self, Model::OldroydB | Model::Lhmm)
+        matches!(self, Model::OldroydB | Model::Lhmm | Model::Synthetic)
     }
     /// Whether the model's profile is checked against the CY profile (else the parabola).
     fn cy_reference(&self, case: CaseName) -> bool {
@@ -361,6 +375,12 @@ enum PresetName {
     /// estimate (run it with --run)
     Paper,
 }
+
+/// Seed of the synthetic closures' noise.
+const SYNTHETIC_SEED: u64 = 0x5EED;
+/// Default per-exchange noise of the synthetic closure: the spread of a 576-bead box's
+/// σ_xy over one exchange (k' = 64) measured by `quick` case a, 5.11e-3/α = 0.17.
+const SYNTHETIC_STD: f64 = 0.17;
 
 /// Micro box of `smoke` and `quick`: 8 × 8 × 3 r_c³, 576 beads (72 chains).
 const SMALL_BOX: [f64; 3] = [8.0, 8.0, 3.0];
@@ -420,6 +440,32 @@ struct Options {
     steady_window: f64,
     average: f64,
     cy_form: ViscousForm,
+    /// Independent boxes per particle, averaged (`closure::Ensemble`): 1, 2 or 4.
+    ensemble: usize,
+    /// Shepard smoothing of τ_p over the SPH neighbours (`Lhmm::set_stress_smoothing`).
+    smoothing: bool,
+    /// Per-exchange noise of the synthetic closure (micro stress units).
+    synthetic_std: f64,
+}
+
+impl Options {
+    /// The noise options in words.
+    fn noise_options(&self) -> String {
+        let boxes = if self.ensemble > 1 {
+            format!(
+                "{} boxes per particle, averaged (closure::Ensemble)",
+                self.ensemble
+            )
+        } else {
+            "1 box per particle".to_string()
+        };
+        let smoothing = if self.smoothing {
+            "Shepard smoothing of τ_p on"
+        } else {
+            "no smoothing"
+        };
+        format!("{boxes}, {smoothing}")
+    }
 }
 
 /// A y-binned, x-averaged field: bins of width L/n_bins, edges at multiples of it (so the
@@ -538,32 +584,14 @@ struct ExchangeStats {
     snr: f64,
     signal: f64,
     noise: f64,
+    /// The SNR of the stress as held in the flow (after the optional smoothing).
+    held_snr: f64,
     max_grad: f64,
 }
 
-fn exchange_stats(
-    sph: &Sph<'_>,
-    points: &[MaterialPoint<MicroDpd<HeapStorage>>],
-    n: usize,
-) -> ExchangeStats {
-    let (mut s, mut s2, mut c) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
-    for p in points {
-        let i = p.particle();
-        let k = bin_of(sph.positions()[i].y, n);
-        s[k] += p.stress.xy;
-        s2[k] += p.stress.xy * p.stress.xy;
-        c[k] += 1.0;
-    }
-    let (mut sig, mut var, mut nb) = (0.0, 0.0, 0.0);
-    for k in 0..n {
-        if c[k] >= 2.0 {
-            let m = s[k] / c[k];
-            sig += m * m;
-            var += (s2[k] - c[k] * m * m) / (c[k] - 1.0);
-            nb += 1.0;
-        }
-    }
-    let (signal, noise) = ((sig / nb).sqrt(), (var.max(0.0) / nb).sqrt());
+fn exchange_stats<C>(sph: &Sph<'_>, points: &[MaterialPoint<C>], n: usize) -> ExchangeStats {
+    let (signal, noise) = bin_spread(sph, points, n, |p| p.stress.xy);
+    let (held_signal, held_noise) = bin_spread(sph, points, n, |p| p.held_stress().xy);
     let max_grad = points
         .iter()
         .map(|p| {
@@ -576,8 +604,37 @@ fn exchange_stats(
         snr: signal / noise,
         signal,
         noise,
+        held_snr: held_signal / held_noise,
         max_grad,
     }
+}
+
+/// (rms over y-bins of the bin mean, rms of the spread about it within the bins) of
+/// `value` over the points.
+fn bin_spread<C>(
+    sph: &Sph<'_>,
+    points: &[MaterialPoint<C>],
+    n: usize,
+    value: impl Fn(&MaterialPoint<C>) -> f64,
+) -> (f64, f64) {
+    let (mut s, mut s2, mut c) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    for p in points {
+        let k = bin_of(sph.positions()[p.particle()].y, n);
+        let v = value(p);
+        s[k] += v;
+        s2[k] += v * v;
+        c[k] += 1.0;
+    }
+    let (mut sig, mut var, mut nb) = (0.0, 0.0, 0.0);
+    for k in 0..n {
+        if c[k] >= 2.0 {
+            let m = s[k] / c[k];
+            sig += m * m;
+            var += (s2[k] - c[k] * m * m) / (c[k] - 1.0);
+            nb += 1.0;
+        }
+    }
+    ((sig / nb).sqrt(), (var.max(0.0) / nb).sqrt())
 }
 
 /// What one model's run produced (also when it stopped early: everything up to there).
@@ -613,13 +670,13 @@ struct RunResult {
     failure: Option<String>,
 }
 
-enum Flow<'s, 'p> {
+enum Flow<'s, 'p, C> {
     Plain(Sph<'s>),
     Coupled(Lhmm<'s, 'p, OldroydB>),
-    Micro(Lhmm<'s, 'p, MicroDpd<HeapStorage>>),
+    Micro(Lhmm<'s, 'p, C>),
 }
 
-impl Flow<'_, '_> {
+impl<C: StressClosure + Send> Flow<'_, '_, C> {
     fn sph(&self) -> &Sph<'_> {
         match self {
             Flow::Plain(s) => s,
@@ -656,11 +713,29 @@ fn micro_box(
 ) -> Result<MicroDpd<HeapStorage>, lhmm::Error> {
     let p = DpdParams::STANDARD;
     let b = Boundary::new(edges, BoundaryKind::Periodic)?;
-    let mut spec = MeltSpec::new(CHAIN as usize, 1000 + seed);
+    let mut spec = MeltSpec::new(CHAIN as usize, seed);
     spec.equilibration_steps = equilibration;
     let n = melt_capacity(p.density, &b, CHAIN as usize)?;
     let dpd = build_melt(HeapStorage::new(n), p, FeneParams::DEFAULT, b, &spec)?;
     MicroDpd::from_melt(dpd, UnitsMapping::IDENTITY)
+}
+
+/// K boxes of edges `edges` for particle k, member j seeded split_seed(split_seed(1000, k), j)
+/// (`closure::ensemble`), averaged.
+fn ensemble<const K: usize>(
+    k: usize,
+    edges: [f64; 3],
+    equilibration: u64,
+) -> Result<Ensemble<MicroDpd<HeapStorage>, K>, lhmm::Error> {
+    let seed = split_seed(1000, k as u64);
+    let members: Vec<MicroDpd<HeapStorage>> = (0..K)
+        .map(|j| micro_box(split_seed(seed, j as u64), edges, equilibration))
+        .collect::<Result<_, _>>()?;
+    let members: [MicroDpd<HeapStorage>; K] =
+        members.try_into().map_err(|_| lhmm::Error::InvalidState {
+            reason: "ensemble size",
+        })?;
+    Ensemble::new(members)
 }
 
 /// Runs `model` on design `d` from rest until steady state plus the averaging window (or
@@ -698,25 +773,61 @@ fn run(
         schedule: None,
         failure: None,
     };
-    if let Err(e) = run_into(&mut r, model, d, preset, opt, out, bar, t_max, start) {
+    let (edges, eq) = (preset.box_edges, preset.equilibration);
+    let ctx = Context {
+        model,
+        d,
+        preset,
+        opt,
+        out,
+        bar,
+        t_max,
+        start,
+    };
+    let done = match (model, opt.ensemble) {
+        (Model::Synthetic, _) => run_into(&mut r, &ctx, &|k| {
+            SyntheticNoise::for_point(d.melt.eta0, opt.synthetic_std, SYNTHETIC_SEED, k)
+        }),
+        (Model::Lhmm, 2) => run_into(&mut r, &ctx, &|k| ensemble::<2>(k, edges, eq)),
+        (Model::Lhmm, 4) => run_into(&mut r, &ctx, &|k| ensemble::<4>(k, edges, eq)),
+        _ => run_into(&mut r, &ctx, &|k| micro_box(1000 + k as u64, edges, eq)),
+    };
+    if let Err(e) = done {
         r.failure = Some(e);
     }
     r.wall_s = start.elapsed().as_secs_f64();
     r
 }
 
-#[allow(clippy::too_many_arguments)]
-fn run_into(
-    r: &mut RunResult,
+/// What a run needs besides its closures.
+struct Context<'a> {
     model: Model,
-    d: &Design,
-    preset: &Preset,
-    opt: &Options,
-    out: &Path,
-    bar: &Progress,
+    d: &'a Design,
+    preset: &'a Preset,
+    opt: &'a Options,
+    out: &'a Path,
+    bar: &'a Progress,
     t_max: f64,
     start: Instant,
+}
+
+/// The run of [`run`], with the micro closures (`--models lhmm`, `synthetic`) of type `C`
+/// built by `closure(k)` for fluid particle k.
+fn run_into<C: StressClosure + Send>(
+    r: &mut RunResult,
+    ctx: &Context<'_>,
+    closure: &(dyn Fn(usize) -> Result<C, lhmm::Error> + Sync),
 ) -> Result<(), String> {
+    let Context {
+        model,
+        d,
+        preset,
+        opt,
+        out,
+        bar,
+        t_max,
+        start,
+    } = *ctx;
     let err = |e: lhmm::Error| format!("set-up: {e}");
     bar.message("setting up");
     let n = preset.n;
@@ -768,7 +879,7 @@ fn run_into(
     pbox.fill(&mut sph, RHO).map_err(err)?;
     let interval = opt.k_prime as f64 * DpdParams::STANDARD.dt;
     let mut points: Vec<MaterialPoint<OldroydB>> = Vec::new();
-    let mut micro: Vec<MaterialPoint<MicroDpd<HeapStorage>>> = Vec::new();
+    let mut micro: Vec<MaterialPoint<C>> = Vec::new();
     let map = UnitsMapping::paper(d.alpha).map_err(err)?;
     let mut flow = match model {
         Model::OldroydB => {
@@ -779,15 +890,18 @@ fn run_into(
             }
             Flow::Coupled(Lhmm::new(sph, &mut points, UnitsMapping::IDENTITY, 1).map_err(err)?)
         }
-        Model::Lhmm => {
+        Model::Lhmm | Model::Synthetic => {
             let nf = sph.n_fluid();
             for k in 0..nf {
-                micro.push(MaterialPoint::new(
-                    micro_box(k as u64, preset.box_edges, preset.equilibration).map_err(err)?,
-                ));
-                bar.message(format!("equilibrating box {}/{nf}", k + 1));
+                micro.push(MaterialPoint::new(closure(k).map_err(err)?));
+                bar.message(format!("building closure {}/{nf}", k + 1));
             }
-            r.beads = micro[0].closure.dpd().len();
+            if model == Model::Lhmm {
+                let b = Boundary::new(preset.box_edges, BoundaryKind::Periodic).map_err(err)?;
+                r.beads = opt.ensemble
+                    * melt_capacity(DpdParams::STANDARD.density, &b, CHAIN as usize)
+                        .map_err(err)?;
+            }
             r.boxes = nf;
             // δt = k'·Δt_DPD (λ* = 1: micro time = macro time) in M̄ fixed SPH steps of
             // at most half the stable step of the state at rest.
@@ -796,7 +910,9 @@ fn run_into(
             let ex = Exchange::from_micro(opt.k_prime, DpdParams::STANDARD.dt, m_bar, &map)
                 .map_err(err)?;
             r.schedule = Some((ex.interval(), m_bar, ex.dt_macro));
-            Flow::Micro(Lhmm::with_exchange(sph, &mut micro, map, ex).map_err(err)?)
+            let mut c = Lhmm::with_exchange(sph, &mut micro, map, ex).map_err(err)?;
+            c.set_stress_smoothing(opt.smoothing);
+            Flow::Micro(c)
         }
         Model::Newtonian | Model::CarreauYasuda => Flow::Plain(sph),
     };
@@ -1103,6 +1219,17 @@ struct Args {
     /// Longest run, in units of λ (default: the preset's); > 0
     #[arg(long, value_name = "T", value_parser = cli::positive, allow_negative_numbers = true)]
     t_max: Option<f64>,
+    /// Independent DPD boxes per SPH particle, averaged (closure::Ensemble): 1, 2 or 4
+    #[arg(long, value_name = "K", value_parser = ensemble_size, default_value_t = 1)]
+    ensemble: usize,
+    /// Shepard-smooth the polymer stress over the SPH neighbours before it enters the
+    /// momentum equation (coupling::Lhmm::set_stress_smoothing)
+    #[arg(long)]
+    smooth: bool,
+    /// Per-exchange noise std of the `synthetic` model, per stress component [DPD stress];
+    /// ≥ 0 (default: a 576-bead box's, measured)
+    #[arg(long, value_name = "S", value_parser = cli::non_negative, allow_negative_numbers = true, default_value_t = SYNTHETIC_STD)]
+    synthetic_std: f64,
     /// Run the `paper` preset instead of printing its cost estimate
     #[arg(long)]
     run: bool,
@@ -1126,6 +1253,13 @@ fn fraction(s: &str) -> Result<f64, String> {
         Ok(x)
     } else {
         Err(format!("must be below 1, got {s}"))
+    }
+}
+
+fn ensemble_size(s: &str) -> Result<usize, String> {
+    match cli::count_usize(s)? {
+        k @ (1 | 2 | 4) => Ok(k),
+        _ => Err(format!("must be 1, 2 or 4, got {s}")),
     }
 }
 
@@ -1174,6 +1308,9 @@ fn main() {
             CyForm::Pair => ViscousForm::PairViscosity,
             CyForm::Stress => ViscousForm::StressDivergence,
         },
+        ensemble: args.ensemble,
+        smoothing: args.smooth,
+        synthetic_std: args.synthetic_std,
     };
     let mut designs = Vec::new();
     for &(case, wi) in &preset.cases {
@@ -1365,15 +1502,33 @@ fn report(
                     steady.iter().map(|e| e.noise).sum::<f64>() / k,
                 )
             };
+            let held = if steady.is_empty() {
+                f64::NAN
+            } else {
+                steady.iter().map(|e| e.held_snr).sum::<f64>() / steady.len() as f64
+            };
             let run_s = r.wall_s - r.setup_s;
+            let closures = if r.model == Model::Lhmm {
+                format!(
+                    "boxes: {} × {} beads ({} × N = {CHAIN} melt in {:?} r_c)",
+                    r.boxes, r.beads, opt.ensemble, preset.box_edges
+                )
+            } else {
+                format!(
+                    "{} synthetic closures (η₀ = {:.3}, noise std {})",
+                    r.boxes, d.melt.eta0, opt.synthetic_std
+                )
+            };
             println!(
-                "  boxes: {} × {} beads (N = {CHAIN}, {:?} r_c), k' = {}, δt = {dtx:.3}, M̄ = {m_bar}, Δt_SPH = {dt_sph:.3e}; {} exchanges; set-up {:.1} s, run {:.1} s, {:.3e} bead-steps/s (run, SPH included)",
-                r.boxes, r.beads, preset.box_edges, opt.k_prime, r.exchanges.len(), r.setup_s, run_s, r.bead_steps / run_s.max(1e-9)
+                "  {closures}, k' = {}, δt = {dtx:.3}, M̄ = {m_bar}, Δt_SPH = {dt_sph:.3e}; {} exchanges; set-up {:.1} s, run {:.1} s, {:.3e} bead-steps/s (run, SPH included)",
+                opt.k_prime, r.exchanges.len(), r.setup_s, run_s, r.bead_steps / run_s.max(1e-9)
             );
             println!(
-                "  SNR per exchange (steady window, y-bins of the boxes' τ_p,xy): {snr:.2} (bin-mean rms {sig:.3e}, spread {noise:.3e}; α·η₀·γ̇_wall = {:.3e}); first exchanges: {}; noise options: none (one box per particle, no smoothing)",
+                "  SNR per exchange (steady window, y-bins of the boxes' τ_p,xy): {snr:.2} (bin-mean rms {sig:.3e}, spread {noise:.3e}; α·η₀·γ̇_wall = {:.3e}); first exchanges: {}; {}; noise options: {}",
                 d.alpha * d.melt.eta0 * d.wall_rate().unwrap_or(f64::NAN),
-                r.exchanges.iter().take(4).map(|e| format!("t {:.2}: SNR {:.2}, spread {:.2e}, max‖∇v‖ {:.3}", e.t, e.snr, e.noise, e.max_grad)).collect::<Vec<_>>().join("; ")
+                r.exchanges.iter().take(4).map(|e| format!("t {:.2}: SNR {:.2}, spread {:.2e}, max‖∇v‖ {:.3}", e.t, e.snr, e.noise, e.max_grad)).collect::<Vec<_>>().join("; "),
+                if opt.smoothing { format!("SNR of the held (smoothed) τ_p {held:.2}") } else { "τ_p held as the boxes give it".to_string() },
+                opt.noise_options()
             );
             // While the first block holds τ_p = 0 the solvent alone carries the force: at
             // the kinks of ±F the start-up gradient grows as 2F√(t/(πν_s)) (the
@@ -1389,9 +1544,9 @@ fn report(
         if let Some(f) = &r.failure {
             failures.push(format!("case {c}: {}: {f}", r.model.name()));
         }
-        let partner = (r.model == Model::Lhmm)
+        let partner = matches!(r.model, Model::Lhmm | Model::Synthetic)
             .then(|| {
-                let law = if d.case.thinning() {
+                let law = if d.case.thinning() && r.model == Model::Lhmm {
                     Model::CarreauYasuda
                 } else {
                     Model::Newtonian
@@ -1588,11 +1743,11 @@ fn write_case(
             let rows: Vec<Vec<f64>> = r
                 .exchanges
                 .iter()
-                .map(|e| vec![e.t, e.snr, e.signal, e.noise, e.max_grad])
+                .map(|e| vec![e.t, e.snr, e.signal, e.noise, e.held_snr, e.max_grad])
                 .collect();
             output::write_csv(
                 &out.join(format!("case_{c}_exchanges_{tag}.csv")),
-                "t,snr,bin_mean_rms,spread_rms,max_grad_norm",
+                "t,snr,bin_mean_rms,spread_rms,held_snr,max_grad_norm",
                 &rows,
             )?;
         }
