@@ -41,13 +41,25 @@
 //! of their spread within the bins.
 //!
 //! **Checks** (exit status 1 when one fails, after all output is written): steady state
-//! detected (the relative change of the mean velocity, and of the polymer stress, over a
-//! window of 2λ below a tolerance), then over an averaging window: the x- and
-//! time-averaged total shear stress (solvent + polymer) in y-bins within 5 % of τ_max of
-//! the exact line; the profile within 5 % of its peak of the reference — the Newtonian
-//! parabola at η⁰_tot for SPH-only and Oldroyd-B, and for the LHMM in cases a and b; the
-//! Carreau–Yasuda profile for the CY model, and for the LHMM in case c, where the LHMM
-//! must also be flatter (peak/mean velocity) than the parabola.
+//! detected (`common/steady.rs`: the relative change of the mean velocity, and of the
+//! polymer stress, between the halves of a window, default λ, below a tolerance, held
+//! for λ/2), then over an averaging window (default 1.5λ): the x- and time-averaged
+//! total shear stress (solvent + polymer) in y-bins within 5 % of τ_max of the exact
+//! line; the profile within 5 % of the reference's peak — the Newtonian parabola at
+//! η⁰_tot for SPH-only, Oldroyd-B, `synthetic` and the LHMM in cases a and b, the
+//! Carreau–Yasuda profile for the CY model and the LHMM in case c, where both must also
+//! be flatter (peak/mean velocity) than the parabola; the LHMM (and `synthetic`) within
+//! 5 % of the SPH run of the same law at the same resolution. `smoke` (16²) claims the
+//! last but only reports the comparison with the semi-analytic references: its SPH-only
+//! run alone is 3.3 % off the parabola. Transient overshoots of the binned peak velocity
+//! are reported next to SPH-only's.
+//!
+//! **First block.** Until the first exchange returns, τ_p = 0 and the solvent alone
+//! carries the force: the shear rate at the force kinks grows as 2F√(t/(πν_s)) (the
+//! diffusion of the force jump 2F), which the boxes get at the second exchange and must
+//! be able to follow, ‖∇v‖ < ln(w_min/3r_c)/Δt_DPD (`dpd::flow_box`). The driver prints
+//! the bound at t = δt for its parameters; a Wi whose steady wall rate exceeds the
+//! limit is refused.
 
 #[path = "common/cli.rs"]
 mod cli;
@@ -936,7 +948,6 @@ fn run_into<C: StressClosure + Send>(
     let mut snaps = preset.snapshots.iter().map(|s| s * lambda).peekable();
     let tau_max = d.tau_max();
     let mut exchanges_seen = 0u64;
-    let run_start = Instant::now();
     loop {
         let t0 = flow.sph().time();
         let t_next = (history.times().last().copied().unwrap_or(0.0) + interval).min(t_end);
@@ -993,7 +1004,9 @@ fn run_into<C: StressClosure + Send>(
             r.peaks.push((t, q[3]));
             if r.t_steady.is_none() && criterion.is_steady(&history) {
                 r.t_steady = Some(t);
-                t_end = (t + opt.average * lambda).min(t_max.max(t + opt.average * lambda));
+                // The full averaging window, even when it ends after t_max (which bounds
+                // the search for steady state only).
+                t_end = t + opt.average * lambda;
             }
         }
         let frac = if r.t_steady.is_some() {
@@ -1010,11 +1023,7 @@ fn run_into<C: StressClosure + Send>(
             break;
         }
     }
-    if let Some((dtx, m_bar, _)) = r.schedule {
-        let _ = (dtx, m_bar);
-        r.bead_steps = (r.boxes * r.beads) as f64 * opt.k_prime as f64 * exchanges_seen as f64;
-    }
-    let _ = run_start;
+    r.bead_steps = (r.boxes * r.beads) as f64 * opt.k_prime as f64 * exchanges_seen as f64;
     r.t_end = flow.sph().time();
     r.u_avg = averages[0].mean();
     r.solvent_avg = averages[1].mean();
