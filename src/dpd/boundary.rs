@@ -6,6 +6,11 @@
 //! and moves with +γ̇ L_y in x, so the streaming velocity is v_x = γ̇ (y − L_y/2).
 //! A face may also be *open* (no interactions across it, no wrapping): for boundary
 //! treatments that move material themselves (the ABC of `dpd::abc`).
+//!
+//! **Dimension** (docs/design.md §3). A 2D box ([`Boundary::new_2d`]) is the x–y plane:
+//! every bead has z = 0 and v_z = 0, the z "faces" are open (no images in z, so the cell
+//! list is one layer of cells), and its unit depth L_z = 1 makes the volume the area
+//! L_x L_y, so stresses are per unit area. Both dimensions run the same code.
 
 use crate::error::{finite, positive, Error};
 
@@ -33,10 +38,12 @@ pub struct Boundary {
     /// bead displaced by s moves with v + G·s (generalised Lees–Edwards velocity shift,
     /// used by the ABC of `dpd::abc` with G = L).
     image_gradient: [[f64; 3]; 3],
+    /// Spatial dimension d: 3, or 2 (the x–y plane, z open and unused).
+    dim: u8,
 }
 
 impl Boundary {
-    /// A boundary of edge lengths `lengths` (each > 0).
+    /// A 3D boundary of edge lengths `lengths` (each > 0).
     pub fn new(lengths: [f64; 3], kind: BoundaryKind) -> Result<Self, Error> {
         for l in lengths {
             positive(l, "box length")?;
@@ -47,9 +54,49 @@ impl Boundary {
             open: [false; 3],
             offset: 0.0,
             image_gradient: [[0.0; 3]; 3],
+            dim: 3,
         };
         b.check_kind(kind)?;
         Ok(b)
+    }
+
+    /// A 2D boundary: the x–y plane [0, L_x) × [0, L_y) (each > 0), z open (no images in
+    /// z) and of unit depth, so that [`Self::volume`] is the area L_x L_y and the
+    /// Irving–Kirkwood stress is per unit area. Beads of a 2D box keep z = 0, v_z = 0.
+    pub fn new_2d(lengths: [f64; 2], kind: BoundaryKind) -> Result<Self, Error> {
+        let mut b = Boundary::new([lengths[0], lengths[1], 1.0], kind)?;
+        b.dim = 2;
+        b.open[2] = true;
+        Ok(b)
+    }
+
+    /// A boundary of dimension `dim` (2 or 3); for 2, `lengths[2]` is ignored
+    /// ([`Self::new_2d`]). Errors on another dimension.
+    pub fn with_dimension(
+        dim: usize,
+        lengths: [f64; 3],
+        kind: BoundaryKind,
+    ) -> Result<Self, Error> {
+        match dim {
+            2 => Boundary::new_2d([lengths[0], lengths[1]], kind),
+            3 => Boundary::new(lengths, kind),
+            _ => Err(Error::InvalidParameter {
+                name: "dimension",
+                reason: "must be 2 or 3",
+            }),
+        }
+    }
+
+    /// The spatial dimension d (2 or 3).
+    #[inline]
+    pub fn dimension(&self) -> usize {
+        self.dim as usize
+    }
+
+    /// `true` for a 2D (x–y plane) boundary.
+    #[inline]
+    pub fn is_2d(&self) -> bool {
+        self.dim == 2
     }
 
     fn check_kind(&self, kind: BoundaryKind) -> Result<(), Error> {
@@ -71,7 +118,7 @@ impl Boundary {
         self.lengths
     }
 
-    /// Volume L_x L_y L_z.
+    /// Volume L_x L_y L_z (in 2D the area L_x L_y: the depth is 1).
     #[inline]
     pub fn volume(&self) -> f64 {
         self.lengths[0] * self.lengths[1] * self.lengths[2]
@@ -97,10 +144,14 @@ impl Boundary {
         self.open
     }
 
-    /// Opens or closes faces. Lees–Edwards requires periodic x and y.
+    /// Opens or closes faces. Lees–Edwards requires periodic x and y. In 2D the z faces
+    /// stay open whatever `open[2]` says (there are no images in z).
     pub fn set_open(&mut self, open: [bool; 3]) -> Result<(), Error> {
         let old = self.open;
         self.open = open;
+        if self.is_2d() {
+            self.open[2] = true;
+        }
         if let Err(e) = self.check_kind(self.kind) {
             self.open = old;
             return Err(e);
@@ -137,12 +188,18 @@ impl Boundary {
     /// image positions are not shifted by G). Combined with Lees–Edwards, the image across
     /// the y faces is displaced by the offset δ and moves with (my γ̇ L_y, 0, 0) + G·s: the
     /// ABC puts the shear part L_xy of a general gradient into the Lees–Edwards images and
-    /// the rest into G.
+    /// the rest into G. In 2D, G must lie in the plane (its z row and column zero).
     pub fn set_image_gradient(&mut self, g: [[f64; 3]; 3]) -> Result<(), Error> {
         for row in g {
             for x in row {
                 finite(x, "image gradient")?;
             }
+        }
+        if self.is_2d() && (g[2] != [0.0; 3] || g.iter().any(|row| row[2] != 0.0)) {
+            return Err(Error::InvalidParameter {
+                name: "image gradient",
+                reason: "a 2D box needs an in-plane gradient (z row and column zero)",
+            });
         }
         self.image_gradient = g;
         Ok(())

@@ -67,7 +67,8 @@ pub fn melt_capacity(
 
 /// Builds a melt of ⌊ρV/N⌋ chains of N beads in `boundary`'s box: each chain a random
 /// walk of fixed bond length and uniformly random directions from a uniformly random
-/// start (beads wrapped into the box); Maxwell velocities at k_BT; then
+/// start (beads wrapped into the box; in a 2D box, V the area, the walk and the
+/// velocities in the plane); Maxwell velocities at k_BT; then
 /// `equilibration_steps` DPD steps (the soft DPD repulsion needs no push-off). Errors
 /// (nothing built) on bad parameters, a bond length ≥ R₀, or too little storage.
 pub fn build_melt<S: Storage>(
@@ -104,16 +105,26 @@ pub fn build_melt<S: Storage>(
         });
     }
     let l = boundary.lengths();
+    let planar = boundary.is_2d();
     let mut rng = CounterRng::new(spec.seed, 1);
     for _ in 0..n_chains {
-        let mut r = [
-            rng.uniform() * l[0],
-            rng.uniform() * l[1],
-            rng.uniform() * l[2],
-        ];
+        let mut r = if planar {
+            [rng.uniform() * l[0], rng.uniform() * l[1], 0.0]
+        } else {
+            [
+                rng.uniform() * l[0],
+                rng.uniform() * l[1],
+                rng.uniform() * l[2],
+            ]
+        };
         for k in 0..spec.chain_length {
             if k > 0 {
-                let e = rng.unit_vector();
+                let e = if planar {
+                    let phi = 2.0 * core::f64::consts::PI * rng.uniform();
+                    [libm::cos(phi), libm::sin(phi), 0.0]
+                } else {
+                    rng.unit_vector()
+                };
                 for d in 0..3 {
                     r[d] += spec.bond_length * e[d];
                 }

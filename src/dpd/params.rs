@@ -11,7 +11,7 @@ use crate::error::{finite, non_negative, positive, Error};
 /// w = 1 − r/r_c.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DpdParams {
-    /// Number density ρ (beads per r_c³), used by builders to size boxes.
+    /// Number density ρ (beads per r_c³; per r_c² in 2D), used by builders to size boxes.
     pub density: f64,
     /// Conservative repulsion a (k_BT/r_c).
     pub a: f64,
@@ -39,6 +39,20 @@ impl DpdParams {
         kbt: 1.0,
         rc: 1.0,
         dt: 0.01,
+        lambda: 0.5,
+        s: 2.0,
+    };
+
+    /// The paper's 2D melt (docs/design.md §9, its Table 1): n = 4 beads per r_c², a = 25,
+    /// γ = 4.5 (σ = 3), k_BT = 1, r_c = 1, Δt = 0.005, λ = 0.5, s = 2. Use it in a 2D
+    /// box ([`super::Boundary::new_2d`]) with [`FeneParams::PAPER`].
+    pub const PAPER_2D: DpdParams = DpdParams {
+        density: 4.0,
+        a: 25.0,
+        gamma: 4.5,
+        kbt: 1.0,
+        rc: 1.0,
+        dt: 0.005,
         lambda: 0.5,
         s: 2.0,
     };
@@ -98,6 +112,9 @@ pub struct FeneParams {
 impl FeneParams {
     /// K = 30, R₀ = 1.5 (design card, Kremer–Grest; see the type's docs).
     pub const DEFAULT: FeneParams = FeneParams { k: 30.0, r0: 1.5 };
+
+    /// The paper's bond (docs/design.md §9, Table 1): H = K = 50, R₀ = 1.5.
+    pub const PAPER: FeneParams = FeneParams { k: 50.0, r0: 1.5 };
 
     /// Checks K ≥ 0 and R₀ > 0, both finite.
     pub fn validate(&self) -> Result<(), Error> {

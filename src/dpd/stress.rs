@@ -1,7 +1,9 @@
 //! The Irving–Kirkwood stress tensor, temperature and pressure (docs/design.md §3):
 //!
-//! σ = −(1/V) [ Σ_i m u_i ⊗ u_i + Σ_(i<j) r_ij ⊗ F_ij ],  p = −tr σ / 3,
+//! σ = −(1/V) [ Σ_i m u_i ⊗ u_i + Σ_(i<j) r_ij ⊗ F_ij ],  p = −tr σ / d,
 //!
+//! in d = 3 dimensions, or d = 2 with V the area and the trace over x, y (a 2D box, whose
+//! z components are all zero: the stress is per unit area);
 //! with peculiar velocities u = v − v₀(r), r_ij = r_i − r_j (minimum image) and F_ij the
 //! force on i from j; the pair sum runs over DPD pairs (conservative, dissipative and
 //! random parts) and FENE bonds (Irving & Kirkwood, J. Chem. Phys. 18, 817 (1950)). In
@@ -197,20 +199,22 @@ pub fn irving_kirkwood_stress_in_region<S: Storage>(
     SymMat3::from_array(s.to_array().map(|x| x * inv_v))
 }
 
-/// Kinetic temperature k_BT = Σ m u² / (3N − 3) of the peculiar velocities (three
-/// degrees of freedom are fixed by momentum conservation).
+/// Kinetic temperature k_BT = Σ m u² / (d(N − 1)) of the peculiar velocities (d degrees
+/// of freedom are fixed by momentum conservation; d = 2 or 3, the box's dimension).
 pub fn temperature<S: Storage>(b: &DpdBox<S>) -> f64 {
     let (k, n) = kinetic_tensor(b, None, None);
     if n < 2 {
         return 0.0;
     }
-    (k.xx + k.yy + k.zz) / (3.0 * n as f64 - 3.0)
+    let d = b.dimension() as f64;
+    (k.xx + k.yy + k.zz) / (d * (n as f64 - 1.0))
 }
 
-/// Pressure p = −tr σ / 3 of the whole box after the last step.
+/// Pressure p = −tr σ / d of the whole box after the last step (d = 2: σ_xx + σ_yy over
+/// 2, per unit area).
 pub fn pressure<S: Storage>(b: &DpdBox<S>) -> f64 {
     let s = irving_kirkwood_stress(b);
-    -(s.xx + s.yy + s.zz) / 3.0
+    -(s.xx + s.yy + s.zz) / b.dimension() as f64
 }
 
 /// Total momentum Σ m v.

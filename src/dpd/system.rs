@@ -13,7 +13,8 @@ use crate::tensor::SymMat3;
 
 /// An extra force on each bead, evaluated once per step after the pair and bond forces
 /// at the new positions and predicted velocities ṽ (body forces, the ABC buffer's
-/// friction and noise, walls). Closures `FnMut(id, r, ṽ) -> F` implement it.
+/// friction and noise, walls). Closures `FnMut(id, r, ṽ) -> F` implement it. In a 2D
+/// box the z component is discarded.
 pub trait ExternalForce {
     /// The force on bead `id` at position `r` with predicted velocity `v`.
     fn force(&mut self, id: u32, r: [f64; 3], v: [f64; 3]) -> [f64; 3];
@@ -106,7 +107,7 @@ impl<S: Storage> DpdBox<S> {
                 requested: 28,
             });
         }
-        let grid = CellGrid::new(boundary.lengths(), params.rc, cap - 1)?;
+        let grid = CellGrid::for_boundary(&boundary, params.rc, cap - 1)?;
         Ok(DpdBox {
             storage,
             cap,
@@ -198,10 +199,16 @@ impl<S: Storage> DpdBox<S> {
         self.grid.set_pair_backend(backend)
     }
 
-    /// Volume V.
+    /// Volume V (in 2D the area).
     #[inline]
     pub fn volume(&self) -> f64 {
         self.boundary.volume()
+    }
+
+    /// The spatial dimension d of the box (2 or 3, that of its [`Boundary`]).
+    #[inline]
+    pub fn dimension(&self) -> usize {
+        self.boundary.dimension()
     }
 
     /// The seed of the pair noise.
@@ -480,8 +487,8 @@ impl<S: Storage> DpdBox<S> {
     }
 
     /// Velocities drawn from the Maxwell distribution at k_BT (mass 1), plus the
-    /// boundary's streaming velocity, with the total peculiar momentum removed.
-    /// Deterministic in `seed`.
+    /// boundary's streaming velocity, with the total peculiar momentum removed
+    /// (in-plane, v_z = 0, in 2D). Deterministic in `seed`.
     pub fn thermalize(&mut self, kbt: f64, seed: u64) -> Result<(), Error> {
         crate::error::positive(kbt, "kbt")?;
         let n = self.n;
@@ -493,9 +500,14 @@ impl<S: Storage> DpdBox<S> {
         let b = self.boundary;
         let a = self.arrays();
         let mut p = [0.0; 3];
+        let planar = b.is_2d();
         for id in 0..n {
             let k = a.slot[id] as usize;
-            let v = [s * rng.gaussian(), s * rng.gaussian(), s * rng.gaussian()];
+            let v = if planar {
+                [s * rng.gaussian(), s * rng.gaussian(), 0.0]
+            } else {
+                [s * rng.gaussian(), s * rng.gaussian(), s * rng.gaussian()]
+            };
             a.vx[k] = v[0];
             a.vy[k] = v[1];
             a.vz[k] = v[2];
@@ -650,8 +662,9 @@ impl<S: Storage> DpdBox<S> {
             }
             virial.bond(ri, rj, d, f);
         }
+        let planar = b.is_2d();
         for k in 0..if ext.is_active() { n } else { 0 } {
-            let f = ext.force(
+            let mut f = ext.force(
                 a.id[k],
                 [a.x[k], a.y[k], a.z[k]],
                 if with_w {
@@ -660,6 +673,9 @@ impl<S: Storage> DpdBox<S> {
                     [a.vx[k], a.vy[k], a.vz[k]]
                 },
             );
+            if planar {
+                f[2] = 0.0;
+            }
             a.fx[k] += f[0];
             a.fy[k] += f[1];
             a.fz[k] += f[2];
@@ -725,7 +741,7 @@ impl<S: Storage> DpdBox<S> {
         w.u64(self.forces_valid as u64);
         w.u64(self.n_bonds as u64);
         w.u64(self.n_chains as u64);
-        w.u64(0);
+        w.u64(self.dimension() as u64);
         let p = &self.params;
         for x in [p.density, p.a, p.gamma, p.kbt, p.rc, p.dt, p.lambda, p.s] {
             w.f64(x);
@@ -772,7 +788,8 @@ impl<S: Storage> DpdBox<S> {
     }
 
     /// Restores a state written by [`Self::save_state`] of a box with the same capacity
-    /// or less beads than this one's capacity. Checks the parameters, the boundary and
+    /// or less beads than this one's capacity and of the same dimension (a 2D state is
+    /// refused by a 3D box and vice versa). Checks the parameters, the boundary and
     /// the bead tables (ids a permutation, bonds within the box); on error
     /// ([`Error::InvalidState`], …) the box is left unchanged.
     pub fn restore_state(&mut self, buf: &[u8]) -> Result<(), Error> {
@@ -789,7 +806,15 @@ impl<S: Storage> DpdBox<S> {
         let forces_valid = r.u64()? != 0;
         let n_bonds = r.u64()? as usize;
         let n_chains = r.u64()? as usize;
-        r.u64()?;
+        // The dimension word (0 in states written before 2D boxes existed: 3D).
+        let dim = match r.u64()? {
+            0 | 3 => 3,
+            2 => 2,
+            _ => return Err(bad("unknown dimension")),
+        };
+        if dim != self.dimension() {
+            return Err(bad("the state is of another dimension than this box"));
+        }
         let mut pv = [0.0; 8];
         for x in pv.iter_mut() {
             *x = r.f64()?;
@@ -827,8 +852,9 @@ impl<S: Storage> DpdBox<S> {
                 *x = r.f64()?;
             }
         }
-        let mut boundary = Boundary::new(lengths, super::boundary::BoundaryKind::Periodic)
-            .map_err(|_| bad("invalid box lengths"))?;
+        let mut boundary =
+            Boundary::with_dimension(dim, lengths, super::boundary::BoundaryKind::Periodic)
+                .map_err(|_| bad("invalid box lengths"))?;
         boundary
             .set_open(open)
             .map_err(|_| bad("invalid open faces"))?;
@@ -841,8 +867,8 @@ impl<S: Storage> DpdBox<S> {
         boundary
             .set_image_gradient(g)
             .map_err(|_| bad("invalid image gradient"))?;
-        let mut grid =
-            CellGrid::new(lengths, params.rc, self.cap - 1).map_err(|_| bad("cells do not fit"))?;
+        let mut grid = CellGrid::for_boundary(&boundary, params.rc, self.cap - 1)
+            .map_err(|_| bad("cells do not fit"))?;
         // The backend is this box's choice, not part of the state.
         grid.set_pair_backend(self.grid.pair_backend())?;
         let virial = TotalVirial {
@@ -938,7 +964,13 @@ impl<S: Storage> DpdBox<S> {
     /// leaving the box unchanged, if an edge is below 3 r_c or the cells do not fit. The
     /// stored forces are kept; the beads are wrapped into the new box at the next step.
     pub(crate) fn set_boundary(&mut self, boundary: Boundary) -> Result<(), Error> {
-        let grid = CellGrid::new(boundary.lengths(), self.params.rc, self.cap - 1)?;
+        if boundary.dimension() != self.boundary.dimension() {
+            return Err(Error::InvalidParameter {
+                name: "boundary",
+                reason: "has another dimension than the box",
+            });
+        }
+        let grid = CellGrid::for_boundary(&boundary, self.params.rc, self.cap - 1)?;
         self.boundary = boundary;
         self.grid = grid;
         Ok(())

@@ -9,6 +9,9 @@
 //! required (so the 27 neighbours are distinct). Each row becomes one or two *runs* of
 //! cells contiguous in memory (two where it wraps in x), each with the position shift s of
 //! its image and the image velocity shift ([`Boundary::image_velocity_shift`]).
+//!
+//! A 2D box has one layer of cells and open z faces, so only the rows with dz = 0 exist:
+//! the cell, its (+1, 0) neighbour and the row (·, +1) — 4 of the 8 neighbours.
 
 use super::super::boundary::Boundary;
 use super::super::soa::{Arrays, NONE};
@@ -36,11 +39,26 @@ impl PartialEq for CellGrid {
 }
 
 impl CellGrid {
-    /// Cells of edge ≥ `rc` for a box of edges `lengths`, at most `max_cells` of them
+    /// Cells of edge ≥ `rc` for a 3D box of edges `lengths`, at most `max_cells` of them
     /// (cells are enlarged until they fit). Needs at least 3 cells per direction.
     pub fn new(lengths: [f64; 3], rc: f64, max_cells: usize) -> Result<Self, Error> {
-        let mut n = [0usize; 3];
-        for d in 0..3 {
+        Self::with_dimension(3, lengths, rc, max_cells)
+    }
+
+    /// The cells of `boundary`'s box: [`Self::new`] in 3D; in 2D one layer of cells in z
+    /// (at least 3 × 3 × 1).
+    pub fn for_boundary(boundary: &Boundary, rc: f64, max_cells: usize) -> Result<Self, Error> {
+        Self::with_dimension(boundary.dimension(), boundary.lengths(), rc, max_cells)
+    }
+
+    fn with_dimension(
+        dim: usize,
+        lengths: [f64; 3],
+        rc: f64,
+        max_cells: usize,
+    ) -> Result<Self, Error> {
+        let mut n = [1usize; 3];
+        for d in 0..dim {
             let k = libm::floor(lengths[d] / rc);
             if k.is_nan() || k < 3.0 {
                 return Err(Error::InvalidParameter {
@@ -51,12 +69,12 @@ impl CellGrid {
             n[d] = if k > 1.0e6 { 1_000_000 } else { k as usize };
         }
         while n[0] * n[1] * n[2] > max_cells {
-            let d = (0..3).max_by_key(|&d| n[d]).unwrap_or(0);
+            let d = (0..dim).max_by_key(|&d| n[d]).unwrap_or(0);
             if n[d] <= 3 {
                 return Err(Error::Capacity {
-                    what: "cells (3×3×3 at least; raise the bead capacity)",
+                    what: "cells (3 per direction at least; raise the bead capacity)",
                     capacity: max_cells,
-                    requested: 27,
+                    requested: if dim == 2 { 9 } else { 27 },
                 });
             }
             n[d] -= 1;
