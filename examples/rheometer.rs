@@ -1,36 +1,34 @@
-//! The virtual rheometer: steady-shear sweeps and G(t) of FENE melts of N = 8, 16, 32
-//! DPD beads, the Carreau–Yasuda fit (paper eq. 1), a Table I analogue, CSV files and
-//! PNG plots in `out/rheometer/`.
+//! The virtual rheometer: steady-shear sweeps and G(t) of FENE melts, the Carreau–Yasuda
+//! fit (paper eq. 1), a Table I next to the paper's, CSV files and PNG plots in
+//! `out/rheometer/`.
 //!
 //! ```sh
-//! cargo run --release --example rheometer              # preset `demo` (about a minute)
+//! cargo run --release --example rheometer              # preset `demo`, the paper's 2D melt
 //! cargo run --release --example rheometer -- smoke     # seconds: the pipeline only
-//! cargo run --release --example rheometer -- quick     # ≤ 10 minutes on 2 cores
-//! cargo run --release --example rheometer -- paper     # hours (see `Preset::paper`)
-//! cargo run --release --example rheometer -- quick --threads 4 --out DIR
+//! cargo run --release --example rheometer -- quick     # N = 4, 8, 16, reduced statistics
+//! cargo run --release --example rheometer -- paper     # N = 4, 8, 16, 32 (days on 2 cores)
+//! cargo run --release --example rheometer -- quick --chains 4,8 --threads 2 --out DIR
+//! cargo run --release --example rheometer -- quick --model standard-3d   # the 3D fluid
 //! cargo run --release --example rheometer -- --help    # presets and flags
 //! ```
 //!
+//! Models: `paper-2d` (default) is the paper's micro model (docs/design.md §9, its
+//! Table 1): 2D DPD melt, n = 4, a = 25, γ = 4.5, k_BT = 1, Δt = 0.005, FENE H = 50,
+//! R₀ = 1.5, no solvent, chains N = 4, 8, 16 (32 on `paper`); square boxes of side ≥ 2 R_ee
+//! of the chains (checked on the equilibrated melt and reported); for each N, shear
+//! rates log-spaced over Wi = λ_ref γ̇ ∈ [0.1, 50] with λ_ref the paper's λ(N), several
+//! independent replicas per rate. `standard-3d` is the standard 3D DPD fluid (ρ = 3,
+//! Δt = 0.01, K = 30) with N = 8, 16, 32, as before the 2D engine existed.
+//!
 //! For each N: G(t) from equilibrium replicas (Green–Kubo, multiple-tau correlator,
-//! Maxwell spectrum, G′, G″), then a Lees–Edwards sweep over the preset's shear rates
-//! (one independent box per rate, rates in parallel on `--threads` threads), then the
-//! weighted Carreau–Yasuda fit of η(γ̇). Finally the exponents of η₀(N) and λ(N) next to
-//! the Rouse values 1 and 2.
-//!
-//! Measured with `quick` (standard DPD fluid ρ = 3, a = 25, γ = 4.5, Δt = 0.01; FENE
-//! K = 30, R₀ = 1.5; 6³ boxes; 464 CPU-seconds, i.e. about 4 minutes on 2 idle cores):
-//!
-//! | N  | η₀           | η∞          | λ            | a           | n           | η₀ Green–Kubo |
-//! |----|--------------|-------------|--------------|-------------|-------------|---------------|
-//! | 8  | 3.79 ± 0.18  | 1.23 ± 0.37 | 2.9 ± 2.6    | 1.61 ± 0.84 | 0.00 ± 0.87 | 4.07 ± 0.17   |
-//! | 16 | 6.78 ± 0.65  | 0.62 ± 0.45 | 17.6 ± 9.1   | 1.43 ± 0.87 | 0.50 ± 0.19 | 6.53 ± 0.59   |
-//! | 32 | 12.9 ± 1.6   | 0.77 ± 0.14 | 59.3 ± 12.6  | 1.68 ± 0.88 | 0.42 ± 0.06 | 8.57 ± 0.45   |
-//!
-//! η₀ ∝ N^(0.87 ± 0.09) and λ ∝ N^(2.00 ± 0.54) (Rouse: N¹, N²). η∞, a and, for N = 8,
-//! λ and n are poorly determined: the high-rate plateau lies beyond γ̇ = 2, where the
-//! DPD fluid heats (k_BT = 1.3 at γ̇ = 1, 2.0 at γ̇ = 2 — reported per rate in the CSV
-//! files). The Green–Kubo η₀ of N = 32 misses the terminal tail at this statistics
-//! (G(t) is lost in the noise after t ≈ 17).
+//! Maxwell spectrum, G′, G″), then the Lees–Edwards sweep (independent boxes per rate and
+//! replica, in parallel on `--threads` threads; results independent of the thread
+//! count), then the weighted Carreau–Yasuda fit of η(γ̇) over the points whose k_BT stays
+//! within 2 % of 1 (the others are flagged in the output and left out). A parameter the
+//! data cannot resolve (its standard error above 100 × its value, or resting on a bound
+//! of the fit: η∞ = 0, a at 0.01 or 100, n at 10⁻⁶ or 1) is printed as unresolved and
+//! listed in `table1.csv`'s `unresolved` column. Both η₀ (CY) and η₀ (Green–Kubo) are
+//! reported. Measured results: BENCHMARKS.md.
 
 #[path = "common/cli.rs"]
 mod cli;
@@ -49,186 +47,380 @@ use clap::{Parser, ValueEnum};
 use lhmm::dpd::{DpdParams, FeneParams};
 use lhmm::rheology::carreau_yasuda::{fit, CyFit};
 use lhmm::rheology::rheometer::{
-    relaxation, sweep, Melt, Phase, Progress as Report, Relaxation, RelaxationProtocol, ShearPoint,
-    ShearProtocol,
+    relaxation, sweep, Estimate, Melt, Phase, Progress as Report, Relaxation, RelaxationProtocol,
+    ShearPoint, ShearProtocol,
 };
 use lhmm::rheology::CarreauYasuda;
 use plot::{Axis, Band, Legend, Panel, RGBColor, Series, BLACK, PALETTE};
 use progress::{Bars, Progress};
 
-/// Chain lengths of the paper.
-const CHAINS: [usize; 3] = [8, 16, 32];
+/// The paper's Table I (docs/design.md §9): N, then η₀, η∞, λ, a, n.
+const PAPER_TABLE: [(usize, [f64; 5]); 4] = [
+    (4, [13.20, 0.0, 23.50, 0.71, 0.60]),
+    (8, [34.29, 3.15, 89.75, 0.95, 0.37]),
+    (16, [173.18, 4.45, 353.48, 0.55, 0.18]),
+    (32, [242.83, 4.81, 1307.88, 1.23, 0.29]),
+];
 
-/// Run sizes of one preset.
-struct Preset {
-    name: &'static str,
-    /// Box edge for each N of [`CHAINS`].
-    edge: [f64; 3],
-    /// Equilibration steps for each N (a few Rouse times, τ_R ≈ 3.5 (N/8)² here).
-    equilibration: [u64; 3],
+/// The paper's λ(N), the design value of the Weissenberg numbers of the 2D sweeps.
+fn paper_lambda(n: usize) -> f64 {
+    PAPER_TABLE
+        .iter()
+        .find(|(m, _)| *m == n)
+        .map_or(f64::NAN, |(_, p)| p[2])
+}
+
+/// Rate points whose k_BT differs from the set k_BT by more than this fraction are
+/// flagged and left out of the Carreau–Yasuda fit.
+const KT_TOLERANCE: f64 = 0.02;
+
+/// The micro model of a run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+enum Model {
+    /// the paper's 2D melt (docs/design.md §9): n = 4, a = 25, γ = 4.5, Δt = 0.005, FENE
+    /// H = 50, R₀ = 1.5; N = 4, 8, 16 (32 on `paper`)
+    Paper2d,
+    /// the standard 3D DPD fluid: ρ = 3, a = 25, γ = 4.5, Δt = 0.01, FENE K = 30, R₀ = 1.5;
+    /// N = 8, 16, 32
+    Standard3d,
+}
+
+impl Model {
+    fn params(self) -> DpdParams {
+        match self {
+            Model::Paper2d => DpdParams::PAPER_2D,
+            Model::Standard3d => DpdParams::STANDARD,
+        }
+    }
+    fn fene(self) -> FeneParams {
+        match self {
+            Model::Paper2d => FeneParams::PAPER,
+            Model::Standard3d => FeneParams::DEFAULT,
+        }
+    }
+    fn dimension(self) -> usize {
+        match self {
+            Model::Paper2d => 2,
+            Model::Standard3d => 3,
+        }
+    }
+    fn label(self) -> &'static str {
+        match self {
+            Model::Paper2d => "paper-2d",
+            Model::Standard3d => "standard-3d",
+        }
+    }
+}
+
+/// One chain length of a preset: box, equilibration, rates and protocols.
+struct ChainRun {
+    n: usize,
+    /// Box edge (square in 2D, cubic in 3D).
+    edge: f64,
+    equilibration: u64,
     rates: Vec<f64>,
     shear: ShearProtocol,
     relax: RelaxationProtocol,
 }
 
+/// Run sizes of one preset.
+struct Preset {
+    name: &'static str,
+    model: Model,
+    chains: Vec<ChainRun>,
+    /// Independent boxes per shear rate (their spread gives the error bars with the
+    /// block errors).
+    shear_replicas: usize,
+}
+
 /// The presets on the command line.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 enum PresetName {
-    /// seconds: 5³ boxes, six rates, short runs (the pipeline only)
+    /// seconds: small boxes, short runs (the pipeline only)
     Smoke,
-    /// about a minute: 5³ boxes, eight rates over 0.01 ≤ γ̇ ≤ 2, strain ≥ 16
+    /// about a minute or two on 2 cores: 2D N = 4, 8 in 6² boxes, six rates, 2 replicas
     Demo,
-    /// ≤ 10 minutes: 6³ boxes, nine rates over 0.005 ≤ γ̇ ≤ 2, strain ≥ 20
+    /// reduced statistics: 2D N = 4, 8, 16, eight rates over Wi 0.1–50, 2 replicas
     Quick,
-    /// hours: 8³ boxes, 16 rates over 0.002 ≤ γ̇ ≤ 3, strain ≥ 50
+    /// the full set: 2D N = 4, 8, 16, 32, twelve rates over Wi 0.1–50, 4 replicas
     Paper,
 }
 
+/// `count` rates log-spaced over Wi = λ γ̇ ∈ [wi_lo, wi_hi].
+fn wi_rates(lambda: f64, wi_lo: f64, wi_hi: f64, count: usize) -> Vec<f64> {
+    (0..count)
+        .map(|i| {
+            let f = i as f64 / (count - 1) as f64;
+            wi_lo * (wi_hi / wi_lo).powf(f) / lambda
+        })
+        .collect()
+}
+
 impl Preset {
-    fn of(name: PresetName) -> Preset {
-        match name {
-            PresetName::Smoke => Preset::smoke(),
-            PresetName::Demo => Preset::demo(),
-            PresetName::Quick => Preset::quick(),
-            PresetName::Paper => Preset::paper(),
+    fn of(name: PresetName, model: Model) -> Preset {
+        match model {
+            Model::Paper2d => Preset::paper_2d(name),
+            Model::Standard3d => Preset::standard_3d(name),
         }
     }
 
-    /// Steps of chain length index `k` (all replicas and rates): the melt is built
-    /// twice (G(t), sweep), then the replicas' and the rates' runs.
-    fn steps(&self, k: usize) -> (u64, u64) {
-        let dt = DpdParams::STANDARD.dt;
-        let relax = self.equilibration[k]
-            + self.relax.replicas as u64 * (self.relax.decorrelation_steps + self.relax.steps);
-        let shear = self.equilibration[k]
-            + self
-                .rates
-                .iter()
-                .map(|&r| {
-                    let (a, b) = self.shear.steps(r, dt);
-                    a + b
-                })
-                .sum::<u64>();
+    /// Steps of one chain run (all replicas and rates): the melt is built three times
+    /// (G(t), the sweep, the R_ee check), then the replicas' and the rates' runs.
+    fn steps(&self, c: &ChainRun) -> (u64, u64) {
+        let dt = self.model.params().dt;
+        let relax = c.equilibration
+            + c.relax.replicas as u64 * (c.relax.decorrelation_steps + c.relax.steps);
+        let shear = 2 * c.equilibration
+            + self.shear_replicas as u64
+                * c.rates
+                    .iter()
+                    .map(|&r| {
+                        let (a, b) = c.shear.steps(r, dt);
+                        a + b
+                    })
+                    .sum::<u64>();
         (relax, shear)
     }
 
-    /// Seconds (≈ 35 CPU-seconds): small boxes, six rates, short runs, a check that the
-    /// pipeline works. Error bars are large and the fits poorly determined.
-    fn smoke() -> Preset {
-        Preset {
-            name: "smoke",
-            edge: [5.0, 5.0, 5.0],
-            equilibration: [1000, 3000, 6000],
-            rates: vec![0.02, 0.05, 0.1, 0.3, 1.0, 2.0],
-            shear: ShearProtocol {
-                startup_time: 10.0,
-                startup_strain: 2.0,
-                production_time: 40.0,
-                production_strain: 4.0,
-                max_phase_time: 400.0,
-                blocks: 10,
-                sample_every: 1,
-            },
-            relax: RelaxationProtocol {
-                replicas: 2,
-                decorrelation_steps: 500,
-                steps: 12_000,
-                modes: 24,
-                tau_min: 0.002,
-                tau_max: 500.0,
-            },
-        }
+    /// Beads of a chain run's box (⌊ρV/N⌋ N).
+    fn beads(&self, c: &ChainRun) -> usize {
+        let v = c.edge.powi(self.model.dimension() as i32);
+        (self.model.params().density * v).floor() as usize / c.n * c.n
     }
 
-    /// The default, about a minute on 2 idle cores (≈ 120 CPU-seconds): 5³ boxes, eight
-    /// rates over 0.01 ≤ γ̇ ≤ 2, strain ≥ 16 per rate, 3 × 300 time units of G(t). η₀, the thinning and the
-    /// ordering in N are resolved; η∞ and a are not (the high-rate plateau lies beyond
-    /// γ̇ = 2, where viscous heating of the DPD fluid sets in).
-    fn demo() -> Preset {
-        Preset {
-            name: "demo",
-            edge: [5.0, 5.0, 5.0],
-            equilibration: [1000, 3000, 6000],
-            rates: vec![0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0, 2.0],
-            shear: ShearProtocol {
-                startup_time: 10.0,
-                startup_strain: 2.0,
-                production_time: 160.0,
-                production_strain: 16.0,
-                max_phase_time: 1600.0,
-                blocks: 10,
-                sample_every: 1,
-            },
-            relax: RelaxationProtocol {
-                replicas: 3,
-                decorrelation_steps: 500,
-                steps: 30_000,
-                modes: 24,
-                tau_min: 0.002,
-                tau_max: 500.0,
-            },
-        }
+    /// Bead-steps of the whole preset (its cost: divide by the bead-step rate of a core).
+    fn bead_steps(&self) -> f64 {
+        self.chains
+            .iter()
+            .map(|c| {
+                let (a, b) = self.steps(c);
+                (a + b) as f64 * self.beads(c) as f64
+            })
+            .sum()
     }
 
-    /// ≤ 10 minutes on 2 cores (about 5.5 on an idle machine: 665 CPU-seconds measured): 6³ boxes (648 beads),
-    /// nine rates over 0.005 ≤ γ̇ ≤ 2, strain ≥ 20 per rate, 4 × 500 time units of G(t).
-    fn quick() -> Preset {
-        Preset {
-            name: "quick",
-            edge: [6.0, 6.0, 6.0],
-            equilibration: [2000, 6000, 17_000],
-            rates: vec![0.005, 0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0, 2.0],
-            shear: ShearProtocol {
-                startup_time: 20.0,
-                startup_strain: 3.0,
-                production_time: 200.0,
-                production_strain: 20.0,
-                max_phase_time: 2000.0,
-                blocks: 20,
-                sample_every: 1,
-            },
-            relax: RelaxationProtocol {
-                replicas: 4,
-                decorrelation_steps: 1000,
-                steps: 50_000,
-                modes: 28,
-                tau_min: 0.002,
-                tau_max: 1000.0,
-            },
-        }
-    }
-
-    /// Hours (estimated 2.2 h on 2 idle cores at 0.4 µs per bead-step, 2.6·10⁷ steps of
-    /// 1536 beads; not run by the tests):
-    /// 8³ boxes (1536 beads, ≥ 2 R_ee for N = 32), 16 rates over 0.002 ≤ γ̇ ≤ 3, strain
-    /// ≥ 50 per rate, 8 × 4000 time units of G(t).
-    fn paper() -> Preset {
-        let rates = (0..16)
-            .map(|i| 0.002 * 10f64.powf(i as f64 * (1500f64).log10() / 15.0))
+    /// The paper's 2D melt. Per N (λ_ref = the paper's λ): box side ≥ 2 R_ee, 2 λ_ref of
+    /// equilibration, rates over Wi = λ_ref γ̇ ∈ [0.1, 50] (`smoke`, `demo`: [0.5, 50]),
+    /// start-up ≥ λ_ref/2 and 3 strain units, production ≥ 20 strain units, both capped
+    /// (the cap is what reduces the lowest rates' statistics), G(t) over ≥ 10 λ_ref.
+    fn paper_2d(name: PresetName) -> Preset {
+        let dt = DpdParams::PAPER_2D.dt;
+        // (chains with box edges, rates, replicas, phase caps (start-up, production),
+        // G(t) replicas, G(t) length in λ_ref and its cap in steps, blocks)
+        let (chains, count, wi_lo, replicas, caps, relax_reps, relax_len, relax_cap, blocks): (
+            &[(usize, f64)],
+            usize,
+            f64,
+            usize,
+            (f64, f64),
+            usize,
+            f64,
+            u64,
+            usize,
+        ) = match name {
+            PresetName::Smoke => (
+                &[(4, 6.0), (8, 6.0)],
+                5,
+                0.5,
+                2,
+                (10.0, 20.0),
+                2,
+                1.0,
+                5000,
+                5,
+            ),
+            PresetName::Demo => (
+                &[(4, 6.0), (8, 6.0)],
+                6,
+                0.5,
+                2,
+                (50.0, 150.0),
+                3,
+                5.0,
+                40_000,
+                10,
+            ),
+            PresetName::Quick => (
+                &[(4, 8.0), (8, 8.0), (16, 10.0)],
+                8,
+                0.1,
+                2,
+                (200.0, 400.0),
+                4,
+                10.0,
+                200_000,
+                10,
+            ),
+            PresetName::Paper => (
+                &[(4, 10.0), (8, 10.0), (16, 12.0), (32, 16.0)],
+                12,
+                0.1,
+                4,
+                (2000.0, 5000.0),
+                8,
+                20.0,
+                6_000_000,
+                25,
+            ),
+        };
+        let runs = chains
+            .iter()
+            .map(|&(n, edge)| {
+                let lambda = paper_lambda(n);
+                let (startup_cap, production_cap) = caps;
+                ChainRun {
+                    n,
+                    edge,
+                    equilibration: ((2.0 * lambda / dt) as u64).min(relax_cap),
+                    rates: wi_rates(lambda, wi_lo, 50.0, count),
+                    shear: ShearProtocol {
+                        startup_time: (0.5 * lambda).min(startup_cap),
+                        startup_strain: 3.0,
+                        production_time: 0.0,
+                        production_strain: 20.0,
+                        // The cap of both phases (of the start-up also its minimum time).
+                        max_phase_time: production_cap,
+                        blocks,
+                        sample_every: 1,
+                    },
+                    relax: RelaxationProtocol {
+                        replicas: relax_reps,
+                        decorrelation_steps: 1000,
+                        steps: ((relax_len * lambda / dt) as u64).min(relax_cap),
+                        modes: 28,
+                        tau_min: 0.002,
+                        tau_max: 20.0 * lambda,
+                    },
+                }
+            })
             .collect();
         Preset {
-            name: "paper",
-            edge: [8.0, 8.0, 8.0],
-            equilibration: [5000, 20_000, 60_000],
-            rates,
-            shear: ShearProtocol {
-                startup_time: 50.0,
-                startup_strain: 5.0,
-                production_time: 500.0,
-                production_strain: 50.0,
-                max_phase_time: 10_000.0,
-                blocks: 25,
-                sample_every: 1,
+            name: match name {
+                PresetName::Smoke => "smoke",
+                PresetName::Demo => "demo",
+                PresetName::Quick => "quick",
+                PresetName::Paper => "paper",
             },
-            relax: RelaxationProtocol {
-                replicas: 8,
-                decorrelation_steps: 5000,
-                steps: 400_000,
-                modes: 32,
-                tau_min: 0.002,
-                tau_max: 2000.0,
-            },
+            model: Model::Paper2d,
+            chains: runs,
+            shear_replicas: replicas,
         }
+    }
+
+    /// The standard 3D fluid (N = 8, 16, 32), the presets of the 3D-only rheometer:
+    /// `smoke` 5³ boxes, six rates; `demo` 5³, eight rates over 0.01–2, strain ≥ 16;
+    /// `quick` 6³, nine rates over 0.005–2, strain ≥ 20; `paper` 8³ (≥ 2 R_ee for
+    /// N = 32), 16 rates over 0.002–3, strain ≥ 50.
+    fn standard_3d(name: PresetName) -> Preset {
+        let (edge, equilibration, rates, shear, relax): (f64, [u64; 3], Vec<f64>, _, _) = match name
+        {
+            PresetName::Smoke => (
+                5.0,
+                [1000, 3000, 6000],
+                vec![0.02, 0.05, 0.1, 0.3, 1.0, 2.0],
+                ShearProtocol {
+                    startup_time: 10.0,
+                    startup_strain: 2.0,
+                    production_time: 40.0,
+                    production_strain: 4.0,
+                    max_phase_time: 400.0,
+                    blocks: 10,
+                    sample_every: 1,
+                },
+                RelaxationProtocol {
+                    replicas: 2,
+                    decorrelation_steps: 500,
+                    steps: 12_000,
+                    modes: 24,
+                    tau_min: 0.002,
+                    tau_max: 500.0,
+                },
+            ),
+            PresetName::Demo => (
+                5.0,
+                [1000, 3000, 6000],
+                vec![0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0, 2.0],
+                ShearProtocol {
+                    startup_time: 10.0,
+                    startup_strain: 2.0,
+                    production_time: 160.0,
+                    production_strain: 16.0,
+                    max_phase_time: 1600.0,
+                    blocks: 10,
+                    sample_every: 1,
+                },
+                RelaxationProtocol {
+                    replicas: 3,
+                    decorrelation_steps: 500,
+                    steps: 30_000,
+                    modes: 24,
+                    tau_min: 0.002,
+                    tau_max: 500.0,
+                },
+            ),
+            PresetName::Quick => (
+                6.0,
+                [2000, 6000, 17_000],
+                vec![0.005, 0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0, 2.0],
+                ShearProtocol {
+                    startup_time: 20.0,
+                    startup_strain: 3.0,
+                    production_time: 200.0,
+                    production_strain: 20.0,
+                    max_phase_time: 2000.0,
+                    blocks: 20,
+                    sample_every: 1,
+                },
+                RelaxationProtocol {
+                    replicas: 4,
+                    decorrelation_steps: 1000,
+                    steps: 50_000,
+                    modes: 28,
+                    tau_min: 0.002,
+                    tau_max: 1000.0,
+                },
+            ),
+            PresetName::Paper => (
+                8.0,
+                [5000, 20_000, 60_000],
+                (0..16)
+                    .map(|i| 0.002 * 10f64.powf(i as f64 * (1500f64).log10() / 15.0))
+                    .collect(),
+                ShearProtocol {
+                    startup_time: 50.0,
+                    startup_strain: 5.0,
+                    production_time: 500.0,
+                    production_strain: 50.0,
+                    max_phase_time: 10_000.0,
+                    blocks: 25,
+                    sample_every: 1,
+                },
+                RelaxationProtocol {
+                    replicas: 8,
+                    decorrelation_steps: 5000,
+                    steps: 400_000,
+                    modes: 32,
+                    tau_min: 0.002,
+                    tau_max: 2000.0,
+                },
+            ),
+        };
+        let mut p = Preset::paper_2d(name);
+        p.model = Model::Standard3d;
+        p.shear_replicas = 1;
+        p.chains = [8, 16, 32]
+            .iter()
+            .zip(equilibration)
+            .map(|(&n, eq)| ChainRun {
+                n,
+                edge,
+                equilibration: eq,
+                rates: rates.clone(),
+                shear,
+                relax,
+            })
+            .collect();
+        p
     }
 }
 
@@ -236,26 +428,40 @@ impl Preset {
 struct Result1 {
     n: usize,
     beads: usize,
+    edge: f64,
+    /// √⟨R_ee²⟩ of the equilibrated melt.
+    ree: f64,
     relax: Relaxation,
+    /// One point per rate, the replicas combined.
     sweep: Vec<ShearPoint>,
+    /// Per rate: k_BT outside the tolerance (left out of the fit).
+    flagged: Vec<bool>,
     cy: Option<CyFit>,
     cy_error: Option<String>,
     seconds: f64,
 }
 
-/// The virtual rheometer: steady-shear sweeps and G(t) of FENE melts of N = 8, 16, 32.
+/// The virtual rheometer: steady-shear sweeps and G(t) of FENE melts.
 #[derive(Parser)]
 #[command(
-    about = "Virtual rheometer: Lees–Edwards shear sweeps and G(t) of FENE melts of N = 8, \
-             16, 32 beads, Carreau–Yasuda fits, a Table I analogue; CSV, PNG output",
-    after_help = "DPD units throughout (r_c = m = k_BT = 1): standard DPD fluid ρ = 3, \
-                  a = 25, γ = 4.5, Δt = 0.01; FENE K = 30, R₀ = 1.5. Exit status: 0 done, \
-                  1 a chain length failed, 2 bad input."
+    about = "Virtual rheometer: Lees–Edwards shear sweeps and G(t) of FENE melts (the \
+             paper's 2D melt, N = 4, 8, 16, 32; or the standard 3D fluid), Carreau–Yasuda \
+             fits, Table I next to the paper's; CSV, PNG output",
+    after_help = "DPD units throughout (r_c = m = k_BT = 1). paper-2d: n = 4, a = 25, \
+                  γ = 4.5, Δt = 0.005, FENE H = 50, R₀ = 1.5. standard-3d: ρ = 3, a = 25, \
+                  γ = 4.5, Δt = 0.01, FENE K = 30, R₀ = 1.5. Exit status: 0 done, 1 a chain \
+                  length failed, 2 bad input."
 )]
 struct Args {
     /// Run size
     #[arg(value_enum, default_value_t = PresetName::Demo)]
     preset: PresetName,
+    /// Micro model
+    #[arg(long, value_enum, default_value_t = Model::Paper2d)]
+    model: Model,
+    /// Only these chain lengths of the preset (comma-separated, e.g. 4,8)
+    #[arg(long, value_name = "N,..", value_delimiter = ',')]
+    chains: Option<Vec<usize>>,
     /// Worker threads, by default the number of cores (shear rates and G(t) replicas run
     /// in parallel; the results do not depend on it)
     #[arg(long, value_name = "N", value_parser = cli::count_usize, allow_negative_numbers = true, default_value_t = cli::available_threads())]
@@ -267,19 +473,45 @@ struct Args {
 
 fn main() {
     let args: Args = cli::parse();
-    let preset = Preset::of(args.preset);
+    let mut preset = Preset::of(args.preset, args.model);
+    if let Some(only) = &args.chains {
+        if let Some(bad) = only
+            .iter()
+            .find(|n| !preset.chains.iter().any(|c| c.n == **n))
+        {
+            cli::fail(
+                cli::EXIT_USAGE,
+                format!(
+                    "--chains: N = {bad} is not in preset `{}` of model {} (it has {:?})",
+                    preset.name,
+                    preset.model.label(),
+                    preset.chains.iter().map(|c| c.n).collect::<Vec<_>>()
+                ),
+            );
+        }
+        preset.chains.retain(|c| only.contains(&c.n));
+    }
     let threads = args.threads;
     let out = cli::output_dir(&args.out);
     println!(
-        "virtual rheometer, preset `{}`, {} threads, output in {}",
+        "virtual rheometer, model {}, preset `{}`, chains {:?}, {} threads, output in {}",
+        preset.model.label(),
         preset.name,
+        preset.chains.iter().map(|c| c.n).collect::<Vec<_>>(),
         threads,
         out.display()
     );
+    println!(
+        "cost: {:.3e} bead-steps (at 1 M bead-steps/s per core: {:.1} core-minutes)",
+        preset.bead_steps(),
+        preset.bead_steps() / 1e6 / 60.0
+    );
     let start = Instant::now();
-    let total: u64 = (0..CHAINS.len())
-        .map(|k| {
-            let (a, b) = preset.steps(k);
+    let total: u64 = preset
+        .chains
+        .iter()
+        .map(|c| {
+            let (a, b) = preset.steps(c);
             a + b
         })
         .sum();
@@ -287,24 +519,20 @@ fn main() {
     let bar = bars.add("rheometer (steps)", total);
     let mut results = Vec::new();
     let mut failures = Vec::new();
-    for (k, &n) in CHAINS.iter().enumerate() {
-        let done: u64 = (0..k)
-            .map(|j| {
-                let (a, b) = preset.steps(j);
-                a + b
-            })
-            .sum();
-        match run_chain(&preset, k, n, threads, &bars, &bar) {
+    let mut done = 0;
+    for c in &preset.chains {
+        match run_chain(&preset, c, threads, &bars, &bar) {
             Ok(r) => {
                 if let Err(e) = write_csv(&out, &r) {
                     cli::fail(cli::EXIT_FAILED, format!("cannot write the CSV files: {e}"));
                 }
                 results.push(r);
             }
-            Err(e) => failures.push(format!("N = {n}: {e}")),
+            Err(e) => failures.push(format!("N = {}: {e}", c.n)),
         }
-        let (a, b) = preset.steps(k);
-        bar.set(done + a + b);
+        let (a, b) = preset.steps(c);
+        done += a + b;
+        bar.set(done);
     }
     if failures.is_empty() {
         bar.finish("done");
@@ -312,10 +540,10 @@ fn main() {
         bar.abandon("FAILED");
     }
     if !results.is_empty() {
-        let table = table_i(&results);
+        let table = table_i(&results, &preset);
         print!("{table}");
         let written = fs::write(out.join("table1.txt"), &table)
-            .and_then(|_| write_table_csv(&out, &results))
+            .and_then(|_| write_table_csv(&out, &results, preset.model))
             .and_then(|_| plot_viscosity(&out.join("viscosity.png"), &results))
             .and_then(|_| plot_relaxation(&out.join("relaxation.png"), &results));
         if let Err(e) = written {
@@ -336,7 +564,7 @@ fn main() {
             format!(
                 "{} of {} chain length(s) failed; the others' results are written",
                 failures.len(),
-                CHAINS.len()
+                preset.chains.len()
             ),
         );
     }
@@ -386,31 +614,90 @@ impl<'a> StageSteps<'a> {
     }
 }
 
+/// One point per rate from `replicas` independent points per rate (task order: rate
+/// index r·replicas + k): means of the replica means; standard errors the larger of the
+/// combined block errors √(Σ s_k²)/R and the spread of the replica means.
+fn combine(points: &[ShearPoint], replicas: usize) -> Vec<ShearPoint> {
+    points
+        .chunks(replicas)
+        .map(|reps| {
+            let r = reps.len() as f64;
+            let est = |f: &dyn Fn(&ShearPoint) -> Estimate| {
+                let means: Vec<f64> = reps.iter().map(|p| f(p).mean).collect();
+                let spread = Estimate::from_blocks(&means);
+                let blocks = reps
+                    .iter()
+                    .map(|p| f(p).std_err.powi(2))
+                    .sum::<f64>()
+                    .sqrt()
+                    / r;
+                Estimate {
+                    mean: spread.mean,
+                    std_err: blocks.max(spread.std_err),
+                }
+            };
+            let mean = |f: &dyn Fn(&ShearPoint) -> f64| reps.iter().map(f).sum::<f64>() / r;
+            ShearPoint {
+                shear_rate: reps[0].shear_rate,
+                sigma_xy: est(&|p| p.sigma_xy),
+                n1: est(&|p| p.n1),
+                n2: est(&|p| p.n2),
+                viscosity: est(&|p| p.viscosity),
+                psi1: est(&|p| p.psi1),
+                psi2: est(&|p| p.psi2),
+                temperature: mean(&|p| p.temperature),
+                pressure: mean(&|p| p.pressure),
+                steps: reps[0].steps,
+                wall_seconds: reps.iter().map(|p| p.wall_seconds).sum(),
+            }
+        })
+        .collect()
+}
+
 /// G(t), the sweep and the Carreau–Yasuda fit of one chain length.
 fn run_chain(
     preset: &Preset,
-    k: usize,
-    n: usize,
+    c: &ChainRun,
     threads: usize,
     bars: &Bars,
     bar: &Progress,
 ) -> Result<Result1, lhmm::Error> {
     let start = Instant::now();
+    let n = c.n;
+    let model = preset.model;
     let melt = Melt {
-        params: DpdParams::STANDARD,
-        fene: FeneParams::DEFAULT,
+        params: model.params(),
+        fene: model.fene(),
         chain_length: n,
-        lengths: [preset.edge[k]; 3],
+        lengths: [c.edge; 3],
+        dimension: model.dimension(),
         seed: 1000 + n as u64,
-        equilibration_steps: preset.equilibration[k],
+        equilibration_steps: c.equilibration,
+    };
+    let ree = {
+        let b = melt.build()?;
+        bar.inc(c.equilibration);
+        b.chain_stats().ree2.sqrt()
     };
     bars.println(&format!(
-        "N = {n}: G(t) from {} equilibrium replicas",
-        preset.relax.replicas
+        "N = {n}: {} beads, edge {} ({}), sqrt<R_ee^2> = {ree:.2} after {} steps{}",
+        preset.beads(c),
+        c.edge,
+        if model.dimension() == 2 { "2D" } else { "3D" },
+        c.equilibration,
+        if c.edge >= 2.0 * ree {
+            " (edge >= 2 R_ee)".to_string()
+        } else {
+            format!(" — WARNING: edge < 2 R_ee = {:.2}", 2.0 * ree)
+        }
+    ));
+    bars.println(&format!(
+        "N = {n}: G(t) from {} equilibrium replicas of {} steps",
+        c.relax.replicas, c.relax.steps
     ));
     bar.message(format!("N = {n}: G(t)"));
     let stage = StageSteps::new(bar, melt.equilibration_steps);
-    let relax = relaxation(&melt, &preset.relax, threads, &|p| stage.report(p))?;
+    let relax = relaxation(&melt, &c.relax, threads, &|p| stage.report(p))?;
     bars.println(&format!(
         "N = {n}: eta0 (Green-Kubo) = {:.3} ± {:.3}, eta0 (Maxwell) = {:.3}, crossover {}, {:.1} s",
         relax.eta0_green_kubo.mean,
@@ -423,34 +710,52 @@ fn run_chain(
         relax.wall_seconds
     ));
     bars.println(&format!(
-        "N = {n}: shear sweep over {} rates",
-        preset.rates.len()
+        "N = {n}: shear sweep over {} rates × {} replicas",
+        c.rates.len(),
+        preset.shear_replicas
     ));
     bar.message(format!("N = {n}: shear sweep"));
     let t0 = Instant::now();
     let stage = StageSteps::new(bar, melt.equilibration_steps);
-    let sweep = sweep(&melt, &preset.rates, &preset.shear, threads, &|p| {
-        stage.report(p)
-    })?;
+    let tasks: Vec<f64> = c
+        .rates
+        .iter()
+        .flat_map(|&r| std::iter::repeat_n(r, preset.shear_replicas))
+        .collect();
+    let points = sweep(&melt, &tasks, &c.shear, threads, &|p| stage.report(p))?;
+    let sweep = combine(&points, preset.shear_replicas);
+    let kt = melt.params.kbt;
+    let flagged: Vec<bool> = sweep
+        .iter()
+        .map(|p| (p.temperature - kt).abs() > KT_TOLERANCE * kt)
+        .collect();
     let mut lines = format!("N = {n}: sweep {:.1} s", t0.elapsed().as_secs_f64());
-    for p in &sweep {
+    for (p, &f) in sweep.iter().zip(&flagged) {
         write!(
             lines,
-            "\n  rate {:8.4}  eta {:8.3} ± {:6.3}  Psi1 {:10.3} ± {:8.3}  Psi2 {:9.3} ± {:7.3}  T {:.3}",
+            "\n  rate {:8.5}  eta {:8.3} ± {:6.3}  Psi1 {:10.3} ± {:8.3}  T {:.3}{}",
             p.shear_rate,
             p.viscosity.mean,
             p.viscosity.std_err,
             p.psi1.mean,
             p.psi1.std_err,
-            p.psi2.mean,
-            p.psi2.std_err,
-            p.temperature
+            p.temperature,
+            if f {
+                "  FLAGGED (kT off by > 2 %: not fitted)"
+            } else {
+                ""
+            }
         )
         .unwrap();
     }
     bars.println(&lines);
-    // Weighted Carreau–Yasuda fit on the points with a positive viscosity.
-    let pts: Vec<&ShearPoint> = sweep.iter().filter(|p| p.viscosity.mean > 0.0).collect();
+    // Weighted Carreau–Yasuda fit on the unflagged points with a positive viscosity.
+    let pts: Vec<&ShearPoint> = sweep
+        .iter()
+        .zip(&flagged)
+        .filter(|(p, &f)| !f && p.viscosity.mean > 0.0)
+        .map(|(p, _)| p)
+        .collect();
     let rates: Vec<f64> = pts.iter().map(|p| p.shear_rate).collect();
     let eta: Vec<f64> = pts.iter().map(|p| p.viscosity.mean).collect();
     let sigma: Vec<f64> = pts
@@ -461,12 +766,14 @@ fn run_chain(
         Ok(f) => (Some(f), None),
         Err(e) => (None, Some(e.to_string())),
     };
-    let beads = (melt.params.density * preset.edge[k].powi(3)).floor() as usize / n * n;
     Ok(Result1 {
         n,
-        beads,
+        beads: preset.beads(c),
+        edge: c.edge,
+        ree,
         relax,
         sweep,
+        flagged,
         cy,
         cy_error,
         seconds: start.elapsed().as_secs_f64(),
@@ -498,25 +805,57 @@ fn power_law(n: &[f64], y: &[f64], sy: &[f64]) -> Option<(f64, f64)> {
     Some((sxy / sxx, (1.0 / sxx).sqrt()))
 }
 
-/// The printed Table I analogue and the Rouse exponents.
-/// "x ± s", or "x (unresolved)" when the data do not determine the parameter (its
-/// standard error exceeds 100 × its value, e.g. a fit parameter resting on a search bound).
-fn estimate(x: f64, s: f64) -> String {
-    if s.is_finite() && s <= 100.0 * x.abs().max(1e-12) {
+/// Lower and upper bounds of the Carreau–Yasuda fit (η₀, η∞, λ, a, n), where a
+/// parameter resting on one is not determined by the data (`lhmm::rheology::carreau_yasuda`).
+const CY_BOUNDS: [(f64, f64); 5] = [
+    (0.0, f64::INFINITY),
+    (0.0, f64::INFINITY),
+    (0.0, f64::INFINITY),
+    (0.01, 100.0),
+    (1e-6, 1.0),
+];
+const CY_NAMES: [&str; 5] = ["eta0", "eta_inf", "lambda", "a", "n"];
+
+/// `true` if fit parameter `k` is unresolved: its standard error exceeds 100 × its
+/// value (or is not finite), or it rests on a bound of the fit (within 0.1 %).
+fn unresolved(f: &CyFit, k: usize) -> bool {
+    let (x, s) = (f.params.to_array()[k], f.std_err[k]);
+    let (lo, hi) = CY_BOUNDS[k];
+    let on_bound = |b: f64| b.is_finite() && (x - b).abs() <= 1e-3 * b.abs().max(1e-3);
+    !(s.is_finite() && s <= 100.0 * x.abs().max(1e-12)) || on_bound(lo) || on_bound(hi)
+}
+
+/// "x ± s", or "x (unresolved)" / "x (at bound)" when the data do not determine it.
+fn estimate(f: &CyFit, k: usize) -> String {
+    let (x, s) = (f.params.to_array()[k], f.std_err[k]);
+    let (lo, hi) = CY_BOUNDS[k];
+    if !unresolved(f, k) {
         format!("{x:.3} ± {s:.3}")
+    } else if (x - lo).abs() <= 1e-3 * lo.abs().max(1e-3)
+        || (hi.is_finite() && (x - hi).abs() <= 1e-3 * hi)
+    {
+        format!("{x:.3} (at bound)")
     } else {
         format!("{x:.3} (unresolved)")
     }
 }
 
-fn table_i(results: &[Result1]) -> String {
+/// The printed Table I (ours next to the paper's) and the Rouse exponents.
+fn table_i(results: &[Result1], preset: &Preset) -> String {
     let mut s = String::new();
-    writeln!(s, "\nTable I analogue (DPD units; Carreau-Yasuda fit of eta(gamma_dot), weighted by the block errors)").unwrap();
     writeln!(
         s,
-        "{:>3} {:>5} {:>17} {:>15} {:>17} {:>13} {:>13} {:>7} {:>16} {:>8}",
+        "\nTable I, model {} (DPD units; Carreau-Yasuda fit of eta(gamma_dot) weighted by the errors, over the points with |kT - 1| <= 2 %)",
+        preset.model.label()
+    )
+    .unwrap();
+    writeln!(
+        s,
+        "{:>3} {:>5} {:>5} {:>5} {:>17} {:>17} {:>19} {:>15} {:>15} {:>7} {:>16} {:>7} {:>8}",
         "N",
         "beads",
+        "edge",
+        "R_ee",
         "eta0",
         "eta_inf",
         "lambda",
@@ -524,6 +863,7 @@ fn table_i(results: &[Result1]) -> String {
         "n",
         "chi2/df",
         "eta0 (Green-Kubo)",
+        "flagged",
         "time/s"
     )
     .unwrap();
@@ -532,22 +872,28 @@ fn table_i(results: &[Result1]) -> String {
             "{:.3} ± {:.3}",
             r.relax.eta0_green_kubo.mean, r.relax.eta0_green_kubo.std_err
         );
+        let flagged = format!(
+            "{}/{}",
+            r.flagged.iter().filter(|&&f| f).count(),
+            r.flagged.len()
+        );
         match &r.cy {
             Some(f) => {
-                let p = f.params;
-                let e = f.std_err;
                 writeln!(
                     s,
-                    "{:>3} {:>5} {:>17} {:>15} {:>17} {:>13} {:>13} {:>7.2} {:>16} {:>8.1}",
+                    "{:>3} {:>5} {:>5} {:>5.2} {:>17} {:>17} {:>19} {:>15} {:>15} {:>7.2} {:>16} {:>7} {:>8.1}",
                     r.n,
                     r.beads,
-                    estimate(p.eta0, e[0]),
-                    estimate(p.eta_inf, e[1]),
-                    estimate(p.lambda, e[2]),
-                    estimate(p.a, e[3]),
-                    estimate(p.n, e[4]),
+                    r.edge,
+                    r.ree,
+                    estimate(f, 0),
+                    estimate(f, 1),
+                    estimate(f, 2),
+                    estimate(f, 3),
+                    estimate(f, 4),
                     f.reduced_chi2,
                     gk,
+                    flagged,
                     r.seconds
                 )
                 .unwrap();
@@ -555,7 +901,7 @@ fn table_i(results: &[Result1]) -> String {
             None => {
                 writeln!(
                     s,
-                    "{:>3} {:>5}  fit failed: {}  eta0 (Green-Kubo) {gk}  {:.1} s",
+                    "{:>3} {:>5}  fit failed: {}  eta0 (Green-Kubo) {gk}  flagged {flagged}  {:.1} s",
                     r.n,
                     r.beads,
                     r.cy_error.as_deref().unwrap_or("?"),
@@ -564,8 +910,15 @@ fn table_i(results: &[Result1]) -> String {
                 .unwrap();
             }
         }
+        if let Some((_, p)) = PAPER_TABLE.iter().find(|(m, _)| *m == r.n) {
+            writeln!(
+                s,
+                "{:>3} {:>5} {:>5} {:>5} {:>17} {:>17} {:>19} {:>15} {:>15}",
+                "", "paper", "", "", p[0], p[1], p[2], p[3], p[4]
+            )
+            .unwrap();
+        }
     }
-    writeln!(s, "Paper Table I: N=8: 34.29 3.15 89.75 0.95 0.37; N=16: 173.18 4.45 353.48 0.55 0.18; N=32: 242.83 4.81 1307.88 1.23 0.29 (paper units)").unwrap();
     let fits: Vec<(&Result1, &CyFit)> = results
         .iter()
         .filter_map(|r| r.cy.as_ref().map(|f| (r, f)))
@@ -636,11 +989,11 @@ fn table_i(results: &[Result1]) -> String {
 }
 
 fn write_csv(out: &Path, r: &Result1) -> std::io::Result<()> {
-    let mut s = String::from("shear_rate,eta,eta_err,sigma_xy,sigma_xy_err,n1,n1_err,n2,n2_err,psi1,psi1_err,psi2,psi2_err,temperature,pressure,startup_steps,production_steps,wall_seconds\n");
-    for p in &r.sweep {
+    let mut s = String::from("shear_rate,eta,eta_err,sigma_xy,sigma_xy_err,n1,n1_err,n2,n2_err,psi1,psi1_err,psi2,psi2_err,temperature,pressure,startup_steps,production_steps,wall_seconds,kt_flagged\n");
+    for (p, &flag) in r.sweep.iter().zip(&r.flagged) {
         writeln!(
             s,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{:.2}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{:.2},{}",
             p.shear_rate,
             p.viscosity.mean,
             p.viscosity.std_err,
@@ -658,7 +1011,8 @@ fn write_csv(out: &Path, r: &Result1) -> std::io::Result<()> {
             p.pressure,
             p.steps.0,
             p.steps.1,
-            p.wall_seconds
+            p.wall_seconds,
+            flag as u8
         )
         .unwrap();
     }
@@ -688,9 +1042,16 @@ fn write_csv(out: &Path, r: &Result1) -> std::io::Result<()> {
     fs::write(out.join(format!("moduli_N{}.csv", r.n)), s)
 }
 
-fn write_table_csv(out: &Path, results: &[Result1]) -> std::io::Result<()> {
-    let mut s = String::from("N,eta0,eta0_err,eta_inf,eta_inf_err,lambda,lambda_err,a,a_err,n,n_err,reduced_chi2,r2,eta0_green_kubo,eta0_green_kubo_err,eta0_maxwell,crossover_omega,crossover_modulus,seconds\n");
+fn write_table_csv(out: &Path, results: &[Result1], model: Model) -> std::io::Result<()> {
+    let mut s = String::from("N,eta0,eta0_err,eta_inf,eta_inf_err,lambda,lambda_err,a,a_err,n,n_err,reduced_chi2,r2,eta0_green_kubo,eta0_green_kubo_err,eta0_maxwell,crossover_omega,crossover_modulus,seconds,dimension,model,beads,edge,ree,kt_flagged,unresolved\n");
     for r in results {
+        let unres = r.cy.as_ref().map_or("fit failed".to_string(), |f| {
+            (0..5)
+                .filter(|&k| unresolved(f, k))
+                .map(|k| CY_NAMES[k])
+                .collect::<Vec<_>>()
+                .join(";")
+        });
         let (p, e, c2, r2) = match &r.cy {
             Some(f) => (f.params.to_array(), f.std_err, f.reduced_chi2, f.r2),
             None => ([f64::NAN; 5], [f64::NAN; 5], f64::NAN, f64::NAN),
@@ -698,7 +1059,7 @@ fn write_table_csv(out: &Path, results: &[Result1]) -> std::io::Result<()> {
         let c = r.relax.crossover;
         writeln!(
             s,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{:.1}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{:.1},{},{},{},{},{:.4},{},{}",
             r.n,
             p[0],
             e[0],
@@ -717,7 +1078,14 @@ fn write_table_csv(out: &Path, results: &[Result1]) -> std::io::Result<()> {
             r.relax.eta0_maxwell,
             c.map_or(f64::NAN, |c| c.omega),
             c.map_or(f64::NAN, |c| c.modulus),
-            r.seconds
+            r.seconds,
+            model.dimension(),
+            model.label(),
+            r.beads,
+            r.edge,
+            r.ree,
+            r.flagged.iter().filter(|&&f| f).count(),
+            unres
         )
         .unwrap();
     }

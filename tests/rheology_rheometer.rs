@@ -20,6 +20,7 @@ fn melt() -> Melt {
         fene: FeneParams::DEFAULT,
         chain_length: 8,
         lengths: [5.0; 3],
+        dimension: 3,
         seed: 2026,
         equilibration_steps: 2000,
     }

@@ -9,6 +9,10 @@
 //! G(t) = V/(5k_BT) Σ_(α<β) ⟨σ_αβ(0)σ_αβ(t)⟩ + V/(30k_BT) Σ_(α<β) ⟨N_αβ(0)N_αβ(t)⟩
 //!
 //! (Ramírez, Sukumaran, Vorselaars & Likhtman, J. Chem. Phys. 133, 154103 (2010), eq. 13).
+//! In 2D (an isotropic fluid in the x–y plane, V the area) the independent shear
+//! components are σ_xy and N_xy/2 (σ_xy rotated by 45°), so
+//!
+//! G(t) = A/(2k_BT) [ ⟨σ_xy(0)σ_xy(t)⟩ + ⟨N_xy(0)N_xy(t)⟩/4 ].
 
 use super::correlator::MultipleTau;
 use super::dense;
@@ -25,6 +29,12 @@ pub fn shear_modulus_from_channels(c: &[f64; STRESS_CHANNELS], volume: f64, kt: 
     volume / kt * ((c[0] + c[1] + c[2]) / 5.0 + (c[3] + c[4] + c[5]) / 30.0)
 }
 
+/// G from the channel autocorrelations of a 2D box (channels 0 = σ_xy and 3 = N_xy of
+/// [`STRESS_CHANNELS`]): G = A/(2k_BT) [C_xy + C_Nxy/4].
+pub fn shear_modulus_from_channels_2d(c: &[f64; STRESS_CHANNELS], area: f64, kt: f64) -> f64 {
+    area / (2.0 * kt) * (c[0] + 0.25 * c[3])
+}
+
 /// The stress-autocorrelation estimator of G(t): a fixed-memory multiple-tau correlator
 /// ([`MultipleTau`], `L` levels of `P` points) fed with the stress tensor of an
 /// equilibrium box every `dt` time units.
@@ -34,6 +44,7 @@ pub struct StressAutocorrelation<const L: usize, const P: usize> {
     volume: f64,
     kt: f64,
     dt: f64,
+    planar: bool,
 }
 
 impl<const L: usize, const P: usize> StressAutocorrelation<L, P> {
@@ -45,7 +56,35 @@ impl<const L: usize, const P: usize> StressAutocorrelation<L, P> {
             volume: positive(volume, "volume")?,
             kt: positive(kt, "kT")?,
             dt: positive(dt, "sampling interval")?,
+            planar: false,
         })
+    }
+
+    /// The estimator for a 2D box of area `area` (the module's 2D G(t)).
+    pub fn new_2d(area: f64, kt: f64, dt: f64) -> Result<Self, Error> {
+        let mut s = Self::new(area, kt, dt)?;
+        s.planar = true;
+        Ok(s)
+    }
+
+    /// The channels of [`Self::channel_points`] that are estimates of G: all six in 3D
+    /// (five of them independent), σ_xy and N_xy in 2D (both independent).
+    pub fn shear_channels(&self) -> &'static [usize] {
+        if self.planar {
+            &[0, 3]
+        } else {
+            &[0, 1, 2, 3, 4, 5]
+        }
+    }
+
+    /// The number of independent shear components among [`Self::shear_channels`]:
+    /// 5 in 3D, 2 in 2D.
+    pub fn independent_channels(&self) -> usize {
+        if self.planar {
+            2
+        } else {
+            5
+        }
     }
 
     /// Adds the stress tensor σ(t) of the next sample (non-finite input is rejected and
@@ -76,7 +115,11 @@ impl<const L: usize, const P: usize> StressAutocorrelation<L, P> {
         self.corr.points().map(move |(lag, c)| {
             (
                 lag as f64 * self.dt,
-                shear_modulus_from_channels(&c, self.volume, self.kt),
+                if self.planar {
+                    shear_modulus_from_channels_2d(&c, self.volume, self.kt)
+                } else {
+                    shear_modulus_from_channels(&c, self.volume, self.kt)
+                },
             )
         })
     }
@@ -84,7 +127,8 @@ impl<const L: usize, const P: usize> StressAutocorrelation<L, P> {
     /// The single-component estimates of G at each lag, in increasing t: (t, [G_xy,
     /// G_xz, G_yz, G_Nxy, G_Nxz, G_Nyz]) with G_αβ = V/(k_BT)⟨σ_αβ(0)σ_αβ(t)⟩ and
     /// G_Nαβ = V/(4k_BT)⟨N_αβ(0)N_αβ(t)⟩ (each an estimate of G for an isotropic fluid;
-    /// their spread measures the noise of G).
+    /// their spread measures the noise of G; in 2D only σ_xy and N_xy are, see
+    /// [`Self::shear_channels`]).
     pub fn channel_points(&self) -> impl Iterator<Item = (f64, [f64; STRESS_CHANNELS])> + '_ {
         let f = self.volume / self.kt;
         self.corr.points().map(move |(lag, c)| {

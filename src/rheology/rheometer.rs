@@ -5,7 +5,8 @@
 //! y, Lees & Edwards, J. Phys. C 5, 1921 (1972)) through a start-up transient, then
 //! the Irving–Kirkwood stress (docs/design.md §3) is sampled and block-averaged (Flyvbjerg &
 //! Petersen, J. Chem. Phys. 91, 461 (1989)) into the steady shear stress σ_xy and the
-//! normal stress differences N₁ = σ_xx − σ_yy, N₂ = σ_yy − σ_zz, giving
+//! normal stress differences N₁ = σ_xx − σ_yy, N₂ = σ_yy − σ_zz (3D only; zero in 2D),
+//! giving
 //!
 //! η = σ_xy/γ̇, Ψ₁ = N₁/γ̇², Ψ₂ = N₂/γ̇²
 //!
@@ -33,8 +34,10 @@ pub struct Melt {
     pub fene: FeneParams,
     /// Beads per chain N.
     pub chain_length: usize,
-    /// Box edge lengths (each ≥ 3 r_c).
+    /// Box edge lengths (each ≥ 3 r_c; in 2D `lengths[2]` is ignored).
     pub lengths: [f64; 3],
+    /// Spatial dimension, 2 (the paper's melts, docs/design.md §9) or 3.
+    pub dimension: usize,
     /// Seed of the chain walks, the velocities and the pair noise.
     pub seed: u64,
     /// DPD steps of equilibration after the random walks are laid down (a few Rouse
@@ -45,7 +48,8 @@ pub struct Melt {
 impl Melt {
     /// Builds and equilibrates the melt (periodic boundaries) in heap storage.
     pub fn build(&self) -> Result<DpdBox<HeapStorage>, Error> {
-        let boundary = Boundary::new(self.lengths, BoundaryKind::Periodic)?;
+        let boundary =
+            Boundary::with_dimension(self.dimension, self.lengths, BoundaryKind::Periodic)?;
         let n = libm::floor(self.params.density * boundary.volume()) as usize;
         let spec = MeltSpec {
             chain_length: self.chain_length,
@@ -216,7 +220,7 @@ pub struct ShearPoint {
     pub psi2: Estimate,
     /// Mean kinetic temperature of the peculiar velocities during production.
     pub temperature: f64,
-    /// Mean pressure −tr σ/3 during production.
+    /// Mean pressure −tr σ/d during production.
     pub pressure: f64,
     /// Start-up and production steps.
     pub steps: (u64, u64),
@@ -301,6 +305,8 @@ pub fn shear_point(
         vec![0.0; protocol.blocks],
     );
     let (mut temp, mut pres, mut samples) = (0.0, 0.0, 0u64);
+    let planar = b.boundary().is_2d();
+    let dim = b.dimension() as f64;
     run_reporting(b, production, task, Phase::Production, progress, |bx, s| {
         if (s + 1) % protocol.sample_every != 0 {
             return;
@@ -309,9 +315,11 @@ pub fn shear_point(
         let sigma = bx.stress();
         sxy[k] += sigma.xy;
         n1[k] += sigma.xx - sigma.yy;
-        n2[k] += sigma.yy - sigma.zz;
+        if !planar {
+            n2[k] += sigma.yy - sigma.zz;
+        }
         temp += temperature(bx);
-        pres -= sigma.trace() / 3.0;
+        pres -= sigma.trace() / dim;
         samples += 1;
     })?;
     let per = (per_block / protocol.sample_every) as f64;
@@ -443,7 +451,7 @@ pub struct Relaxation {
     pub g: Vec<f64>,
     /// Standard error of G(t_i): the spread of the single-component estimates
     /// ([`StressAutocorrelation::channel_points`]) over all replicas, divided by
-    /// √(5 × replicas) (five independent shear components per replica).
+    /// √(5 × replicas) (five independent shear components per replica; two in 2D).
     pub g_err: Vec<f64>,
     /// The fitted Maxwell spectrum.
     pub spectrum: MaxwellSpectrum,
@@ -498,11 +506,12 @@ pub fn relaxation(
             progress,
             |_, _| {},
         )?;
-        let mut acf = Box::new(StressAutocorrelation::<LEVELS, POINTS>::new(
-            b.volume(),
-            kt,
-            dt,
-        )?);
+        let mut acf = Box::new(if b.boundary().is_2d() {
+            StressAutocorrelation::<LEVELS, POINTS>::new_2d(b.volume(), kt, dt)?
+        } else {
+            StressAutocorrelation::<LEVELS, POINTS>::new(b.volume(), kt, dt)?
+        });
+        let shear = acf.shear_channels();
         let mut temp = 0.0;
         let mut err = None;
         run_reporting(
@@ -522,9 +531,13 @@ pub fn relaxation(
             return Err(e);
         }
         let points: Vec<(f64, f64)> = acf.points().collect();
-        let channels: Vec<[f64; 6]> = acf.channel_points().map(|(_, c)| c).collect();
+        let channels: Vec<Vec<f64>> = acf
+            .channel_points()
+            .map(|(_, c)| shear.iter().map(|&i| c[i]).collect())
+            .collect();
         Ok((points, channels, temp / protocol.steps as f64))
     })?;
+    let independent = if base.boundary().is_2d() { 2.0 } else { 5.0 };
     // Replica mean and standard error on the common lags.
     let m = runs.iter().map(|(p, _, _)| p.len()).min().unwrap_or(0);
     let r = runs.len() as f64;
@@ -535,11 +548,11 @@ pub fn relaxation(
         t.push(runs[0].0[i].0);
         let vals: Vec<f64> = runs.iter().map(|(p, _, _)| p[i].1).collect();
         g.push(Estimate::from_blocks(&vals).mean);
-        // Error from the spread of the 6R single-component estimates, of which 5R are
-        // independent (five independent shear components per replica).
-        let single: Vec<f64> = runs.iter().flat_map(|(_, c, _)| c[i]).collect();
+        // Error from the spread of the single-component estimates (6R in 3D, of which
+        // 5R are independent: five independent shear components per replica; 2R in 2D).
+        let single: Vec<f64> = runs.iter().flat_map(|(_, c, _)| c[i].clone()).collect();
         let e = Estimate::from_blocks(&single);
-        g_err.push(e.std_err * libm::sqrt(single.len() as f64 / (5.0 * r)));
+        g_err.push(e.std_err * libm::sqrt(single.len() as f64 / (independent * r)));
     }
     let temperature = runs.iter().map(|(_, _, t)| t).sum::<f64>() / r;
     // Maxwell fit weighted by the replica errors, with a 1 % relative floor.
