@@ -92,7 +92,7 @@ fn check(what: &str, ours: (f64, f64), lammps: (f64, f64)) {
 #[test]
 fn the_2d_fluid_agrees_with_lammps() {
     // Equilibrium: one box, errors from 10 block means.
-    let [kt, p, _] = run(0.0, 4271, 1000, 10, 300);
+    let [kt, p, _] = run(0.0, 4271, 2000, 10, 400);
     check("kT (equilibrium)", mean_se(&kt), LMP_KT_EQ);
     check("p (equilibrium)", mean_se(&p), LMP_P_EQ);
     // Shear: the slowest transverse momentum mode of the box relaxes over
