@@ -226,8 +226,72 @@ static void test_caller_memory_and_bad_input(void) {
     CHECK(by == 5 && al == 5 && o == sentinel);
 }
 
+/* A 2D box (dimension = 2): the paper's micro fluid (n = 4, a = 25, γ = 4.5, Δt = 0.005)
+ * in a 12 × 12 square. References: LAMMPS's 2D pressure p = −(σ_xx + σ_yy)/2 = 52.79 and
+ * k_BT = 1.00 for it (tests/dpd_2d_lammps.rs, benches/peers/dpd2d.sh); out-of-plane
+ * stresses exactly zero; a 3D box refuses a 2D state; dimension 4 is invalid. */
+static void test_2d_box(void) {
+    lhmm_dpd_params p;
+    CHECK_STATUS(lhmm_dpd_params_default(&p), LHMM_STATUS_OK);
+    CHECK(p.dimension == 3);
+    p.dimension = 2;
+    p.density = 4.0, p.dt = 0.005, p.fene_k = 50.0;
+    p.lengths[0] = p.lengths[1] = 12.0;
+    p.lengths[2] = 0.5; /* unused in 2D */
+    p.chain_length = 1;
+    p.equilibration_steps = 1000;
+    lhmm_dpd_box *b = NULL;
+    CHECK_STATUS(lhmm_dpd_box_create(&p, 11, &b), LHMM_STATUS_OK);
+    size_t beads = 0;
+    CHECK_STATUS(lhmm_dpd_box_info(b, &beads, NULL, NULL, NULL), LHMM_STATUS_OK);
+    CHECK(beads == 576); /* ⌊4 · 12²⌋ */
+    const double zero[9] = {0};
+    double s[6], p_sum = 0.0, t_sum = 0.0, kbt = 0.0;
+    const int samples = 200;
+    for (int k = 0; k < samples; k++) {
+        CHECK_STATUS(lhmm_dpd_box_step(b, zero, LHMM_GRADIENT_ROW_MAJOR, 5), LHMM_STATUS_OK);
+        CHECK_STATUS(lhmm_dpd_box_stress(b, s), LHMM_STATUS_OK);
+        CHECK(s[2] == 0.0 && s[4] == 0.0 && s[5] == 0.0);
+        CHECK_STATUS(lhmm_dpd_box_temperature(b, &kbt), LHMM_STATUS_OK);
+        p_sum += -(s[0] + s[3]) / 2.0;
+        t_sum += kbt;
+    }
+    printf("2D fluid: p = %.3f (LAMMPS 52.79), k_BT = %.4f\n", p_sum / samples, t_sum / samples);
+    CHECK(fabs(p_sum / samples / 52.79 - 1.0) < 0.01);
+    CHECK(fabs(t_sum / samples - 1.0) < 0.03);
+    /* Shear in the plane runs; an out-of-plane gradient is not simple shear. */
+    double shear[9] = {0};
+    shear[1] = 0.5;
+    CHECK_STATUS(lhmm_dpd_box_step(b, shear, LHMM_GRADIENT_ROW_MAJOR, 10), LHMM_STATUS_OK);
+
+    /* A 2D state is refused by a 3D box (and the 3D box is left as it was). */
+    size_t size = 0;
+    CHECK_STATUS(lhmm_dpd_box_save(b, NULL, 0, &size), LHMM_STATUS_OK);
+    void *state = malloc(size);
+    CHECK(state != NULL);
+    CHECK_STATUS(lhmm_dpd_box_save(b, state, size, &size), LHMM_STATUS_OK);
+    lhmm_dpd_params q;
+    CHECK_STATUS(lhmm_dpd_params_default(&q), LHMM_STATUS_OK);
+    q.lengths[0] = q.lengths[1] = q.lengths[2] = 9.0; /* room for 576 beads */
+    lhmm_dpd_box *b3 = NULL;
+    CHECK_STATUS(lhmm_dpd_box_create(&q, 3, &b3), LHMM_STATUS_OK);
+    CHECK_STATUS(lhmm_dpd_box_restore(b3, state, size), LHMM_STATUS_INVALID_STATE);
+    CHECK_STATUS(lhmm_dpd_box_restore(b, state, size), LHMM_STATUS_OK);
+    free(state);
+    lhmm_dpd_box_destroy(b3);
+    lhmm_dpd_box_destroy(b);
+
+    lhmm_dpd_box *o = NULL;
+    p.dimension = 4;
+    CHECK_STATUS(lhmm_dpd_box_create(&p, 1, &o), LHMM_STATUS_INVALID_ARGUMENT);
+    p.dimension = 2, p.lengths[1] = 2.0; /* below 3 r_c */
+    CHECK_STATUS(lhmm_dpd_box_create(&p, 1, &o), LHMM_STATUS_INVALID_ARGUMENT);
+    CHECK(o == NULL);
+}
+
 int main(void) {
     test_standard_fluid();
+    test_2d_box();
     test_caller_memory_and_bad_input();
     return finish("test_dpd");
 }

@@ -119,7 +119,12 @@ typedef struct lhmm_carreau_yasuda_fit_result {
 /**
  * Parameters of a DPD melt box (DPD units: bead mass 1). `lhmm_dpd_params_default`
  * fills the standard fluid (ρ = 3, a = 25, γ = 4.5, k_BT = 1, r_c = 1, Δt = 0.01, λ = 0.5,
- * s = 2), FENE K = 30, R₀ = 1.5, a 6 × 6 × 6 box of chains of 8 beads.
+ * s = 2), FENE K = 30, R₀ = 1.5, a 6 × 6 × 6 box of chains of 8 beads, dimension 3.
+ *
+ * `dimension` = 2 makes a 2D box (docs/design.md §3): the x–y plane `lengths[0]` ×
+ * `lengths[1]` (`lengths[2]` is ignored), `density` per unit area, stresses per unit
+ * area, σ_xz = σ_yz = σ_zz = 0; the paper's micro model (§9) is density 4, a = 25,
+ * γ = 4.5, Δt = 0.005, FENE K = 50, R₀ = 1.5 in 2D. The micro-DPD closure needs 3D.
  */
 typedef struct lhmm_dpd_params {
     /**
@@ -163,7 +168,7 @@ typedef struct lhmm_dpd_params {
      */
     double fene_r0;
     /**
-     * Box edges L_x, L_y, L_z (each ≥ 3 r_c).
+     * Box edges L_x, L_y, L_z (each ≥ 3 r_c; L_z unused in 2D).
      */
     double lengths[3];
     /**
@@ -178,6 +183,10 @@ typedef struct lhmm_dpd_params {
      * DPD steps of equilibration after the chains are laid down.
      */
     uint64_t equilibration_steps;
+    /**
+     * Spatial dimension: 3, or 2 (the x–y plane; see the type's docs).
+     */
+    uint32_t dimension;
 } lhmm_dpd_params;
 
 /**

@@ -26,7 +26,12 @@ use lhmm::error::{finite, positive, Error};
 
 /// Parameters of a DPD melt box (DPD units: bead mass 1). `lhmm_dpd_params_default`
 /// fills the standard fluid (ρ = 3, a = 25, γ = 4.5, k_BT = 1, r_c = 1, Δt = 0.01, λ = 0.5,
-/// s = 2), FENE K = 30, R₀ = 1.5, a 6 × 6 × 6 box of chains of 8 beads.
+/// s = 2), FENE K = 30, R₀ = 1.5, a 6 × 6 × 6 box of chains of 8 beads, dimension 3.
+///
+/// `dimension` = 2 makes a 2D box (docs/design.md §3): the x–y plane `lengths[0]` ×
+/// `lengths[1]` (`lengths[2]` is ignored), `density` per unit area, stresses per unit
+/// area, σ_xz = σ_yz = σ_zz = 0; the paper's micro model (§9) is density 4, a = 25,
+/// γ = 4.5, Δt = 0.005, FENE K = 50, R₀ = 1.5 in 2D. The micro-DPD closure needs 3D.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[allow(non_camel_case_types)]
@@ -51,7 +56,7 @@ pub struct lhmm_dpd_params {
     pub fene_k: f64,
     /// FENE maximum bond extension R₀ (> 0).
     pub fene_r0: f64,
-    /// Box edges L_x, L_y, L_z (each ≥ 3 r_c).
+    /// Box edges L_x, L_y, L_z (each ≥ 3 r_c; L_z unused in 2D).
     pub lengths: [f64; 3],
     /// Beads per chain N (≥ 1; 1 is a simple DPD fluid).
     pub chain_length: usize,
@@ -59,6 +64,8 @@ pub struct lhmm_dpd_params {
     pub bond_length: f64,
     /// DPD steps of equilibration after the chains are laid down.
     pub equilibration_steps: u64,
+    /// Spatial dimension: 3, or 2 (the x–y plane; see the type's docs).
+    pub dimension: u32,
 }
 
 impl lhmm_dpd_params {
@@ -77,6 +84,7 @@ impl lhmm_dpd_params {
         chain_length: 8,
         bond_length: 0.7,
         equilibration_steps: 0,
+        dimension: 3,
     };
 }
 
@@ -92,13 +100,25 @@ pub(crate) struct Recipe {
 }
 
 impl Recipe {
-    /// The recipe of `p` (`member`: how the messages name `p`, e.g. `params`).
+    /// The recipe of a 3D melt `p` (`member`: how the messages name `p`, e.g.
+    /// `params->micro_dpd.melt`): the micro-DPD closure's boxes are 3D.
     pub(crate) fn new(
         p: &lhmm_dpd_params,
         seed: u64,
         member: &'static str,
     ) -> Result<Self, Failure> {
+        if p.dimension != 3 {
+            return Err(within(member)(Error::InvalidParameter {
+                name: "dimension",
+                reason: "the micro-DPD closure needs a 3D melt (dimension 3)",
+            }));
+        }
         Self::validated(p, seed).map_err(within(member))
+    }
+
+    /// The recipe of a DPD box `p` of dimension 2 or 3.
+    fn for_box(p: &lhmm_dpd_params, seed: u64) -> Result<Self, Failure> {
+        Self::validated(p, seed).map_err(within("params"))
     }
 
     fn validated(p: &lhmm_dpd_params, seed: u64) -> Result<Self, Error> {
@@ -118,7 +138,8 @@ impl Recipe {
             r0: p.fene_r0,
         };
         fene.validate()?;
-        let boundary = Boundary::new(p.lengths, BoundaryKind::Periodic)?;
+        let boundary =
+            Boundary::with_dimension(p.dimension as usize, p.lengths, BoundaryKind::Periodic)?;
         positive(p.bond_length, "bond_length")?;
         let cap = melt_capacity(params.density, &boundary, p.chain_length)?;
         let spec = MeltSpec {
@@ -274,7 +295,7 @@ pub unsafe extern "C" fn lhmm_dpd_box_bytes(
         non_null(bytes, "bytes")?;
         non_null(align, "align")?;
         // SAFETY: readable by the contract.
-        let (layout, _, _) = Recipe::new(unsafe { &*params }, 0, "params")?.layout()?;
+        let (layout, _, _) = Recipe::for_box(unsafe { &*params }, 0)?.layout()?;
         // SAFETY: writable by the contract.
         unsafe {
             bytes.write(layout.size());
@@ -306,7 +327,7 @@ pub unsafe extern "C" fn lhmm_dpd_box_init(
         non_null(params, "params")?;
         non_null(out, "out")?;
         // SAFETY: readable by the contract.
-        let recipe = Recipe::new(unsafe { &*params }, seed, "params")?;
+        let recipe = Recipe::for_box(unsafe { &*params }, seed)?;
         let (layout, _, _) = recipe.layout()?;
         if !(mem as usize).is_multiple_of(layout.align()) {
             return Err(Failure::invalid(
@@ -339,7 +360,7 @@ pub unsafe extern "C" fn lhmm_dpd_box_create(
         non_null(params, "params")?;
         non_null(out, "out")?;
         // SAFETY: readable by the contract.
-        let recipe = Recipe::new(unsafe { &*params }, seed, "params")?;
+        let recipe = Recipe::for_box(unsafe { &*params }, seed)?;
         let (layout, _, _) = recipe.layout()?;
         #[cfg(feature = "std")]
         {
