@@ -28,7 +28,7 @@
 //! data cannot resolve (its standard error above 100 × its value, or resting on a bound
 //! of the fit: η∞ = 0, a at 0.01 or 100, n at 10⁻⁶ or 1) is printed as unresolved and
 //! listed in `table1.csv`'s `unresolved` column. Both η₀ (CY) and η₀ (Green–Kubo) are
-//! reported. Measured results: BENCHMARKS.md.
+//! reported. Measured results of `quick`: README.md, "The paper's 2D micro model".
 
 #[path = "common/cli.rs"]
 mod cli;
@@ -782,7 +782,8 @@ fn run_chain(
 
 /// Weighted least-squares slope of ln y against ln N with its standard error.
 fn power_law(n: &[f64], y: &[f64], sy: &[f64]) -> Option<(f64, f64)> {
-    if n.len() < 2 || y.iter().any(|&v| v.is_nan() || v <= 0.0) {
+    if n.len() < 2 || y.iter().any(|&v| v.is_nan() || v <= 0.0) || sy.iter().any(|s| !s.is_finite())
+    {
         return None;
     }
     let w: Vec<f64> = y
@@ -928,7 +929,7 @@ fn table_i(results: &[Result1], preset: &Preset) -> String {
         &n, &y, &sy,
     ) {
         Some((x, e)) => writeln!(s, "{what} ~ N^{x:.2} ± {e:.2}   (Rouse: N^{rouse})").unwrap(),
-        None => writeln!(s, "{what}: not enough fits for an exponent").unwrap(),
+        None => writeln!(s, "{what}: not enough resolved fits for an exponent").unwrap(),
     };
     writeln!(s, "\nScaling with N (weighted fit of ln y against ln N):").unwrap();
     line(

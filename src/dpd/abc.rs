@@ -1239,8 +1239,8 @@ impl GradientFit {
         self.xx[0][0]
     }
 
-    /// The fitted gradient G (row-major), or `None` if the positions do not span three
-    /// dimensions.
+    /// The fitted gradient G (row-major), or `None` if the positions do not span the
+    /// x–y plane. Positions all at one z (a 2D box) give a zero z column.
     pub fn gradient(&self) -> Option<[[f64; 3]; 3]> {
         let sol = self.solution()?;
         Some(core::array::from_fn(|i| [sol[i][1], sol[i][2], sol[i][3]]))
@@ -1255,9 +1255,24 @@ impl GradientFit {
                 m[a][b] = if a <= b { self.xx[a][b] } else { self.xx[b][a] };
             }
         }
+        // Positions in one plane z = const (a 2D box): no z regressor, G·ẑ = 0.
+        let n = self.xx[0][0];
+        let planar =
+            n > 0.0 && !(n * self.xx[3][3] - self.xx[0][3] * self.xx[0][3] > 1e-12 * n * n);
+        if planar {
+            for k in 0..4 {
+                m[3][k] = 0.0;
+                m[k][3] = 0.0;
+            }
+            m[3][3] = 1.0;
+        }
         let mut g = [[0.0; 4]; 3];
         for (i, row) in g.iter_mut().enumerate() {
-            *row = solve4(m, self.vx[i])?;
+            let mut b = self.vx[i];
+            if planar {
+                b[3] = 0.0;
+            }
+            *row = solve4(m, b)?;
         }
         Some(g)
     }

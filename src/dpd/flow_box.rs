@@ -226,10 +226,12 @@ struct Derived {
     /// exp(L Δt) = C I + S Δt L.
     exp_c: f64,
     exp_s: f64,
+    /// The dimension of the box (2 or 3).
+    dim: usize,
 }
 
 impl Derived {
-    fn new(l: [[f64; 2]; 2], theta: f64, dt: f64) -> Self {
+    fn new(l: [[f64; 2]; 2], theta: f64, dt: f64, dim: usize) -> Self {
         let (s, c) = libm::sincos(theta);
         let q = [[c, -s], [s, c]];
         // (QᵀLQ)_ij = Σ_kl Q_ki L_kl Q_lj.
@@ -246,6 +248,7 @@ impl Derived {
             delta,
             exp_c,
             exp_s,
+            dim,
         }
     }
 
@@ -262,7 +265,11 @@ impl Derived {
     fn boundary(&self, lengths: [f64; 3], offset: f64) -> Result<Boundary, Error> {
         let shear = self.is_simple_shear();
         let rate = if shear { self.lp[0][1] } else { 0.0 };
-        let mut b = Boundary::new(lengths, BoundaryKind::LeesEdwards { shear_rate: rate })?;
+        let mut b = Boundary::with_dimension(
+            self.dim,
+            lengths,
+            BoundaryKind::LeesEdwards { shear_rate: rate },
+        )?;
         b.set_offset(offset)?;
         if !shear {
             b.set_image_gradient(plane_to_3d(self.lp))?;
@@ -298,7 +305,7 @@ impl<S: Storage> FlowBox<S> {
         finite(theta, "theta")?;
         let b = dpd.boundary();
         if b.kind() != BoundaryKind::Periodic
-            || b.open() != [false; 3]
+            || b.open() != [false, false, b.is_2d()]
             || b.offset() != 0.0
             || b.image_gradient() != [[0.0; 3]; 3]
         {
@@ -324,7 +331,7 @@ impl<S: Storage> FlowBox<S> {
         }
         let theta = wrap_angle(theta);
         let l = [[0.0; 2]; 2];
-        let derived = Derived::new(l, theta, dpd.params().dt);
+        let derived = Derived::new(l, theta, dpd.params().dt, dpd.dimension());
         let lengths = b.lengths();
         let mut dpd = dpd;
         dpd.set_boundary(derived.boundary(lengths, 0.0)?)?;
@@ -432,7 +439,7 @@ impl<S: Storage> FlowBox<S> {
         if new == self.l {
             return Ok(());
         }
-        let derived = Derived::new(new, self.theta, p.dt);
+        let derived = Derived::new(new, self.theta, p.dt, self.dpd.dimension());
         let b = *self.dpd.boundary();
         self.dpd
             .set_boundary(derived.boundary(b.lengths(), b.offset())?)?;
@@ -546,7 +553,7 @@ impl<S: Storage> FlowBox<S> {
         let p = self.peculiar_momentum(c_old);
         let nb = self.dpd.len().max(1) as f64;
         let theta = wrap_angle(theta);
-        let derived = Derived::new(self.l, theta, dt);
+        let derived = Derived::new(self.l, theta, dt, self.dpd.dimension());
         self.dpd.set_boundary(derived.boundary(lengths, offset)?)?;
         self.theta = theta;
         self.derived = derived;
@@ -602,7 +609,7 @@ impl<S: Storage> FlowBox<S> {
         let sigma = (k + w.pair + w.bond) * (-1.0 / b.volume());
         avg.stress_sum += sigma.rotate(&Mat3::from_rotation_z(self.theta));
         avg.kinetic_sum += k.trace();
-        avg.dof_sum += 3.0 * (x.len().max(1) - 1) as f64;
+        avg.dof_sum += self.dpd.dimension() as f64 * (x.len().max(1) - 1) as f64;
         avg.samples += 1;
     }
 
@@ -627,7 +634,7 @@ impl<S: Storage> FlowBox<S> {
         let c_new = centre(lengths);
         // The new cell is checked before anything moves (the grid fits: same area).
         let boundary = self.derived.boundary(lengths, (k - 1.0) * l1)?;
-        CellGrid::new(lengths, self.dpd.params().rc, self.dpd.capacity() - 1)?;
+        CellGrid::for_boundary(&boundary, self.dpd.params().rc, self.dpd.capacity() - 1)?;
         let lp = self.derived.lp;
         let streaming = |d: [f64; 3]| {
             [
@@ -765,7 +772,7 @@ impl<S: Storage> FlowBox<S> {
         self.area = area;
         self.reseeds = reseeds;
         self.reductions = reductions;
-        self.derived = Derived::new(l, theta, self.dpd.params().dt);
+        self.derived = Derived::new(l, theta, self.dpd.params().dt, self.dpd.dimension());
         Ok(())
     }
 }
