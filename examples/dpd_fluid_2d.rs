@@ -49,7 +49,7 @@ struct Args {
 
 fn main() {
     let args: Args = cli::parse();
-    if args.block == 0 || args.block % 10 != 0 || args.steps < 2 * args.block {
+    if args.block == 0 || !args.block.is_multiple_of(10) || args.steps < 2 * args.block {
         cli::fail(
             cli::EXIT_USAGE,
             "--block must be a positive multiple of 10 and --steps at least two blocks",

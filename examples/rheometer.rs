@@ -123,6 +123,27 @@ struct ChainRun {
     relax: RelaxationProtocol,
 }
 
+/// The sizes of a 2D preset (per N, λ_ref the paper's λ(N)).
+struct Sizes2d {
+    /// Chain lengths with their box edges.
+    chains: &'static [(usize, f64)],
+    /// Shear rates per N, log-spaced over Wi ∈ [`wi_lo`, 50].
+    rates: usize,
+    wi_lo: f64,
+    /// Independent boxes per rate.
+    replicas: usize,
+    /// Cap of the start-up's minimum time λ_ref/2.
+    startup_cap: f64,
+    /// Cap of each phase (start-up, production).
+    phase_cap: f64,
+    /// G(t): replicas, length in λ_ref, cap in steps (also of the equilibration).
+    relax_replicas: usize,
+    relax_lambdas: f64,
+    relax_cap: u64,
+    /// Blocks of the block averages.
+    blocks: usize,
+}
+
 /// Run sizes of one preset.
 struct Preset {
     name: &'static str,
@@ -205,64 +226,67 @@ impl Preset {
     /// (the cap is what reduces the lowest rates' statistics), G(t) over ≥ 10 λ_ref.
     fn paper_2d(name: PresetName) -> Preset {
         let dt = DpdParams::PAPER_2D.dt;
-        // (chains with box edges, rates, replicas, phase caps (start-up, production),
-        // G(t) replicas, G(t) length in λ_ref and its cap in steps, blocks)
-        let (chains, count, wi_lo, replicas, caps, relax_reps, relax_len, relax_cap, blocks): (
-            &[(usize, f64)],
-            usize,
-            f64,
-            usize,
-            (f64, f64),
-            usize,
-            f64,
-            u64,
-            usize,
-        ) = match name {
-            PresetName::Smoke => (
-                &[(4, 6.0), (8, 6.0)],
-                5,
-                0.5,
-                2,
-                (10.0, 20.0),
-                2,
-                1.0,
-                5000,
-                5,
-            ),
-            PresetName::Demo => (
-                &[(4, 6.0), (8, 6.0)],
-                6,
-                0.5,
-                2,
-                (50.0, 150.0),
-                3,
-                5.0,
-                40_000,
-                10,
-            ),
-            PresetName::Quick => (
-                &[(4, 8.0), (8, 8.0), (16, 10.0)],
-                8,
-                0.1,
-                2,
-                (200.0, 400.0),
-                4,
-                10.0,
-                200_000,
-                10,
-            ),
-            PresetName::Paper => (
-                &[(4, 10.0), (8, 10.0), (16, 12.0), (32, 16.0)],
-                12,
-                0.1,
-                4,
-                (2000.0, 5000.0),
-                8,
-                20.0,
-                6_000_000,
-                25,
-            ),
+        let z = match name {
+            PresetName::Smoke => Sizes2d {
+                chains: &[(4, 6.0), (8, 6.0)],
+                rates: 5,
+                wi_lo: 0.5,
+                replicas: 2,
+                startup_cap: 10.0,
+                phase_cap: 20.0,
+                relax_replicas: 2,
+                relax_lambdas: 1.0,
+                relax_cap: 5000,
+                blocks: 5,
+            },
+            PresetName::Demo => Sizes2d {
+                chains: &[(4, 6.0), (8, 6.0)],
+                rates: 6,
+                wi_lo: 0.5,
+                replicas: 2,
+                startup_cap: 50.0,
+                phase_cap: 150.0,
+                relax_replicas: 3,
+                relax_lambdas: 5.0,
+                relax_cap: 40_000,
+                blocks: 10,
+            },
+            PresetName::Quick => Sizes2d {
+                chains: &[(4, 8.0), (8, 8.0), (16, 10.0)],
+                rates: 8,
+                wi_lo: 0.1,
+                replicas: 2,
+                startup_cap: 200.0,
+                phase_cap: 400.0,
+                relax_replicas: 4,
+                relax_lambdas: 10.0,
+                relax_cap: 200_000,
+                blocks: 10,
+            },
+            PresetName::Paper => Sizes2d {
+                chains: &[(4, 10.0), (8, 10.0), (16, 12.0), (32, 16.0)],
+                rates: 12,
+                wi_lo: 0.1,
+                replicas: 4,
+                startup_cap: 2000.0,
+                phase_cap: 5000.0,
+                relax_replicas: 8,
+                relax_lambdas: 20.0,
+                relax_cap: 6_000_000,
+                blocks: 25,
+            },
         };
+        let (chains, count, wi_lo, replicas, relax_reps, relax_len, relax_cap, blocks) = (
+            z.chains,
+            z.rates,
+            z.wi_lo,
+            z.replicas,
+            z.relax_replicas,
+            z.relax_lambdas,
+            z.relax_cap,
+            z.blocks,
+        );
+        let caps = (z.startup_cap, z.phase_cap);
         let runs = chains
             .iter()
             .map(|&(n, edge)| {

@@ -13,6 +13,11 @@
 //! - [`stress`] — Irving–Kirkwood stress, temperature, pressure;
 //! - [`chains`] — the melt and plain-fluid builders, chain observables.
 //!
+//! **Dimension.** Boxes are 3D or 2D (the x–y plane, [`Boundary::new_2d`]): one engine,
+//! the dimension a property of the [`Boundary`]; a 2D box keeps z = v_z = 0, has one
+//! layer of cells, and its stresses are per unit area (docs/design.md §3).
+//! [`DpdParams::PAPER_2D`] with [`FeneParams::PAPER`] is the paper's 2D micro model (§9).
+//!
 //! The step allocates nothing and returns [`crate::Error`] on failure (a bond reaching
 //! R₀, a non-finite state). Random numbers are keyed on (seed, step, min id, max id),
 //! so a trajectory is a pure function of its inputs and its seed.
