@@ -91,6 +91,8 @@ mod cli;
 mod convergence;
 #[path = "common/fluid.rs"]
 mod fluid;
+#[path = "common/melt.rs"]
+mod melt;
 #[path = "common/micro_melt.rs"]
 mod micro_melt;
 #[path = "common/output.rs"]
@@ -434,61 +436,6 @@ impl Case {
                 .expect("the PAC solid fraction 0.062 is within the expansion")
                 * self.eta_tot())
     }
-}
-
-/// The Carreau–Yasuda row `chain` of the rheometer's `table1.csv`.
-fn read_cy_params(path: &Path, chain: u32) -> Result<CarreauYasuda, String> {
-    let text = fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    let mut lines = text.lines().filter(|l| !l.trim().is_empty());
-    let header: Vec<&str> = lines
-        .next()
-        .ok_or_else(|| format!("{} is empty", path.display()))?
-        .split(',')
-        .map(str::trim)
-        .collect();
-    let col = |name: &str| {
-        header.iter().position(|h| *h == name).ok_or_else(|| {
-            format!(
-                "{} has no column `{name}` (expected the rheometer's table1.csv)",
-                path.display()
-            )
-        })
-    };
-    let cols = [
-        col("N")?,
-        col("eta0")?,
-        col("eta_inf")?,
-        col("lambda")?,
-        col("a")?,
-        col("n")?,
-    ];
-    for line in lines {
-        let f: Vec<&str> = line.split(',').map(str::trim).collect();
-        if f.get(cols[0]).and_then(|s| s.parse::<u32>().ok()) != Some(chain) {
-            continue;
-        }
-        let mut v = [0.0; 5];
-        for (k, &c) in cols[1..].iter().enumerate() {
-            v[k] = f
-                .get(c)
-                .and_then(|s| s.parse::<f64>().ok())
-                .filter(|x| x.is_finite())
-                .ok_or_else(|| {
-                    format!(
-                        "{}: the N = {chain} row has no finite `{}` (did its fit fail?)",
-                        path.display(),
-                        header[c]
-                    )
-                })?;
-        }
-        return CarreauYasuda::new(v[0], v[1], v[2], v[3], v[4]).map_err(|e| {
-            format!(
-                "{}: the N = {chain} row is not a Carreau–Yasuda law: {e}",
-                path.display()
-            )
-        });
-    }
-    Err(format!("{} has no row N = {chain}", path.display()))
 }
 
 /// A macro flow that can be stepped: plain SPH or SPH coupled to closures.
@@ -1395,7 +1342,13 @@ fn main() {
         );
     }
     let (eta0, lambda, cy_micro, source) = match (&args.cy_params, args.polymer) {
-        (Some(path), _) => match read_cy_params(path, chain) {
+        // melt8: every model is our 3D N = 8 melt, so only a 3D row fits; table-i16
+        // takes the row as given.
+        (Some(path), polymer) => match melt::read_cy_params(
+            path,
+            chain,
+            (polymer == Polymer::Melt8).then_some(3),
+        ) {
             Ok(cy) => (
                 cy.eta0,
                 cy.lambda,

@@ -1302,7 +1302,7 @@ fn main() {
         preset.cases = args.cases.iter().map(|&c| (c, None)).collect();
     }
     let (melt, source) = match &args.cy_params {
-        Some(path) => match melt::read_cy_params(path, CHAIN) {
+        Some(path) => match melt::read_cy_params(path, CHAIN, Some(3)) {
             Ok(cy) => (cy, format!("{} (row N = {CHAIN})", path.display())),
             Err(e) => cli::fail(cli::EXIT_USAGE, format!("--cy-params: {e}")),
         },

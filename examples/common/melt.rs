@@ -31,9 +31,15 @@ pub fn melt_n8() -> CarreauYasuda {
 }
 
 /// The Carreau–Yasuda row of chain length `chain` in the rheometer's `table1.csv`
-/// (columns `N`, `eta0`, `eta_inf`, `lambda`, `a`, `n`). Errors name the file and what
-/// is missing.
-pub fn read_cy_params(path: &Path, chain: u32) -> Result<CarreauYasuda, String> {
+/// (columns `N`, `eta0`, `eta_inf`, `lambda`, `a`, `n`; and `dimension`, `model` since the
+/// rheometer measures the paper's 2D melt too). With `dimension` given, a row of a melt of
+/// another dimension is refused (the fit of one micro model must not parameterise
+/// another). Errors name the file and what is missing.
+pub fn read_cy_params(
+    path: &Path,
+    chain: u32,
+    dimension: Option<u32>,
+) -> Result<CarreauYasuda, String> {
     let text = fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
     let mut lines = text.lines().filter(|l| !l.trim().is_empty());
     let header: Vec<&str> = lines
@@ -62,6 +68,22 @@ pub fn read_cy_params(path: &Path, chain: u32) -> Result<CarreauYasuda, String> 
         let f: Vec<&str> = line.split(',').map(str::trim).collect();
         if f.get(cols[0]).and_then(|s| s.parse::<u32>().ok()) != Some(chain) {
             continue;
+        }
+        if let (Some(want), Some(c)) = (dimension, header.iter().position(|h| *h == "dimension")) {
+            let got = f.get(c).and_then(|s| s.parse::<u32>().ok());
+            if got != Some(want) {
+                let model = header
+                    .iter()
+                    .position(|h| *h == "model")
+                    .and_then(|m| f.get(m))
+                    .copied()
+                    .unwrap_or("?");
+                return Err(format!(
+                    "{}: the N = {chain} row is of the {}D model `{model}`, but this driver's micro boxes are the {want}D melt (run `rheometer -- --model standard-3d`)",
+                    path.display(),
+                    got.map_or("?".to_string(), |d| d.to_string())
+                ));
+            }
         }
         let mut v = [0.0; 5];
         for (k, &c) in cols[1..].iter().enumerate() {
