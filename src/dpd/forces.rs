@@ -132,12 +132,7 @@ impl PairKernel for DpdPair {
             core::array::from_fn(|l| d[0][l] * dv[0][l] + d[1][l] * dv[1][l] + d[2][l] * dv[2][l]);
         if self.half_s.is_none() {
             // Straight-line lanes for the standard s = 2 (vectorised).
-            core::array::from_fn(|l| {
-                let r = sqrt(r2[l]);
-                let inv_r = 1.0 / r;
-                let w = 1.0 - r * self.inv_rc;
-                self.combine(w, w, w * w, e[l] * inv_r, theta[l], inv_r)
-            })
+            core::array::from_fn(|l| self.standard(r2[l], e[l], theta[l]))
         } else {
             core::array::from_fn(|l| self.scale_of(r2[l], e[l], theta[l]))
         }
@@ -145,9 +140,43 @@ impl PairKernel for DpdPair {
 }
 
 impl DpdPair {
+    /// F/r of the standard s = 2 force from r², d·v_ij and θ, in f64:
+    /// [a w − (γ w²)(d·v_ij / r) + (σ/√Δt · w) θ] / r, w = 1 − r/r_c.
+    #[cfg(not(feature = "f32-pairs"))]
+    #[inline(always)]
+    fn standard(&self, r2: f64, e: f64, theta: f64) -> f64 {
+        let r = sqrt(r2);
+        let inv_r = 1.0 / r;
+        let w = 1.0 - r * self.inv_rc;
+        self.combine(w, w, w * w, e * inv_r, theta, inv_r)
+    }
+
+    /// F/r of the standard s = 2 force in f32 pair arithmetic (docs/design.md §3): r²,
+    /// d·v_ij (both summed in f64 from the f64 separations), θ and the coefficients
+    /// rounded to f32, r² clamped to ≥ `f32::MIN_POSITIVE` (an f64 r² > 0 below the f32
+    /// range would give 1/r = ∞), then
+    /// [a w − (γ w²)(d·v_ij / r) + (σ/√Δt · w) θ] / r, w = 1 − r/r_c, in f32, widened to
+    /// f64. The order of operations of every build of the pair loop.
+    #[cfg(feature = "f32-pairs")]
+    #[inline(always)]
+    fn standard(&self, r2: f64, e: f64, theta: f64) -> f64 {
+        let r2 = (r2 as f32).max(f32::MIN_POSITIVE);
+        let (e, theta) = (e as f32, theta as f32);
+        let (a, gamma) = (self.a as f32, self.gamma as f32);
+        let (sigma_dt, inv_rc) = (self.sigma_dt as f32, self.inv_rc as f32);
+        let r = sqrt_f32(r2);
+        let inv_r = 1.0 / r;
+        let w = 1.0 - r * inv_rc;
+        let e_dv = e * inv_r;
+        f64::from((a * w - gamma * (w * w) * e_dv + sigma_dt * w * theta) * inv_r)
+    }
+
     /// F/r from r², d·v_ij and θ.
     #[inline(always)]
     fn scale_of(&self, r2: f64, e: f64, theta: f64) -> f64 {
+        if self.half_s.is_none() {
+            return self.standard(r2, e, theta);
+        }
         let r = sqrt(r2);
         let inv_r = 1.0 / r;
         let w = 1.0 - r * self.inv_rc;
@@ -179,6 +208,21 @@ pub(super) fn sqrt(x: f64) -> f64 {
     #[cfg(not(feature = "std"))]
     {
         libm::sqrt(x)
+    }
+}
+
+#[cfg_attr(not(feature = "f32-pairs"), allow(dead_code))]
+/// Correctly rounded √x in f32 (IEEE 754): the hardware instruction under `std`, `libm`
+/// without; the two agree bit for bit.
+#[inline(always)]
+pub(super) fn sqrt_f32(x: f32) -> f32 {
+    #[cfg(feature = "std")]
+    {
+        x.sqrt()
+    }
+    #[cfg(not(feature = "std"))]
+    {
+        libm::sqrtf(x)
     }
 }
 

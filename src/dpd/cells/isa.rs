@@ -2,7 +2,8 @@
 //! backend.
 //!
 //! The pair loop (`kernel`) is generic over an [`Isa`]: a token whose lane types do the
-//! arithmetic — [`F64x4`] (four f64 lanes and their masks), [`U32x4`] (ids, slots),
+//! arithmetic — [`F64x4`] (four f64 lanes and their masks), [`F32x4`] (four f32 lanes:
+//! the pair arithmetic of the `f32-pairs` build, docs/design.md §3), [`U32x4`] (ids, slots),
 //! [`U64x4`] (the pair hash) and [`CandidateLanes`] (the candidate test, 4 or 8 lanes,
 //! with its compaction of the hits). Instantiations:
 //!
@@ -46,6 +47,8 @@ pub(super) trait Isa: Copy {
     type Q: U64x4<F = Self::F>;
     /// The lanes of the candidate test.
     type C: CandidateLanes;
+    /// Four f32 lanes (the pair arithmetic of the `f32-pairs` build).
+    type H: F32x4<F = Self::F>;
     /// x in every lane.
     fn splat(self, x: f64) -> Self::F;
     /// The lanes of `a`.
@@ -64,6 +67,9 @@ pub(super) trait Isa: Copy {
     fn splat_u64(self, x: u64) -> Self::Q;
     /// lo | hi << 32 per lane: the pair counter of the pair hash.
     fn pair_counter(self, lo: Self::U, hi: Self::U) -> Self::Q;
+    #[cfg_attr(not(feature = "f32-pairs"), allow(dead_code))]
+    /// x in every f32 lane.
+    fn splat_f32(self, x: f32) -> Self::H;
     /// x in every lane of the candidate test.
     fn splat_candidates(self, x: f64) -> Self::C;
     /// Packed entries k .. k + `WIDTH` of `a`.
@@ -91,6 +97,7 @@ pub(super) trait F64x4:
     /// A mask of lanes.
     type Mask: Copy + BitAnd<Output = Self::Mask>;
     /// Correctly rounded √x.
+    #[cfg_attr(feature = "f32-pairs", allow(dead_code))]
     fn sqrt(self) -> Self;
     /// The lanes where self > o (false for NaN).
     fn gt(self, o: Self) -> Self::Mask;
@@ -102,6 +109,25 @@ pub(super) trait F64x4:
     fn to_array(self) -> [f64; LANES];
     /// Stores the lanes to `dst` (one vector store).
     fn store(self, dst: &mut [f64; LANES]);
+}
+
+#[cfg_attr(not(feature = "f32-pairs"), allow(dead_code))]
+/// Four f32 lanes: IEEE single-precision arithmetic lane by lane, and the conversions
+/// from and to the f64 lanes (round to nearest, ties to even: Rust's `as f32`).
+pub(super) trait F32x4:
+    Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Self> + Div<Output = Self>
+{
+    /// The f64 lanes of the same instruction set.
+    type F;
+    /// Each f64 lane rounded to the nearest f32.
+    fn narrow(a: Self::F) -> Self;
+    /// Each lane as f64 (exact).
+    fn widen(self) -> Self::F;
+    /// Correctly rounded √x.
+    fn sqrt(self) -> Self;
+    /// Lane-wise max(self, o) for o not NaN; o where self is NaN (`f32::max` and `maxps`
+    /// alike).
+    fn max(self, o: Self) -> Self;
 }
 
 /// Four u32 lanes.

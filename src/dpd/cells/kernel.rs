@@ -19,6 +19,8 @@ use super::super::boundary::Boundary;
 use super::super::forces::{DpdCoefficients, PairKernel};
 use super::super::soa::Arrays;
 use super::grid::{CellGrid, Piece, Row, MAX_RUNS};
+#[cfg(feature = "f32-pairs")]
+use super::isa::F32x4;
 use super::isa::{CandidateLanes, F64x4, Isa, Task, U32x4, U64x4};
 use super::pack::{Hits, Pack, PACK, PAD, SLOT_MASK, TAG_SHIFT};
 use super::{VirialSink, LANES};
@@ -55,11 +57,31 @@ pub(super) trait LaneForce<I: Isa> {
 /// from the pair hash of [`PairNoise`](crate::rng::PairNoise) on lanes.
 pub(super) struct DpdLanes<I: Isa> {
     isa: I,
-    a: I::F,
-    gamma: I::F,
-    sigma_dt: I::F,
-    inv_rc: I::F,
+    a: PairF<I>,
+    gamma: PairF<I>,
+    sigma_dt: PairF<I>,
+    inv_rc: PairF<I>,
     key: I::Q,
+}
+
+/// The lanes of the pair arithmetic: f64, or f32 in the `f32-pairs` build.
+#[cfg(not(feature = "f32-pairs"))]
+type PairF<I> = <I as Isa>::F;
+/// The lanes of the pair arithmetic: f64, or f32 in the `f32-pairs` build.
+#[cfg(feature = "f32-pairs")]
+type PairF<I> = <I as Isa>::H;
+
+/// x in every lane of the pair arithmetic (rounded to f32 in the `f32-pairs` build).
+#[inline(always)]
+fn splat_pair<I: Isa>(isa: I, x: f64) -> PairF<I> {
+    #[cfg(not(feature = "f32-pairs"))]
+    {
+        isa.splat(x)
+    }
+    #[cfg(feature = "f32-pairs")]
+    {
+        isa.splat_f32(x as f32)
+    }
 }
 
 impl<I: Isa> DpdLanes<I> {
@@ -67,10 +89,10 @@ impl<I: Isa> DpdLanes<I> {
     pub(super) fn new(isa: I, c: &DpdCoefficients) -> Self {
         DpdLanes {
             isa,
-            a: isa.splat(c.a),
-            gamma: isa.splat(c.gamma),
-            sigma_dt: isa.splat(c.sigma_dt),
-            inv_rc: isa.splat(c.inv_rc),
+            a: splat_pair(isa, c.a),
+            gamma: splat_pair(isa, c.gamma),
+            sigma_dt: splat_pair(isa, c.sigma_dt),
+            inv_rc: splat_pair(isa, c.inv_rc),
             key: isa.splat_u64(c.noise.key()),
         }
     }
@@ -101,14 +123,39 @@ impl<I: Isa> LaneForce<I> for DpdLanes<I> {
         id_i: u32,
         id_j: [u32; LANES],
     ) -> I::F {
-        let one = self.isa.splat(1.0);
         let theta = self.theta(id_i, id_j);
         let e = d[0] * dv[0] + d[1] * dv[1] + d[2] * dv[2];
+        self.standard(r2, e, theta)
+    }
+}
+
+impl<I: Isa> DpdLanes<I> {
+    /// F/r from r², d·v_ij and θ in f64 (`DpdPair::standard` on lanes).
+    #[cfg(not(feature = "f32-pairs"))]
+    #[inline(always)]
+    fn standard(&self, r2: I::F, e: I::F, theta: I::F) -> I::F {
+        let one = self.isa.splat(1.0);
         let r = r2.sqrt();
         let inv_r = one / r;
         let w = one - r * self.inv_rc;
         let e_dv = e * inv_r;
         (self.a * w - self.gamma * (w * w) * e_dv + self.sigma_dt * w * theta) * inv_r
+    }
+
+    /// F/r from r², d·v_ij and θ in f32 lanes, widened to f64 (`DpdPair::standard` of
+    /// the `f32-pairs` build on lanes, the same operations in the same order).
+    #[cfg(feature = "f32-pairs")]
+    #[inline(always)]
+    fn standard(&self, r2: I::F, e: I::F, theta: I::F) -> I::F {
+        let isa = self.isa;
+        let one = isa.splat_f32(1.0);
+        let r2 = I::H::narrow(r2).max(isa.splat_f32(f32::MIN_POSITIVE));
+        let (e, theta) = (I::H::narrow(e), I::H::narrow(theta));
+        let r = r2.sqrt();
+        let inv_r = one / r;
+        let w = one - r * self.inv_rc;
+        let e_dv = e * inv_r;
+        ((self.a * w - self.gamma * (w * w) * e_dv + self.sigma_dt * w * theta) * inv_r).widen()
     }
 }
 

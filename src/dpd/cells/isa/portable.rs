@@ -3,7 +3,7 @@
 
 use super::super::pack::{Hits, Pack, PACK, PAD};
 use super::super::LANES;
-use super::{CandidateLanes, F64x4, Isa, Task, U32x4, U64x4, COMPACT};
+use super::{CandidateLanes, F32x4, F64x4, Isa, Task, U32x4, U64x4, COMPACT};
 use core::ops::{Add, BitAnd, BitOr, BitXor, Div, Mul, Neg, Sub};
 
 /// The portable instantiation: lane arrays in plain Rust (the compiler vectorises them
@@ -14,6 +14,9 @@ pub(in super::super) struct Portable;
 /// Four f64 lanes as an array.
 #[derive(Debug, Clone, Copy)]
 pub(in super::super) struct P64([f64; LANES]);
+/// Four f32 lanes as an array.
+#[derive(Debug, Clone, Copy)]
+pub(in super::super) struct P32([f32; LANES]);
 /// Four u32 lanes as an array.
 #[derive(Debug, Clone, Copy)]
 pub(in super::super) struct PU32([u32; LANES]);
@@ -42,6 +45,10 @@ lanewise!(P64, Add, add, |a: f64, b: f64| a + b);
 lanewise!(P64, Sub, sub, |a: f64, b: f64| a - b);
 lanewise!(P64, Mul, mul, |a: f64, b: f64| a * b);
 lanewise!(P64, Div, div, |a: f64, b: f64| a / b);
+lanewise!(P32, Add, add, |a: f32, b: f32| a + b);
+lanewise!(P32, Sub, sub, |a: f32, b: f32| a - b);
+lanewise!(P32, Mul, mul, |a: f32, b: f32| a * b);
+lanewise!(P32, Div, div, |a: f32, b: f32| a / b);
 lanewise!(PU32, Add, add, |a: u32, b: u32| a.wrapping_add(b));
 lanewise!(PU32, BitOr, bitor, |a: u32, b: u32| a | b);
 lanewise!(PU64, BitXor, bitxor, |a: u64, b: u64| a ^ b);
@@ -64,6 +71,11 @@ impl Isa for Portable {
     type U = PU32;
     type Q = PU64;
     type C = P64;
+    type H = P32;
+    #[inline(always)]
+    fn splat_f32(self, x: f32) -> P32 {
+        P32([x; LANES])
+    }
     #[inline(always)]
     fn splat(self, x: f64) -> P64 {
         P64([x; LANES])
@@ -141,6 +153,26 @@ impl F64x4 for P64 {
     #[inline(always)]
     fn store(self, dst: &mut [f64; LANES]) {
         *dst = self.0;
+    }
+}
+
+impl F32x4 for P32 {
+    type F = P64;
+    #[inline(always)]
+    fn narrow(a: P64) -> P32 {
+        P32(a.0.map(|x| x as f32))
+    }
+    #[inline(always)]
+    fn widen(self) -> P64 {
+        P64(self.0.map(f64::from))
+    }
+    #[inline(always)]
+    fn sqrt(self) -> P32 {
+        P32(self.0.map(super::super::super::forces::sqrt_f32))
+    }
+    #[inline(always)]
+    fn max(self, o: P32) -> P32 {
+        P32(core::array::from_fn(|l| self.0[l].max(o.0[l])))
     }
 }
 

@@ -11,7 +11,7 @@
 
 use super::super::pack::{Hits, Pack, PACK, PAD};
 use super::super::LANES;
-use super::{CandidateLanes, F64x4, Isa, Task, U32x4, U64x4, COMPACT};
+use super::{CandidateLanes, F32x4, F64x4, Isa, Task, U32x4, U64x4, COMPACT};
 use core::arch::x86_64::*;
 use core::ops::{Add, BitAnd, BitOr, BitXor, Div, Mul, Neg, Sub};
 
@@ -19,8 +19,8 @@ use core::ops::{Add, BitAnd, BitOr, BitXor, Div, Mul, Neg, Sub};
 macro_rules! simd {
     ($e:expr) => {
         // SAFETY: a lane value or token of this module exists only where the CPU has its
-        // instruction set (the tokens' `detect`): AVX2 and POPCNT for `Avx2`, `F4`, `M4`,
-        // `U4` and `Q4<false>`; AVX-512 F/VL/DQ as well for `Avx512`, `F8` and `Q4<true>`.
+        // instruction set (the tokens' `detect`): AVX2 and POPCNT for `Avx2`, `F4`, `H4`,
+        // `M4`, `U4` and `Q4<false>`; AVX-512 F/VL/DQ as well for `Avx512`, `F8` and `Q4<true>`.
         unsafe { $e }
     };
 }
@@ -73,6 +73,9 @@ fn run_avx512<T: Task>(task: T) -> T::Output {
 /// Four f64 lanes in a 256-bit register.
 #[derive(Clone, Copy)]
 pub(in super::super) struct F4(__m256d);
+/// Four f32 lanes in a 128-bit register.
+#[derive(Clone, Copy)]
+pub(in super::super) struct H4(__m128);
 /// A mask of four f64 lanes (all bits set on the lanes of the mask).
 #[derive(Clone, Copy)]
 pub(in super::super) struct M4(__m256d);
@@ -103,6 +106,10 @@ binary!(F4, Add, add, _mm256_add_pd);
 binary!(F4, Sub, sub, _mm256_sub_pd);
 binary!(F4, Mul, mul, _mm256_mul_pd);
 binary!(F4, Div, div, _mm256_div_pd);
+binary!(H4, Add, add, _mm_add_ps);
+binary!(H4, Sub, sub, _mm_sub_ps);
+binary!(H4, Mul, mul, _mm_mul_ps);
+binary!(H4, Div, div, _mm_div_ps);
 binary!(M4, BitAnd, bitand, _mm256_and_pd);
 binary!(U4, Add, add, _mm_add_epi32);
 binary!(U4, BitOr, bitor, _mm_or_si128);
@@ -126,6 +133,11 @@ macro_rules! isa_256 {
     () => {
         type F = F4;
         type U = U4;
+        type H = H4;
+        #[inline(always)]
+        fn splat_f32(self, x: f32) -> H4 {
+            H4(simd!(_mm_set1_ps(x)))
+        }
         #[inline(always)]
         fn splat(self, x: f64) -> F4 {
             F4(simd!(_mm256_set1_pd(x)))
@@ -262,6 +274,28 @@ impl F64x4 for F4 {
     fn store(self, dst: &mut [f64; LANES]) {
         // SAFETY: a 32-byte store into a 4-element f64 array; AVX2 as in `simd!`.
         unsafe { _mm256_storeu_pd(dst.as_mut_ptr(), self.0) }
+    }
+}
+
+impl F32x4 for H4 {
+    type F = F4;
+    #[inline(always)]
+    fn narrow(a: F4) -> H4 {
+        // `vcvtpd2ps` rounds by MXCSR: round to nearest, ties to even (Rust's default).
+        H4(simd!(_mm256_cvtpd_ps(a.0)))
+    }
+    #[inline(always)]
+    fn widen(self) -> F4 {
+        F4(simd!(_mm256_cvtps_pd(self.0)))
+    }
+    #[inline(always)]
+    fn sqrt(self) -> H4 {
+        H4(simd!(_mm_sqrt_ps(self.0)))
+    }
+    #[inline(always)]
+    fn max(self, o: H4) -> H4 {
+        // `maxps` returns its second operand where either is NaN.
+        H4(simd!(_mm_max_ps(self.0, o.0)))
     }
 }
 
