@@ -15,6 +15,10 @@
 //! - `*_2threads`: the same on two persistent threads, one independent set of boxes per
 //!   thread (the LHMM pattern: boxes of different fluid particles never interact);
 //!   parallel efficiency = rate(2 threads) / (2 · rate(1 thread)).
+//!
+//! Built with `--features f32-pairs` (the DPD pair arithmetic in f32, docs/design.md §3)
+//! every row carries the suffix `_f32pairs`: `cargo bench --bench dpd_step` and
+//! `cargo bench --bench dpd_step --features f32-pairs` give the two modes side by side.
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use lhmm::dpd::abc::{AbcAverages, AbcBox, AbcParams};
@@ -99,6 +103,15 @@ fn cycle(boxes: &mut [DpdBox<HeapStorage>]) -> f64 {
     acc
 }
 
+/// The row name of `base` in this build's pair arithmetic.
+fn row(base: &str) -> String {
+    if cfg!(feature = "f32-pairs") {
+        format!("{base}_f32pairs")
+    } else {
+        base.to_string()
+    }
+}
+
 fn dpd_step(c: &mut Criterion) {
     let mut g = c.benchmark_group("dpd_step");
     g.sample_size(20);
@@ -108,13 +121,15 @@ fn dpd_step(c: &mut Criterion) {
     // Ten steps per iteration, as in the 2-thread case (`run` accumulates the total
     // virial on its last step only, as LAMMPS computes it only on thermo steps).
     g.throughput(Throughput::Elements(10 * bx.len() as u64));
-    g.bench_function("melt_24000_N16", |bench| bench.iter(|| bx.run(10).unwrap()));
+    g.bench_function(row("melt_24000_N16"), |bench| {
+        bench.iter(|| bx.run(10).unwrap())
+    });
 
     let pair = Pair::new([melt(20.0, 34387), melt(20.0, 34388)], |b| {
         b.run(10).unwrap()
     });
     g.throughput(Throughput::Elements(2 * 10 * 24_000));
-    g.bench_function("melt_24000_N16_2threads", |bench| {
+    g.bench_function(row("melt_24000_N16_2threads"), |bench| {
         bench.iter(|| pair.iter())
     });
     drop(pair);
@@ -122,7 +137,7 @@ fn dpd_step(c: &mut Criterion) {
     let mut small: Vec<_> = (0..4).map(|k| melt(10.0, 1000 + k)).collect();
     let n_small = small[0].len() as u64;
     g.throughput(Throughput::Elements(4 * 10 * n_small));
-    g.bench_function("small_boxes_4x2992_K10", |bench| {
+    g.bench_function(row("small_boxes_4x2992_K10"), |bench| {
         bench.iter(|| cycle(&mut small))
     });
 
@@ -139,7 +154,7 @@ fn dpd_step(c: &mut Criterion) {
         })
         .collect();
     g.throughput(Throughput::Elements(4 * 10 * n_small));
-    g.bench_function("abc_boxes_4x2992_K10", |bench| {
+    g.bench_function(row("abc_boxes_4x2992_K10"), |bench| {
         bench.iter(|| {
             let mut acc = 0.0;
             for a in abc.iter_mut() {
@@ -162,7 +177,7 @@ fn dpd_step(c: &mut Criterion) {
         },
     );
     g.throughput(Throughput::Elements(2 * 4 * 10 * n_small));
-    g.bench_function("small_boxes_4x2992_K10_2threads", |bench| {
+    g.bench_function(row("small_boxes_4x2992_K10_2threads"), |bench| {
         bench.iter(|| sets.iter())
     });
     drop(sets);
