@@ -67,20 +67,17 @@ fn fingerprint_of_the_pair_precision_at_every_simd_level() {
 }
 
 /// F/r of the standard DPD force in f64, stated from the paper independently of the
-/// library: [a w − γ w² (d·v_ij)/r + σ/√Δt w θ] / r, w = 1 − r/r_c; also the sum of the
-/// magnitudes of the three terms (the scale of the rounding errors).
+/// library: [a w − γ w² (d·v_ij)/r + σ/√Δt w θ] / r, w = 1 − r/r_c; also the scale of
+/// its rounding errors, M = (|a| + |γ w d·v_ij/r| + |σ/√Δt θ|)/r (the terms with one
+/// factor w less: an absolute error of w enters each term times the rest of it).
 fn groot_warren(p: &DpdParams, r2: f64, e: f64, theta: f64) -> (f64, f64) {
     let sigma_dt = p.sigma() / p.dt.sqrt();
     let r = r2.sqrt();
     let inv_r = 1.0 / r;
     let w = 1.0 - r * (1.0 / p.rc);
-    let terms = [
-        p.a * w,
-        p.gamma * (w * w) * (e * inv_r),
-        sigma_dt * w * theta,
-    ];
-    let s = (terms[0] - terms[1] + terms[2]) * inv_r;
-    (s, terms.iter().map(|t| t.abs()).sum::<f64>() * inv_r)
+    let s = (p.a * w - p.gamma * (w * w) * (e * inv_r) + sigma_dt * w * theta) * inv_r;
+    let m = (p.a.abs() + (p.gamma * w * e * inv_r).abs() + (sigma_dt * theta).abs()) * inv_r;
+    (s, m)
 }
 
 /// 2⁻²⁴: the unit roundoff of f32.
@@ -88,11 +85,11 @@ const U32: f64 = 5.960_464_477_539_063e-8;
 
 /// `DpdPair::scale` on 20 000 random pairs within the cut-off (fixed seed) against
 /// [`groot_warren`]. f64 build: the same bits (the same IEEE operations in the same
-/// order, correctly rounded √). f32 build: |Δ(F/r)| ≤ 16 u M, u = 2⁻²⁴, M = (|a w| + |γ w² d·v/r|
-/// + |σ w θ/√Δt|)/r. The bound: r², d·v, θ and the coefficients rounded (u each), √ and
-/// 1/r (≤ 2.5 u relative on 1/r), w = 1 − r/r_c absolute error ≤ 3 u (r ≤ r_c = 1), so
-/// the terms carry ≤ 5 u, 12 u and 6 u of their magnitudes, the two additions ≤ 2 u of M,
-/// the product with 1/r ≤ 3.5 u: under 16 u M to first order.
+/// order, correctly rounded √). f32 build: |Δ(F/r)| ≤ 16 u M, u = 2⁻²⁴. The bound, to
+/// first order: r², d·v, θ and the coefficients rounded (u each); 1/r ≤ 2.5 u relative
+/// (r² rounded, √, division); w = 1 − r/r_c ≤ 3 u absolute (r ≤ r_c = 1); so a w carries
+/// ≤ 5 u a, γ w² d·v/r ≤ 11 u |γ w d·v/r|, σ w θ ≤ 6 u |σ θ|; the two additions ≤ 2 u and
+/// the product with 1/r ≤ 3.5 u of M: under 16 u M in all.
 #[test]
 fn pair_force_within_the_rounding_bound_of_its_precision() {
     let p = DpdParams::STANDARD;
