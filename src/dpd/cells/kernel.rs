@@ -14,6 +14,14 @@
 //! d ⊗ f are +0 (a no-op on the accumulators, which are never −0), and −0 is added to the
 //! partner's force (a no-op on any value). The order of every sum is fixed, so the loop
 //! is deterministic, and the same in every instantiation.
+//!
+//! Pair precision (docs/design.md §2, §3): by default all of it is f64. With the
+//! `f32-pairs` feature, F/r of the standard DPD force is computed in f32 lanes
+//! ([`F32x4`](super::isa::F32x4)) from r², d·v_ij and θ_ij rounded once from f64; d and
+//! v_ij are differences taken in f64 first (a position of a box of edge L rounded to f32
+//! carries up to L·2⁻²⁴ of absolute error, which a difference of two such positions keeps
+//! whatever r is; rounding the f64 difference gives 2⁻²⁴ of r instead). F = (F/r) d, the
+//! forces and the virials are f64.
 
 use super::super::boundary::Boundary;
 use super::super::forces::{DpdCoefficients, PairKernel};
@@ -53,8 +61,9 @@ pub(super) trait LaneForce<I: Isa> {
 ///
 /// F/r = [a w − (γ w²)(d·v_ij / r) + (σ/√Δt · w) θ_ij] / r,  w = 1 − r/r_c,
 ///
-/// in the order of operations of [`DpdPair`](super::super::forces::DpdPair), with θ_ij
-/// from the pair hash of [`PairNoise`](crate::rng::PairNoise) on lanes.
+/// in the order of operations of [`DpdPair`](super::super::forces::DpdPair) (f64, or f32
+/// with `f32-pairs`), with θ_ij from the pair hash of [`PairNoise`](crate::rng::PairNoise)
+/// on lanes.
 pub(super) struct DpdLanes<I: Isa> {
     isa: I,
     a: PairF<I>,
