@@ -79,9 +79,11 @@ const KT_TOLERANCE: f64 = 0.02;
 enum Model {
     /// the paper's 2D melt (docs/design.md §9): n = 4, a = 25, γ = 4.5, Δt = 0.005, FENE
     /// H = 50, R₀ = 1.5; N = 4, 8, 16 (32 on `paper`)
+    #[value(name = "paper-2d")]
     Paper2d,
     /// the standard 3D DPD fluid: ρ = 3, a = 25, γ = 4.5, Δt = 0.01, FENE K = 30, R₀ = 1.5;
     /// N = 8, 16, 32
+    #[value(name = "standard-3d")]
     Standard3d,
 }
 
