@@ -438,7 +438,7 @@ fn main() {
             }
         }
         Some("replay") => {
-            let strain = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(50.0);
+            let strain: f64 = positive_arg(&args, "strain", 50.0);
             let (a, b) = (read_history(&cyl), read_history(&rpf));
             println!(
                 "replays through MicroDpd (flow box), N = 8 melt, {strain} strain units each:"
@@ -451,7 +451,7 @@ fn main() {
             }
         }
         Some("transient") => {
-            let steps = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(60_000);
+            let steps: u64 = positive_arg(&args, "steps", 60_000);
             let mut f =
                 FlowBox::with_orientation(fluid_box(5), FlowBoxParams::DEFAULT, 30f64.to_radians())
                     .expect("box");
@@ -509,7 +509,7 @@ fn main() {
             }
         }
         Some("speed") => {
-            let steps: u64 = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(5000);
+            let steps: u64 = positive_arg(&args, "steps", 5000);
             let base = melt(0.01, 9);
             let mut plain = base.clone();
             let mut fb = FlowBox::new(base, FlowBoxParams::DEFAULT).expect("box");
@@ -546,11 +546,36 @@ fn main() {
                 );
             }
         }
+        Some("-h" | "--help") => println!("{USAGE}"),
         _ => {
-            eprintln!(
-                "usage: flow_box record | replay [strain] | transient [steps] | extension | speed [steps]"
-            );
+            eprintln!("error: expected a mode (see --help)\n{USAGE}");
             std::process::exit(2);
         }
+    }
+}
+
+const USAGE: &str = "usage: flow_box record | replay [strain] | transient [steps] | extension | speed [steps]
+  record     record SPH gradient histories into tests/data/ (cylinder and reverse Poiseuille)
+  replay     replay them through MicroDpd flow boxes of the N = 8 melt, `strain` strain units each (default 50)
+  transient  the re-seed transient (fluid and melt), `steps` DPD steps (default 60000)
+  extension  planar extension: Kraynik-Reinelt cell vs re-seeded aligned cell, fluid and melt
+  speed      steps/s of a flow box vs a periodic box of the same melt, `steps` DPD steps (default 5000)";
+
+/// The optional second argument as a positive number, `default` if absent; a bad value
+/// is a one-line error and exit status 2.
+fn positive_arg<T: std::str::FromStr + PartialOrd + Default + Copy>(
+    args: &[String],
+    what: &str,
+    default: T,
+) -> T {
+    match args.get(1) {
+        None => default,
+        Some(s) => match s.parse::<T>() {
+            Ok(x) if x > T::default() => x,
+            _ => {
+                eprintln!("error: {what} must be a positive number, got `{s}` (see --help)");
+                std::process::exit(2);
+            }
+        },
     }
 }
