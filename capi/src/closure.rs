@@ -20,8 +20,8 @@ use core::ffi::c_void;
 use super::carreau_yasuda::lhmm_carreau_yasuda;
 use super::dpd::{lhmm_dpd_params, Recipe};
 use super::{
-    check_elems, checked_len, guard, guard_quiet, lhmm_status, non_null, within, Failure,
-    FfiResult, Why,
+    check_elems, checked_len, guard, guard_quiet, lhmm_status, non_null, save_to_caller, within,
+    Failure, FfiResult, Why,
 };
 use lhmm::closure::batch::{
     ClosureBatch, ClosureKind, GradientLayout, MicroBoxKind, MicroBoxParams, MicroDpdRecipe,
@@ -861,24 +861,9 @@ pub unsafe extern "C" fn lhmm_closure_save(
     guard("lhmm_closure_save", || {
         // SAFETY: NULL or live by the contract.
         let h = unsafe { handle(c)? };
-        non_null(size, "size")?;
         let needed = h.batch.state_bytes()?;
-        if buf.is_null() {
-            // SAFETY: writable by the contract.
-            unsafe { size.write(needed) };
-            return Ok(());
-        }
-        if len < needed {
-            // SAFETY: writable by the contract.
-            unsafe { size.write(needed) };
-            return Err(Failure::too_small(needed, len));
-        }
-        // SAFETY: writable for len ≥ needed bytes, not overlapping the handle.
-        let out = unsafe { core::slice::from_raw_parts_mut(buf.cast::<u8>(), needed) };
-        let written = h.batch.save_state(out)?;
-        // SAFETY: writable by the contract.
-        unsafe { size.write(written) };
-        Ok(())
+        // SAFETY: `size`, `buf`, `len` as the contract says; `buf` does not overlap the handle.
+        unsafe { save_to_caller(buf, len, size, needed, |out| h.batch.save_state(out)) }
     })
 }
 

@@ -16,7 +16,10 @@ use core::alloc::Layout;
 use core::ffi::c_void;
 
 use super::closure::{gradient_layout, lhmm_gradient_layout, LHMM_GRADIENT_ROW_MAJOR};
-use super::{guard, guard_quiet, lhmm_status, non_null, within, Failure, LHMM_STATUS_UNSUPPORTED};
+use super::{
+    guard, guard_quiet, lhmm_status, non_null, save_to_caller, within, Failure,
+    LHMM_STATUS_UNSUPPORTED,
+};
 use lhmm::dpd::soa::{ints_for, reals_for};
 use lhmm::dpd::{
     build_melt, melt_capacity, Boundary, BoundaryKind, DpdBox, DpdParams, FeneParams, MeltSpec,
@@ -580,24 +583,9 @@ pub unsafe extern "C" fn lhmm_dpd_box_save(
     guard("lhmm_dpd_box_save", || {
         // SAFETY: NULL or live by the contract.
         let h = unsafe { live_ref(b)? };
-        non_null(size, "size")?;
         let needed = h.sim.state_bytes();
-        if buf.is_null() {
-            // SAFETY: writable by the contract.
-            unsafe { size.write(needed) };
-            return Ok(());
-        }
-        if len < needed {
-            // SAFETY: writable by the contract.
-            unsafe { size.write(needed) };
-            return Err(Failure::too_small(needed, len));
-        }
-        // SAFETY: writable for len ≥ needed bytes, not overlapping the box.
-        let out = unsafe { core::slice::from_raw_parts_mut(buf.cast::<u8>(), needed) };
-        let written = h.sim.save_state(out)?;
-        // SAFETY: writable by the contract.
-        unsafe { size.write(written) };
-        Ok(())
+        // SAFETY: `size`, `buf`, `len` as the contract says; `buf` does not overlap the handle.
+        unsafe { save_to_caller(buf, len, size, needed, |out| h.sim.save_state(out)) }
     })
 }
 

@@ -181,6 +181,39 @@ impl From<Error> for Failure {
 /// The result of a body run inside the boundary.
 pub(crate) type FfiResult = Result<(), Failure>;
 
+/// The save protocol of the C ABI's `*_save` functions: `size` non-NULL; `buf` NULL →
+/// `*size` = the `needed` bytes; `len < needed` → `*size` = `needed` and
+/// `BUFFER_TOO_SMALL` (nothing written); otherwise `save` writes into `buf[..needed]` and
+/// `*size` = the bytes it wrote.
+///
+/// # Safety
+/// `size` is NULL or writable; `buf` is NULL or writable for `len` bytes, not overlapping
+/// what `save` reads.
+pub(crate) unsafe fn save_to_caller(
+    buf: *mut core::ffi::c_void,
+    len: usize,
+    size: *mut usize,
+    needed: usize,
+    save: impl FnOnce(&mut [u8]) -> Result<usize, Error>,
+) -> FfiResult {
+    non_null(size, "size")?;
+    if buf.is_null() || len < needed {
+        // SAFETY: writable by the contract.
+        unsafe { size.write(needed) };
+        return if buf.is_null() {
+            Ok(())
+        } else {
+            Err(Failure::too_small(needed, len))
+        };
+    }
+    // SAFETY: writable for len ≥ needed bytes, not overlapping what `save` reads.
+    let out = unsafe { core::slice::from_raw_parts_mut(buf.cast::<u8>(), needed) };
+    let written = save(out)?;
+    // SAFETY: writable by the contract.
+    unsafe { size.write(written) };
+    Ok(())
+}
+
 /// `Err(NULL_ARGUMENT)` naming the argument `name` if `p` is NULL.
 #[inline]
 pub(crate) fn non_null<T>(p: *const T, name: &'static str) -> FfiResult {
