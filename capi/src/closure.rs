@@ -113,6 +113,7 @@ pub const LHMM_MICRO_BOX_FLOW: lhmm_micro_box_kind = 1;
 /// The ABC box (parameters `abc`): fixed images, a driven buffer shell, the stress of the
 /// core. Takes any gradient with no flow across its unbuffered faces, but chains that
 /// straddle its faces are torn at large |L|·L_box (`LHMM_STATUS_BOND_OVERSTRETCHED`).
+/// 3D melts only (a 2D melt gives `LHMM_STATUS_INVALID_ARGUMENT` naming `micro_box`).
 pub const LHMM_MICRO_BOX_ABC: lhmm_micro_box_kind = 2;
 
 /// Parameters of the flow-following micro box. Read only when `micro_box` is
@@ -135,7 +136,10 @@ pub struct lhmm_flow_box_params {
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[allow(non_camel_case_types)]
 pub struct lhmm_micro_dpd_params {
-    /// The melt of every box (plainly periodic while it is built and equilibrated).
+    /// The melt of every box (plainly periodic while it is built and equilibrated): 3D, or
+    /// 2D (`dimension` = 2, the paper's micro model; `LHMM_MICRO_BOX_FLOW` only), whose
+    /// stresses are per unit area with σ_xz = σ_yz = σ_zz = 0 and the in-plane deviator
+    /// σ − ½(σ_xx + σ_yy) I₂.
     pub melt: lhmm_dpd_params,
     /// `LHMM_MICRO_BOX_FLOW` or `LHMM_MICRO_BOX_ABC`.
     pub micro_box: lhmm_micro_box_kind,
@@ -256,6 +260,12 @@ pub(crate) fn gradient_layout(layout: lhmm_gradient_layout) -> Result<GradientLa
 /// parameters, the units mapping (checked in that order, before any memory is touched).
 fn micro_recipe(p: &lhmm_micro_dpd_params) -> Result<MicroDpdRecipe, Failure> {
     let melt = Recipe::new(&p.melt, 0, "params->micro_dpd.melt")?;
+    if p.micro_box == LHMM_MICRO_BOX_ABC && melt.boundary.dimension() != 3 {
+        return Err(Failure::invalid(
+            "params->micro_dpd.micro_box",
+            "the ABC box needs a 3D melt (melt.dimension 3); a 2D melt takes LHMM_MICRO_BOX_FLOW",
+        ));
+    }
     let micro = match p.micro_box {
         LHMM_MICRO_BOX_FLOW => MicroBoxParams::Flow(FlowBoxParams {
             min_width: p.flow_box.min_width,

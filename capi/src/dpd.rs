@@ -34,7 +34,8 @@ use lhmm::error::{finite, positive, Error};
 /// `dimension` = 2 makes a 2D box (docs/design.md §3): the x–y plane `lengths[0]` ×
 /// `lengths[1]` (`lengths[2]` is ignored), `density` per unit area, stresses per unit
 /// area, σ_xz = σ_yz = σ_zz = 0; the paper's micro model (§9) is density 4, a = 25,
-/// γ = 4.5, Δt = 0.005, FENE K = 50, R₀ = 1.5 in 2D. The micro-DPD closure needs 3D.
+/// γ = 4.5, Δt = 0.005, FENE K = 50, R₀ = 1.5 in 2D. The micro-DPD closure takes a 2D
+/// melt in its flow-following box (`LHMM_MICRO_BOX_FLOW`); its ABC box needs 3D.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[allow(non_camel_case_types)]
@@ -103,19 +104,13 @@ pub(crate) struct Recipe {
 }
 
 impl Recipe {
-    /// The recipe of a 3D melt `p` (`member`: how the messages name `p`, e.g.
-    /// `params->micro_dpd.melt`): the micro-DPD closure's boxes are 3D.
+    /// The recipe of a melt `p` of dimension 2 or 3 (`member`: how the messages name `p`,
+    /// e.g. `params->micro_dpd.melt`).
     pub(crate) fn new(
         p: &lhmm_dpd_params,
         seed: u64,
         member: &'static str,
     ) -> Result<Self, Failure> {
-        if p.dimension != 3 {
-            return Err(within(member)(Error::InvalidParameter {
-                name: "dimension",
-                reason: "the micro-DPD closure needs a 3D melt (dimension 3)",
-            }));
-        }
         Self::validated(p, seed).map_err(within(member))
     }
 

@@ -50,6 +50,7 @@ c_tests! {
     c_closure => "test_closure.c",
     c_closure_caller_memory => "test_closure_caller_memory.c",
     c_closure_micro_dpd => "test_closure_micro_dpd.c",
+    c_closure_micro_dpd_2d => "test_closure_micro_dpd_2d.c",
     c_closure_create_at => "test_closure_create_at.c",
     c_last_error => "test_last_error.c",
     c_sph => "test_sph.c",

@@ -23,6 +23,11 @@
 //! with the paper's β (eq. 3), ε = β/(1−β) · η_s/η₀
 //! ([`UnitsMapping::epsilon_from_beta`]).
 //!
+//! In a 2D box (the paper's micro melt, docs/design.md §3, §9) the Irving–Kirkwood stress
+//! is per unit area and lies in the x–y plane; its deviatoric part is the in-plane one,
+//! dev₂ σ = σ − ½(σ_xx + σ_yy) I₂ (the 2D pressure p = −½ tr σ), with σ_xz = σ_yz =
+//! σ_zz = 0 exactly.
+//!
 //! The macro gradient is made trace-free in the buffered (flow) plane before it is
 //! imposed, L ← L − (tr L / n_b) I_b (the weakly compressible macro flow has a small
 //! tr L; the micro box is incompressible). The box is advanced *continuously*: never
@@ -192,6 +197,24 @@ impl<S: Storage> MicroDpd<S> {
         &self.last_averages
     }
 
+    /// τ_p = ε (λ_m/λ_M) dev σ_IK, with the deviator of the box's dimension: the 3D one
+    /// (σ − ⅓ tr σ I) in 3D, the in-plane one (σ − ½(σ_xx + σ_yy) I₂, out-of-plane
+    /// components exactly zero) in 2D (module docs).
+    pub fn stress_to_macro(&self, sigma_micro: &SymMat3) -> SymMat3 {
+        if self.dpd().dimension() == 2 {
+            let p = 0.5 * (sigma_micro.xx + sigma_micro.yy);
+            let dev = SymMat3 {
+                xx: sigma_micro.xx - p,
+                xy: sigma_micro.xy,
+                yy: sigma_micro.yy - p,
+                ..SymMat3::ZERO
+            };
+            dev * (self.units.epsilon * self.units.time_ratio())
+        } else {
+            self.units.stress_to_macro(sigma_micro)
+        }
+    }
+
     /// The micro gradient imposed for a macro gradient: (λ_M/λ_m) times its trace-free
     /// part in the flow plane (the ABC's buffered directions; x–y for the flow box).
     pub fn micro_gradient(&self, l_macro: &Mat3) -> Mat3 {
@@ -246,7 +269,7 @@ impl<S: Storage> StressClosure for MicroDpd<S> {
                 MicroAverages::Abc(avg)
             }
         };
-        self.last = self.units.stress_to_macro(&avg.stress());
+        self.last = self.stress_to_macro(&avg.stress());
         self.last_averages = avg;
         Ok(self.last)
     }
