@@ -124,7 +124,8 @@ typedef struct lhmm_carreau_yasuda_fit_result {
  * `dimension` = 2 makes a 2D box (docs/design.md §3): the x–y plane `lengths[0]` ×
  * `lengths[1]` (`lengths[2]` is ignored), `density` per unit area, stresses per unit
  * area, σ_xz = σ_yz = σ_zz = 0; the paper's micro model (§9) is density 4, a = 25,
- * γ = 4.5, Δt = 0.005, FENE K = 50, R₀ = 1.5 in 2D. The micro-DPD closure needs 3D.
+ * γ = 4.5, Δt = 0.005, FENE K = 50, R₀ = 1.5 in 2D. The micro-DPD closure takes a 2D
+ * melt in its flow-following box (`LHMM_MICRO_BOX_FLOW`); its ABC box needs 3D.
  */
 typedef struct lhmm_dpd_params {
     /**
@@ -244,7 +245,10 @@ typedef struct lhmm_abc_params {
  */
 typedef struct lhmm_micro_dpd_params {
     /**
-     * The melt of every box (plainly periodic while it is built and equilibrated).
+     * The melt of every box (plainly periodic while it is built and equilibrated): 3D, or
+     * 2D (`dimension` = 2, the paper's micro model; `LHMM_MICRO_BOX_FLOW` only), whose
+     * stresses are per unit area with σ_xz = σ_yz = σ_zz = 0 and the in-plane deviator
+     * σ − ½(σ_xx + σ_yy) I₂.
      */
     struct lhmm_dpd_params melt;
     /**
@@ -499,6 +503,7 @@ typedef struct lhmm_sph_domain {
  * The ABC box (parameters `abc`): fixed images, a driven buffer shell, the stress of the
  * core. Takes any gradient with no flow across its unbuffered faces, but chains that
  * straddle its faces are torn at large |L|·L_box (`LHMM_STATUS_BOND_OVERSTRETCHED`).
+ * 3D melts only (a 2D melt gives `LHMM_STATUS_INVALID_ARGUMENT` naming `micro_box`).
  */
 #define LHMM_MICRO_BOX_ABC 2
 
