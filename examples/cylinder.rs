@@ -21,11 +21,15 @@
 //! directly), the zero-shear viscosity η⁰_tot = η_s + αη₀, and the relaxation time is the
 //! melt's λ (the paper's λ* = 1: macro time = micro time). Solid fraction
 //! c = πR²/L² = 0.0616. The melt (`--polymer`):
-//! - `melt8` (default) — our 3D N = 8 FENE melt, the one the LHMM boxes are made of
-//!   (`examples/common/micro_melt.rs`): η₀ and the Carreau–Yasuda law from the
-//!   rheometer's `table1.csv` (`--cy-params`, row N = 8), else the measured
-//!   η₀ = 4.0, λ = 2.9 of `tests/closure_micro_dpd.rs` (and no `cy` model); β = 0.46 gives
-//!   α ≈ 1.7e-2 where the paper, with η₀ = 173.18, has 4e-4 — the same η_p = αη₀ = 0.068;
+//! - `micro` (default; alias `melt8`) — the micro melt the LHMM boxes are made of
+//!   (`examples/common/micro_melt.rs`; `--micro standard-3d` (default) our 3D N = 8 FENE
+//!   melt, `--micro paper-2d --chain 8|16` the paper's 2D melt in squares of the same bead
+//!   count as the 3D boxes): η₀ and the Carreau–Yasuda law from the rheometer's
+//!   `table1.csv` (`--cy-params`, the row of the model's dimension and N), else the
+//!   measured set (3D: η₀ = 4.0, λ = 2.9 of `tests/closure_micro_dpd.rs`; 2D N = 8: the
+//!   Green–Kubo η₀ = 11.58, λ = τ_w = 4.4 of the rheometer) and no `cy` model; β = 0.46
+//!   gives α ≈ 1.7e-2 (3D) where the paper, with η₀ = 173.18, has 4e-4 — the same
+//!   η_p = αη₀ = 0.068;
 //! - `table-i16` — the paper's N = 16 melt (its Table I: η₀ = 173.18, η∞ = 4.45,
 //!   λ = 353.48, a = 0.55, n = 0.18; α = 3.93e-4), or the row `--cy-chain` of
 //!   `--cy-params`; not for `lhmm`.
@@ -35,13 +39,14 @@
 //! - `cy` — SPH with η_s + the melt's Carreau–Yasuda law, η₀ and η∞ scaled by α;
 //! - `oldroyd-b` — one Oldroyd-B closure (η_p = αη₀, λ = `--ob-lambda`, a low Wi) per
 //!   fluid particle through `coupling::Lhmm`, exchanged every δt = 0.125 (the paper's);
-//! - `lhmm` — one persistent flow-following DPD box of the N = 8 melt per fluid particle
+//! - `lhmm` — one persistent flow-following DPD box of the micro melt per fluid particle
 //!   (`closure::MicroDpd::from_melt`, travelling with it, never reset), on the paper's
 //!   schedule (`coupling::Exchange`, λ* = 1, `UnitsMapping::paper(α)`): every
 //!   δt = k'·Δt_DPD each box is driven for k' DPD steps by its particle's gradient, and
 //!   α dev σ_IK averaged over those steps is the particle's τ_p for the next M̄ SPH steps
-//!   (Δt_SPH = δt/M̄ ≤ half the SPH stable step at rest). Δt_DPD = 0.01 (the standard
-//!   fluid's, where the paper has 0.005), so k' = 25 gives δt = 0.25. The presets run it
+//!   (Δt_SPH = δt/M̄ ≤ half the SPH stable step at rest). Δt_DPD = 0.01 in 3D (the
+//!   standard fluid's), so k' = 25 gives δt = 0.25; the 2D melt has the paper's 0.005,
+//!   δt = 0.125. The presets run it
 //!   at their coarsest resolution only, in small boxes (`--micro-box`). Per step the
 //!   driver records the spread of τ_p about the zero-shear law αη₀(∇v + ∇vᵀ) over the
 //!   fluid (RMS), next to the RMS of that law itself: the boxes' noise against the signal.
@@ -91,8 +96,6 @@ mod cli;
 mod convergence;
 #[path = "common/fluid.rs"]
 mod fluid;
-#[path = "common/melt.rs"]
-mod melt;
 #[path = "common/micro_melt.rs"]
 mod micro_melt;
 #[path = "common/output.rs"]
@@ -366,8 +369,8 @@ impl Model {
 /// The polymer melt of the case (`--polymer`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 enum Polymer {
-    /// our 3D N = 8 FENE melt, the LHMM boxes' (measured η₀, λ; CY from --cy-params)
-    #[value(name = "melt8")]
+    /// the micro melt, the LHMM boxes' (--micro, --chain; measured η₀, λ; CY from --cy-params)
+    #[value(name = "micro", alias = "melt8")]
     Melt8,
     /// the paper's N = 16 melt, its Table I (or the --cy-chain row of --cy-params)
     #[value(name = "table-i16")]
@@ -377,6 +380,8 @@ enum Polymer {
 /// The physical case: geometry, fluid and polymer, in the paper's macro units.
 #[derive(Clone, Debug)]
 struct Case {
+    /// The micro melt of the LHMM boxes (`--micro`, `--chain`).
+    micro: micro_melt::Melt,
     beta: f64,
     alpha: f64,
     /// The melt's zero-shear viscosity η₀ and relaxation time λ in its own (DPD) units.
@@ -794,6 +799,7 @@ fn sph_params(
 /// parallel with the feature `parallel`).
 fn micro_points(
     spec: &MicroBoxSpec,
+    melt: &micro_melt::Melt,
     n: usize,
 ) -> Result<Vec<MaterialPoint<MicroDpd<HeapStorage>>>, lhmm::Error> {
     #[cfg(feature = "parallel")]
@@ -801,13 +807,13 @@ fn micro_points(
         use rayon::prelude::*;
         (0..n)
             .into_par_iter()
-            .map(|k| spec.build(k).map(MaterialPoint::new))
+            .map(|k| spec.build_of(melt, k).map(MaterialPoint::new))
             .collect()
     }
     #[cfg(not(feature = "parallel"))]
     {
         (0..n)
-            .map(|k| spec.build(k).map(MaterialPoint::new))
+            .map(|k| spec.build_of(melt, k).map(MaterialPoint::new))
             .collect()
     }
 }
@@ -858,19 +864,17 @@ fn run(
             )?
         }
         Model::Lhmm => {
-            let spec = pr.micro;
-            bar.message(format!(
-                "building {} boxes of {} beads",
-                sph.n_fluid(),
-                spec.beads()
-            ));
+            let (spec, micro) = (pr.micro, case.micro);
+            let edges = micro.edges_for(spec.edge);
+            let beads = micro.beads(edges)?;
+            bar.message(format!("building {} boxes of {beads} beads", sph.n_fluid()));
             let built = Instant::now();
-            dpd_points.append(&mut micro_points(&spec, sph.n_fluid())?);
+            dpd_points.append(&mut micro_points(&spec, &micro, sph.n_fluid())?);
             // Δt_SPH ≤ half the stable step at rest (the flow speeds up from rest).
-            let ex = micro_melt::exchange(pr.k_prime, 0.5 * dt0)?;
+            let ex = micro.exchange(pr.k_prime, 0.5 * dt0)?;
             lhmm_info = Some(LhmmInfo {
                 boxes: dpd_points.len(),
-                beads: spec.beads(),
+                beads,
                 k_prime: pr.k_prime,
                 m_bar: ex.macro_steps,
                 dt_sph: ex.dt_macro,
@@ -878,13 +882,12 @@ fn run(
                 build_s: built.elapsed().as_secs_f64(),
             });
             bar.println(&format!(
-                "LHMM Δh = 1/{}: {} boxes of {} beads ({}×{}×{} r_c³), k' = {}, δt = {}, M̄ = {}, Δt_SPH = {:.4e}; built in {:.1} s",
+                "LHMM Δh = 1/{}: {} boxes of {} beads ({}, {}), k' = {}, δt = {}, M̄ = {}, Δt_SPH = {:.4e}; built in {:.1} s",
                 fmt_inverse(n as f64 / L),
                 dpd_points.len(),
-                spec.beads(),
-                spec.edge[0],
-                spec.edge[1],
-                spec.edge[2],
+                beads,
+                box_label(&micro, edges),
+                micro.label(),
                 pr.k_prime,
                 ex.interval(),
                 ex.macro_steps,
@@ -1171,12 +1174,18 @@ struct Args {
     #[arg(value_enum, default_value_t = PresetName::Quick)]
     preset: PresetName,
     /// Macro models to run, comma-separated (default: all four; without --cy-params and
-    /// with the melt8 polymer, all but cy)
+    /// with the micro polymer, all but cy)
     #[arg(long, value_enum, value_delimiter = ',')]
     models: Option<Vec<Model>>,
-    /// The polymer melt of the case: our N = 8 melt (that of the LHMM boxes) or the paper's N = 16
+    /// The polymer melt of the case: our micro melt (that of the LHMM boxes) or the paper's N = 16
     #[arg(long, value_enum, default_value_t = Polymer::Melt8)]
     polymer: Polymer,
+    /// The micro model of the LHMM boxes: paper-2d (the paper's 2D melt) or standard-3d
+    #[arg(long, value_name = "MODEL", value_parser = micro_melt::MicroModel::parse, default_value = "standard-3d")]
+    micro: micro_melt::MicroModel,
+    /// Beads per chain of the micro melt: 8 (both models) or 16 (paper-2d)
+    #[arg(long, value_name = "N", default_value_t = 8)]
+    chain: usize,
     /// The paper's β = αη₀/(αη₀ + η_s) (eq. 3), in (0, 1): 0.46 or 0.65 in the paper; sets α
     #[arg(long, value_parser = unit_interval, allow_negative_numbers = true, default_value_t = BETA_DEFAULT)]
     beta: f64,
@@ -1187,13 +1196,14 @@ struct Args {
     /// measured η₀, λ of the N = 8 melt, or the paper's Table I N = 16)
     #[arg(long, value_name = "FILE")]
     cy_params: Option<PathBuf>,
-    /// The chain length N of the row read from --cy-params (default: 8 for melt8, 16 for table-i16)
+    /// The chain length N of the row read from --cy-params (default: --chain for micro, 16 for table-i16)
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..))]
     cy_chain: Option<u32>,
     /// Lattice points per side of the LHMM runs, comma-separated, instead of the preset's
     #[arg(long, value_name = "N,..", value_delimiter = ',', value_parser = lattice_points)]
     lhmm_n: Option<Vec<usize>>,
-    /// Edges of each LHMM micro box [r_c], x,y,z (x, y ≥ 5; z ≥ 3)
+    /// Edges of each LHMM micro box [r_c], x,y,z (x, y ≥ 5; z ≥ 3); the 2D model's box is
+    /// the square of the same bead count
     #[arg(long, value_name = "X,Y,Z", value_delimiter = ',', value_parser = cli::positive, num_args = 1)]
     micro_box: Option<Vec<f64>>,
     /// k': DPD steps of each micro box per exchange (δt = k'·Δt_DPD, Δt_DPD = 0.01); ≥ 1
@@ -1202,7 +1212,7 @@ struct Args {
     /// Tolerance of the steady-state test for the LHMM runs (> 0; the preset's by default)
     #[arg(long, value_name = "TOL", value_parser = cli::positive, allow_negative_numbers = true)]
     lhmm_steady_tol: Option<f64>,
-    /// Relaxation time of the Oldroyd-B closures [macro time] (> 0; default: the melt8
+    /// Relaxation time of the Oldroyd-B closures [macro time] (> 0; default: the micro
     /// melt's λ, Wi ≈ 0.03 — its linear-viscoelastic model; 10 with table-i16, Wi ≈ 0.1)
     #[arg(long, value_name = "T", value_parser = cli::positive, allow_negative_numbers = true)]
     ob_lambda: Option<f64>,
@@ -1288,7 +1298,7 @@ fn main() {
     if models.contains(&Model::Lhmm) && args.polymer != Polymer::Melt8 {
         cli::fail(
             cli::EXIT_USAGE,
-            "--models lhmm: the micro boxes are the N = 8 melt (--polymer melt8)",
+            "--models lhmm: the micro boxes are the --micro melt (--polymer micro)",
         );
     }
     let mut preset = Preset::of(args.preset);
@@ -1331,23 +1341,35 @@ fn main() {
     preset.steady_hold = args.steady_hold.unwrap_or(preset.steady_hold);
     preset.average_window = args.average_window.unwrap_or(preset.average_window);
     preset.t_max = args.t_max.unwrap_or(preset.t_max);
+    let micro = micro_melt::Melt::new(args.micro, args.chain)
+        .unwrap_or_else(|e| cli::fail(cli::EXIT_USAGE, e));
     let chain = args.cy_chain.unwrap_or(match args.polymer {
-        Polymer::Melt8 => micro_melt::CHAIN as u32,
+        Polymer::Melt8 => micro.chain as u32,
         Polymer::TableI16 => 16,
     });
-    if args.polymer == Polymer::Melt8 && chain != micro_melt::CHAIN as u32 {
+    if args.polymer == Polymer::Melt8 && chain != micro.chain as u32 {
         cli::fail(
             cli::EXIT_USAGE,
-            format!("--cy-chain {chain}: the melt8 polymer is the N = 8 row"),
+            format!(
+                "--cy-chain {chain}: the micro polymer is the N = {} row (--chain)",
+                micro.chain
+            ),
         );
     }
+    if models.contains(&Model::Lhmm) && micro.model == micro_melt::MicroModel::Paper2d {
+        let edges = micro.edges_for(preset.micro.edge);
+        if let Err(e) = micro.check_box(edges, preset.micro.equilibration_steps, preset.micro.seed)
+        {
+            cli::fail(cli::EXIT_USAGE, e);
+        }
+    }
     let (eta0, lambda, cy_micro, source) = match (&args.cy_params, args.polymer) {
-        // melt8: every model is our 3D N = 8 melt, so only a 3D row fits; table-i16
-        // takes the row as given.
-        (Some(path), polymer) => match melt::read_cy_params(
+        // micro: every model is the micro melt, so only a row of its dimension fits;
+        // table-i16 takes the row as given.
+        (Some(path), polymer) => match micro_melt::read_cy_params(
             path,
             chain,
-            (polymer == Polymer::Melt8).then_some(3),
+            (polymer == Polymer::Melt8).then_some(micro.model.dimension()),
         ) {
             Ok(cy) => (
                 cy.eta0,
@@ -1357,12 +1379,15 @@ fn main() {
             ),
             Err(e) => cli::fail(cli::EXIT_USAGE, format!("--cy-params: {e}")),
         },
-        (None, Polymer::Melt8) => (
-            micro_melt::ETA0_MEASURED,
-            micro_melt::LAMBDA_MEASURED,
-            None,
-            "the N = 8 melt as measured by tests/closure_micro_dpd.rs (no Carreau–Yasuda law without --cy-params)".to_string(),
-        ),
+        (None, Polymer::Melt8) => match micro.measured() {
+            Ok(m) => (
+                m.eta0.0,
+                m.lambda,
+                None,
+                format!("{} (no Carreau–Yasuda law without --cy-params)", m.source),
+            ),
+            Err(e) => cli::fail(cli::EXIT_USAGE, e),
+        },
         (None, Polymer::TableI16) => {
             let [eta0, eta_inf, lambda, a, n] = TABLE_I_N16;
             match CarreauYasuda::new(eta0, eta_inf, lambda, a, n) {
@@ -1379,13 +1404,14 @@ fn main() {
     if cy_micro.is_none() && models.contains(&Model::CarreauYasuda) {
         cli::fail(
             cli::EXIT_USAGE,
-            "--models cy with the melt8 polymer needs its fit: --cy-params out/rheometer/table1.csv",
+            "--models cy with the micro polymer needs its fit: --cy-params out/rheometer/table1.csv",
         );
     }
     let alpha = args
         .alpha
         .unwrap_or(args.beta * ETA_S / ((1.0 - args.beta) * eta0));
     let case = Case {
+        micro,
         beta: alpha * eta0 / (alpha * eta0 + ETA_S),
         alpha,
         eta0,
@@ -1548,6 +1574,14 @@ fn main() {
     }
 }
 
+/// "5×5×3 r_c³" (3D) or "7.5×7.5 r_c²" (2D).
+fn box_label(micro: &micro_melt::Melt, e: [f64; 3]) -> String {
+    match micro.model.dimension() {
+        2 => format!("{}×{} r_c²", e[0], e[1]),
+        _ => format!("{}×{}×{} r_c³", e[0], e[1], e[2]),
+    }
+}
+
 fn print_case(case: &Case, preset: &Preset, out: &Path, models: &[Model]) {
     let c = case.solid_fraction();
     let u0 = case.u_stokes();
@@ -1601,23 +1635,23 @@ fn print_case(case: &Case, preset: &Preset, out: &Path, models: &[Model]) {
         (L - 2.0 * R) / preset.bins as f64
     );
     if models.contains(&Model::Lhmm) {
-        let m = &preset.micro;
+        let (m, micro) = (&preset.micro, &case.micro);
+        let edges = micro.edges_for(m.edge);
         let n: Vec<String> = preset
             .lhmm_n
             .iter()
             .map(|&n| format!("1/{}", fmt_inverse(n as f64 / L)))
             .collect();
         println!(
-            "  LHMM: one {}×{}×{} r_c³ box of N = {} chains ({} beads, ρ = 3, {} equilibration steps) per fluid particle at Δh = {}; k' = {}, δt = k'·Δt_DPD = {}; steady: δE, δF < {} over W = {} held for {}, then averaged over {}; t_max = {}{}",
-            m.edge[0],
-            m.edge[1],
-            m.edge[2],
-            micro_melt::CHAIN,
-            m.beads(),
+            "  LHMM: one {} box of the {} melt ({} beads, ρ = {}, {} equilibration steps) per fluid particle at Δh = {}; k' = {}, δt = k'·Δt_DPD = {}; steady: δE, δF < {} over W = {} held for {}, then averaged over {}; t_max = {}{}",
+            box_label(micro, edges),
+            micro.label(),
+            micro.beads(edges).unwrap_or(0),
+            micro.model.params().density,
             m.equilibration_steps,
             n.join(", "),
             preset.k_prime,
-            preset.k_prime as f64 * lhmm::dpd::DpdParams::STANDARD.dt,
+            preset.k_prime as f64 * micro.dt(),
             preset.lhmm.steady_tol,
             preset.lhmm.steady_window,
             preset.lhmm.steady_hold,

@@ -1,8 +1,10 @@
 //! Benchmark 1 of the paper: reverse (double) Poiseuille flow started from rest, on the
 //! paper's set-up and mapping (docs/design.md §9), with our micro melt: SPH-only
 //! (Newtonian at η⁰_tot), Carreau–Yasuda (the fit of the same melt), Oldroyd-B closures
-//! and the LHMM — one persistent DPD box of N = 8 FENE chains per SPH particle
-//! (`closure::MicroDpd` in the flow-following box `dpd::flow_box`), exchanged every
+//! and the LHMM — one persistent DPD box of FENE chains per SPH particle
+//! (`closure::MicroDpd` in the flow-following box `dpd::flow_box`; `--micro standard-3d`
+//! (default) the 3D N = 8 melt, `--micro paper-2d --chain 8|16` the paper's 2D melt in a
+//! square of the same bead count, `common/micro_melt.rs`), exchanged every
 //! δt = k'·Δt_DPD = M̄·Δt_SPH (`coupling::Exchange`) with the paper's λ\* = 1 mapping
 //! τ_p = α dev σ_IK (`UnitsMapping::paper`). CSV, VTK and PNG output in
 //! `out/double_poiseuille/`.
@@ -29,8 +31,9 @@
 //! and F such that the semi-analytic steady profile of the melt's Carreau–Yasuda law
 //! (η_s + αη_CY(γ̇), `sph::reference::carreau_yasuda_poiseuille`) has the mean velocity
 //! U₀ (for the Newtonian limit F = 48η⁰_tot U₀/(ρL²)). η₀, λ and the law are the melt's
-//! own (`--cy-params` table1.csv of the rheometer, else the measured set of
-//! `common/melt.rs`), never the paper's Table I.
+//! own (`--cy-params` table1.csv of the rheometer, its row of the micro model's dimension
+//! and N, else the measured set of `common/micro_melt.rs`; the 2D set has no resolved
+//! thinning, so its law is Newtonian at η₀), never the paper's Table I.
 //!
 //! **Noise options** of the LHMM stress: `--ensemble K` boxes per particle averaged
 //! (`closure::Ensemble`, 1/K of the variance), `--smooth` (the Shepard-normalised kernel
@@ -63,8 +66,8 @@
 
 #[path = "common/cli.rs"]
 mod cli;
-#[path = "common/melt.rs"]
-mod melt;
+#[path = "common/micro_melt.rs"]
+mod micro_melt;
 #[path = "common/output.rs"]
 mod output;
 #[path = "common/particle_map.rs"]
@@ -85,9 +88,7 @@ use glam::{DMat2, DVec2};
 use lhmm::closure::{Ensemble, MicroDpd, OldroydB, StressClosure, SyntheticNoise};
 use lhmm::coupling::{Exchange, Lhmm, MaterialPoint, UnitsMapping};
 use lhmm::dpd::flow_box::FlowBoxParams;
-use lhmm::dpd::{
-    build_melt, melt_capacity, Boundary, BoundaryKind, DpdParams, FeneParams, HeapStorage, MeltSpec,
-};
+use lhmm::dpd::{DpdParams, HeapStorage};
 use lhmm::rheology::CarreauYasuda;
 use lhmm::rng::split_seed;
 use lhmm::sph::reference::{carreau_yasuda_poiseuille, reverse_poiseuille};
@@ -108,8 +109,6 @@ const RHO: f64 = 1.0;
 const STENCIL: usize = 48;
 /// Particle-shifting coefficient D (Lind et al. 2012), `SphParams::shifting`.
 const SHIFTING: f64 = 0.05;
-/// Chain length of the micro melt.
-const CHAIN: u32 = 8;
 /// The paper's k' = 64 DPD steps per exchange.
 const K_PRIME_DEFAULT: u64 = 64;
 /// Tolerance of the momentum and profile checks, as a fraction of τ_max and of the
@@ -175,6 +174,7 @@ impl Design {
     fn new(
         case: CaseName,
         melt: CarreauYasuda,
+        dpd: DpdParams,
         wi: Option<f64>,
         beta: Option<f64>,
     ) -> Result<Self, String> {
@@ -215,7 +215,6 @@ impl Design {
         d.force = (lo * hi).sqrt();
         // The boxes must follow the wall rate, and the CY law is the melt's only where
         // the rheometer measured it: refuse rates beyond what a flow box can follow.
-        let dpd = DpdParams::STANDARD;
         let limit = (FlowBoxParams::DEFAULT.min_width / (3.0 * dpd.rc)).ln() / dpd.dt;
         let rate = d.wall_rate()?;
         if rate.is_nan() || rate >= limit {
@@ -447,6 +446,8 @@ impl Preset {
 
 /// Run options shared by all cases.
 struct Options {
+    /// The micro melt of the LHMM boxes (`--micro`, `--chain`).
+    micro: micro_melt::Melt,
     k_prime: u64,
     steady_tol: f64,
     steady_window: f64,
@@ -716,32 +717,28 @@ impl<C: StressClosure + Send> Flow<'_, '_, C> {
     }
 }
 
-/// One LHMM material point: an equilibrated N = 8 melt in a flow-following periodic box
-/// of edges `edges` (the whole box is the stress sample), its own seed.
+/// One LHMM material point: an equilibrated melt in a flow-following periodic box of
+/// edges `edges` (the whole box is the stress sample), its own seed.
 fn micro_box(
+    melt: &micro_melt::Melt,
     seed: u64,
     edges: [f64; 3],
     equilibration: u64,
 ) -> Result<MicroDpd<HeapStorage>, lhmm::Error> {
-    let p = DpdParams::STANDARD;
-    let b = Boundary::new(edges, BoundaryKind::Periodic)?;
-    let mut spec = MeltSpec::new(CHAIN as usize, seed);
-    spec.equilibration_steps = equilibration;
-    let n = melt_capacity(p.density, &b, CHAIN as usize)?;
-    let dpd = build_melt(HeapStorage::new(n), p, FeneParams::DEFAULT, b, &spec)?;
-    MicroDpd::from_melt(dpd, UnitsMapping::IDENTITY)
+    melt.closure(edges, equilibration, seed)
 }
 
 /// K boxes of edges `edges` for particle k, member j seeded split_seed(split_seed(1000, k), j)
 /// (`closure::ensemble`), averaged.
 fn ensemble<const K: usize>(
+    melt: &micro_melt::Melt,
     k: usize,
     edges: [f64; 3],
     equilibration: u64,
 ) -> Result<Ensemble<MicroDpd<HeapStorage>, K>, lhmm::Error> {
     let seed = split_seed(1000, k as u64);
     let members: Vec<MicroDpd<HeapStorage>> = (0..K)
-        .map(|j| micro_box(split_seed(seed, j as u64), edges, equilibration))
+        .map(|j| micro_box(melt, split_seed(seed, j as u64), edges, equilibration))
         .collect::<Result<_, _>>()?;
     let members: [MicroDpd<HeapStorage>; K] =
         members.try_into().map_err(|_| lhmm::Error::InvalidState {
@@ -785,7 +782,8 @@ fn run(
         schedule: None,
         failure: None,
     };
-    let (edges, eq) = (preset.box_edges, preset.equilibration);
+    let (edges, eq) = (opt.micro.edges_for(preset.box_edges), preset.equilibration);
+    let micro = &opt.micro;
     let ctx = Context {
         model,
         d,
@@ -800,9 +798,11 @@ fn run(
         (Model::Synthetic, _) => run_into(&mut r, &ctx, &|k| {
             SyntheticNoise::for_point(d.melt.eta0, opt.synthetic_std, SYNTHETIC_SEED, k)
         }),
-        (Model::Lhmm, 2) => run_into(&mut r, &ctx, &|k| ensemble::<2>(k, edges, eq)),
-        (Model::Lhmm, 4) => run_into(&mut r, &ctx, &|k| ensemble::<4>(k, edges, eq)),
-        _ => run_into(&mut r, &ctx, &|k| micro_box(1000 + k as u64, edges, eq)),
+        (Model::Lhmm, 2) => run_into(&mut r, &ctx, &|k| ensemble::<2>(micro, k, edges, eq)),
+        (Model::Lhmm, 4) => run_into(&mut r, &ctx, &|k| ensemble::<4>(micro, k, edges, eq)),
+        _ => run_into(&mut r, &ctx, &|k| {
+            micro_box(micro, 1000 + k as u64, edges, eq)
+        }),
     };
     if let Err(e) = done {
         r.failure = Some(e);
@@ -889,7 +889,7 @@ fn run_into<C: StressClosure + Send>(
     let mut storage = SphStorage::new(Sph::storage_len(&p, cap, STENCIL).map_err(err)?);
     let mut sph = Sph::new(p, storage.buffers(), cap, STENCIL).map_err(err)?;
     pbox.fill(&mut sph, RHO).map_err(err)?;
-    let interval = opt.k_prime as f64 * DpdParams::STANDARD.dt;
+    let interval = opt.k_prime as f64 * opt.micro.dt();
     let mut points: Vec<MaterialPoint<OldroydB>> = Vec::new();
     let mut micro: Vec<MaterialPoint<C>> = Vec::new();
     let map = UnitsMapping::paper(d.alpha).map_err(err)?;
@@ -909,9 +909,10 @@ fn run_into<C: StressClosure + Send>(
                 bar.message(format!("building closure {}/{nf}", k + 1));
             }
             if model == Model::Lhmm {
-                let b = Boundary::new(preset.box_edges, BoundaryKind::Periodic).map_err(err)?;
                 r.beads = opt.ensemble
-                    * melt_capacity(DpdParams::STANDARD.density, &b, CHAIN as usize)
+                    * opt
+                        .micro
+                        .beads(opt.micro.edges_for(preset.box_edges))
                         .map_err(err)?;
             }
             r.boxes = nf;
@@ -919,8 +920,7 @@ fn run_into<C: StressClosure + Send>(
             // at most half the stable step of the state at rest.
             sph.prepare().map_err(err)?;
             let m_bar = (interval / (0.5 * sph.stable_dt())).ceil().max(1.0) as usize;
-            let ex = Exchange::from_micro(opt.k_prime, DpdParams::STANDARD.dt, m_bar, &map)
-                .map_err(err)?;
+            let ex = Exchange::from_micro(opt.k_prime, opt.micro.dt(), m_bar, &map).map_err(err)?;
             r.schedule = Some((ex.interval(), m_bar, ex.dt_macro));
             let mut c = Lhmm::with_exchange(sph, &mut micro, map, ex).map_err(err)?;
             c.set_stress_smoothing(opt.smoothing);
@@ -1209,8 +1209,15 @@ struct Args {
     /// k': DPD steps per LHMM exchange (δt = k'·Δt_DPD; the paper's 64); ≥ 1
     #[arg(long, value_name = "K", value_parser = clap::value_parser!(u64).range(1..), default_value_t = K_PRIME_DEFAULT)]
     k_prime: u64,
-    /// The rheometer's table1.csv: the melt's Carreau–Yasuda law and η₀ (row N = 8);
-    /// default the measured set of examples/common/melt.rs
+    /// The micro model of the LHMM boxes: paper-2d (the paper's 2D melt) or standard-3d
+    #[arg(long, value_name = "MODEL", value_parser = micro_melt::MicroModel::parse, default_value = "standard-3d")]
+    micro: micro_melt::MicroModel,
+    /// Beads per chain of the micro melt: 8 (both models) or 16 (paper-2d)
+    #[arg(long, value_name = "N", default_value_t = 8)]
+    chain: usize,
+    /// The rheometer's table1.csv: the melt's Carreau–Yasuda law and η₀ (the row of the
+    /// micro model's dimension and N); default the measured set of
+    /// examples/common/micro_melt.rs
     #[arg(long, value_name = "FILE")]
     cy_params: Option<PathBuf>,
     /// How the CY model's viscosity enters the SPH momentum equation
@@ -1301,14 +1308,26 @@ fn main() {
     if !args.cases.is_empty() {
         preset.cases = args.cases.iter().map(|&c| (c, None)).collect();
     }
+    let micro = micro_melt::Melt::new(args.micro, args.chain)
+        .unwrap_or_else(|e| cli::fail(cli::EXIT_USAGE, e));
     let (melt, source) = match &args.cy_params {
-        Some(path) => match melt::read_cy_params(path, CHAIN, Some(3)) {
-            Ok(cy) => (cy, format!("{} (row N = {CHAIN})", path.display())),
+        Some(path) => match micro.read_cy_params(path) {
+            Ok(cy) => (cy, format!("{} (row N = {})", path.display(), micro.chain)),
             Err(e) => cli::fail(cli::EXIT_USAGE, format!("--cy-params: {e}")),
         },
-        None => (melt::melt_n8(), melt::MELT_N8_SOURCE.to_string()),
+        None => match micro.measured() {
+            Ok(m) => (m.law(), m.source.to_string()),
+            Err(e) => cli::fail(cli::EXIT_USAGE, e),
+        },
     };
+    if args.models.contains(&Model::Lhmm) && micro.model == micro_melt::MicroModel::Paper2d {
+        let edges = micro.edges_for(preset.box_edges);
+        if let Err(e) = micro.check_box(edges, preset.equilibration, 1000) {
+            cli::fail(cli::EXIT_USAGE, e);
+        }
+    }
     let opt = Options {
+        micro,
         k_prime: args.k_prime,
         steady_tol: args.steady_tol,
         steady_window: args.steady_window,
@@ -1323,7 +1342,7 @@ fn main() {
     };
     let mut designs = Vec::new();
     for &(case, wi) in &preset.cases {
-        match Design::new(case, melt, args.wi.or(wi), args.beta) {
+        match Design::new(case, melt, micro.model.params(), args.wi.or(wi), args.beta) {
             Ok(d) => designs.push(d),
             Err(e) => cli::fail(cli::EXIT_USAGE, format!("case {}: {e}", case.letter())),
         }
@@ -1339,8 +1358,13 @@ fn main() {
             .join(", ")
     );
     println!(
-        "melt N = {CHAIN}: η₀ = {:.3}, η∞ = {:.3}, λ = {:.3}, a = {:.3}, n = {:.3} — {source}",
-        melt.eta0, melt.eta_inf, melt.lambda, melt.a, melt.n
+        "melt {}: η₀ = {:.3}, η∞ = {:.3}, λ = {:.3}, a = {:.3}, n = {:.3} — {source}",
+        micro.label(),
+        melt.eta0,
+        melt.eta_inf,
+        melt.lambda,
+        melt.a,
+        melt.n
     );
     for d in &designs {
         let (beta_p, re_p, wi_p, f_p) = d.case.paper();
@@ -1351,7 +1375,7 @@ fn main() {
         );
     }
     if args.preset == PresetName::Paper && !args.run {
-        paper_estimate(&preset, &designs, opt.k_prime);
+        paper_estimate(&preset, &designs, &opt.micro, opt.k_prime);
         return;
     }
     let out = cli::output_dir(&args.out);
@@ -1410,13 +1434,11 @@ fn main() {
 
 /// Prints the `paper` preset's cost from a measured bead-step rate (a short timing of one
 /// box of the preset's size on this machine).
-fn paper_estimate(preset: &Preset, designs: &[Design], k_prime: u64) {
-    println!(
-        "measuring the bead-step rate of one {:?} box (a few seconds) …",
-        preset.box_edges
-    );
+fn paper_estimate(preset: &Preset, designs: &[Design], micro: &micro_melt::Melt, k_prime: u64) {
+    let edges = micro.edges_for(preset.box_edges);
+    println!("measuring the bead-step rate of one {edges:?} box (a few seconds) …");
     let t0 = Instant::now();
-    let mut m = match micro_box(0, preset.box_edges, 20) {
+    let mut m = match micro_box(micro, 0, edges, 20) {
         Ok(m) => m,
         Err(e) => cli::fail(cli::EXIT_FAILED, format!("cannot build the paper box: {e}")),
     };
@@ -1425,14 +1447,13 @@ fn paper_estimate(preset: &Preset, designs: &[Design], k_prime: u64) {
     let t1 = Instant::now();
     let steps = 100u64;
     let shear = lhmm::tensor::mat3_from_rows([[0.0, 0.01, 0.0], [0.0; 3], [0.0; 3]]);
-    if let Err(e) =
-        lhmm::closure::StressClosure::advance(&mut m, &shear, steps as f64 * DpdParams::STANDARD.dt)
+    if let Err(e) = lhmm::closure::StressClosure::advance(&mut m, &shear, steps as f64 * micro.dt())
     {
         cli::fail(cli::EXIT_FAILED, format!("cannot step the paper box: {e}"));
     }
     let rate = (beads as u64 * steps) as f64 / t1.elapsed().as_secs_f64();
     let boxes = preset.n * preset.n;
-    let dt = DpdParams::STANDARD.dt;
+    let dt = micro.dt();
     println!(
         "one box: {beads} beads ({:.1} s to build); {:.3e} bead-steps/s on one core (measured now, shared machine)",
         build_s, rate
@@ -1519,8 +1540,12 @@ fn report(
             let run_s = r.wall_s - r.setup_s;
             let closures = if r.model == Model::Lhmm {
                 format!(
-                    "boxes: {} × {} beads ({} × N = {CHAIN} melt in {:?} r_c)",
-                    r.boxes, r.beads, opt.ensemble, preset.box_edges
+                    "boxes: {} × {} beads ({} × {} melt in {:?} r_c)",
+                    r.boxes,
+                    r.beads,
+                    opt.ensemble,
+                    opt.micro.label(),
+                    opt.micro.edges_for(preset.box_edges)
                 )
             } else {
                 format!(
@@ -1543,7 +1568,7 @@ fn report(
             // the kinks of ±F the start-up gradient grows as 2F√(t/(πν_s)) (the
             // diffusion of a jump 2F in the force), which the boxes must be able to follow.
             let bound = 2.0 * d.force * (dtx / (std::f64::consts::PI * d.eta_s / RHO)).sqrt();
-            let dpd = DpdParams::STANDARD;
+            let dpd = opt.micro.model.params();
             let limit = (FlowBoxParams::DEFAULT.min_width / (3.0 * dpd.rc)).ln() / dpd.dt;
             println!(
                 "  first block (τ_p = 0 for δt): solvent-only gradient at the force kinks ≤ 2F√(δt/(πν_s)) = {bound:.3}; the flow box follows ‖∇v‖ < ln(w_min/3r_c)/Δt_DPD = {limit:.1}; largest max‖∇v‖ at an exchange {:.3}",
