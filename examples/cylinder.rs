@@ -93,6 +93,8 @@ mod convergence;
 mod fluid;
 #[path = "common/melt.rs"]
 mod melt;
+#[path = "common/micro_ensemble.rs"]
+mod micro_ensemble;
 #[path = "common/micro_melt.rs"]
 mod micro_melt;
 #[path = "common/output.rs"]
@@ -118,7 +120,7 @@ use glam::{DMat2, DVec2};
 
 use convergence::{richardson, Extrapolation};
 use fluid::{SHIFTING, STENCIL, TABLE_I_N16};
-use lhmm::closure::{MicroDpd, OldroydB};
+use lhmm::closure::{Ensemble, MicroDpd, OldroydB};
 use lhmm::coupling::{Lhmm, MaterialPoint, UnitsMapping};
 use lhmm::dpd::HeapStorage;
 use lhmm::rheology::CarreauYasuda;
@@ -206,6 +208,25 @@ struct Preset {
     /// The LHMM runs end at `lhmm.t_max` and are not expected to be steady (a note, not a
     /// failure): the `smoke` preset's pipeline check.
     lhmm_cut: bool,
+    /// The noise levers of the LHMM polymer stress.
+    levers: NoiseLevers,
+}
+
+/// The noise levers of the LHMM polymer stress (`examples/common/micro_ensemble.rs`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+struct NoiseLevers {
+    /// K independent micro boxes per fluid particle, their stresses averaged.
+    boxes: usize,
+    /// τ_p kernel-smoothed over the SPH neighbours.
+    smoothing: bool,
+}
+
+impl NoiseLevers {
+    /// One box per particle, no smoothing.
+    const NONE: NoiseLevers = NoiseLevers {
+        boxes: 1,
+        smoothing: false,
+    };
 }
 
 /// The steady-state test and the windows of a run (macro time).
@@ -262,6 +283,7 @@ impl Preset {
                     t_max: 8.0,
                 },
                 lhmm_cut: true,
+                levers: NoiseLevers::NONE,
             },
             PresetName::Quick => Preset {
                 name: "quick",
@@ -287,6 +309,7 @@ impl Preset {
                     t_max: 200.0,
                 },
                 lhmm_cut: false,
+                levers: NoiseLevers::NONE,
             },
             PresetName::Paper => Preset {
                 name: "paper",
@@ -312,6 +335,7 @@ impl Preset {
                     t_max: 600.0,
                 },
                 lhmm_cut: false,
+                levers: NoiseLevers::NONE,
             },
         }
     }
@@ -685,6 +709,8 @@ struct RunResult {
 /// The micro side of an LHMM run.
 #[derive(Clone, Copy, Debug)]
 struct LhmmInfo {
+    /// Material points (fluid particles) and micro boxes in all.
+    points: usize,
     boxes: usize,
     beads: usize,
     k_prime: u64,
@@ -790,6 +816,20 @@ fn sph_params(
     Ok((p, cyl))
 }
 
+/// The LHMM flow of `sph` with the closures `points` on the exchange schedule `ex`,
+/// τ_p kernel-smoothed over the SPH neighbours if `smoothing`.
+fn lhmm_flow<'a, C: lhmm::closure::StressClosure + Send + 'a>(
+    sph: Sph<'a>,
+    points: &'a mut Vec<MaterialPoint<C>>,
+    mapping: UnitsMapping,
+    ex: lhmm::coupling::Exchange,
+    smoothing: bool,
+) -> Result<Box<dyn Flow + 'a>, lhmm::Error> {
+    let mut l = Lhmm::with_exchange(sph, points, mapping, ex)?;
+    l.set_stress_smoothing(smoothing);
+    Ok(Box::new(l))
+}
+
 /// The equilibrated micro boxes of the fluid particles, point k seeded `seed + k` (in
 /// parallel with the feature `parallel`).
 fn micro_points(
@@ -842,6 +882,9 @@ fn run(
     };
     let mut ob_points: Vec<MaterialPoint<OldroydB>> = Vec::new();
     let mut dpd_points: Vec<MaterialPoint<MicroDpd<HeapStorage>>> = Vec::new();
+    let mut ens2: Vec<MaterialPoint<Ensemble<MicroDpd<HeapStorage>, 2>>> = Vec::new();
+    let mut ens4: Vec<MaterialPoint<Ensemble<MicroDpd<HeapStorage>, 4>>> = Vec::new();
+    let mut ens8: Vec<MaterialPoint<Ensemble<MicroDpd<HeapStorage>, 8>>> = Vec::new();
     // (filled below for the LHMM model only)
     let mut lhmm_info = None;
     let mut flow: Box<dyn Flow + '_> = match model {
@@ -858,18 +901,45 @@ fn run(
             )?
         }
         Model::Lhmm => {
-            let spec = pr.micro;
+            let lv = &pr.levers;
             bar.message(format!(
-                "building {} boxes of {} beads",
+                "building {} × {} boxes of {} beads",
                 sph.n_fluid(),
-                spec.beads()
+                lv.boxes,
+                pr.micro.beads()
             ));
             let built = Instant::now();
-            dpd_points.append(&mut micro_points(&spec, sph.n_fluid())?);
-            // Δt_SPH ≤ half the stable step at rest (the flow speeds up from rest).
+            let nf = sph.n_fluid();
             let ex = micro_melt::exchange(pr.k_prime, 0.5 * dt0)?;
+            let mapping = UnitsMapping::paper(case.alpha)?;
+            let spec = pr.micro;
+            let flow = match lv.boxes {
+                1 => {
+                    dpd_points.append(&mut micro_points(&spec, nf)?);
+                    lhmm_flow(sph, &mut dpd_points, mapping, ex, lv.smoothing)?
+                }
+                2 => {
+                    ens2.append(&mut micro_ensemble::ensemble_points::<2>(&spec, nf)?);
+                    lhmm_flow(sph, &mut ens2, mapping, ex, lv.smoothing)?
+                }
+                4 => {
+                    ens4.append(&mut micro_ensemble::ensemble_points::<4>(&spec, nf)?);
+                    lhmm_flow(sph, &mut ens4, mapping, ex, lv.smoothing)?
+                }
+                8 => {
+                    ens8.append(&mut micro_ensemble::ensemble_points::<8>(&spec, nf)?);
+                    lhmm_flow(sph, &mut ens8, mapping, ex, lv.smoothing)?
+                }
+                _ => {
+                    return Err(Failure::Setup(lhmm::Error::InvalidParameter {
+                        name: "lhmm_boxes",
+                        reason: "K must be 1, 2, 4 or 8",
+                    }))
+                }
+            };
             lhmm_info = Some(LhmmInfo {
-                boxes: dpd_points.len(),
+                points: nf,
+                boxes: nf * lv.boxes,
                 beads: spec.beads(),
                 k_prime: pr.k_prime,
                 m_bar: ex.macro_steps,
@@ -878,25 +948,21 @@ fn run(
                 build_s: built.elapsed().as_secs_f64(),
             });
             bar.println(&format!(
-                "LHMM Δh = 1/{}: {} boxes of {} beads ({}×{}×{} r_c³), k' = {}, δt = {}, M̄ = {}, Δt_SPH = {:.4e}; built in {:.1} s",
+                "LHMM Δh = 1/{}: {nf} points × {} boxes of {} beads ({}×{}×{} r_c³){}, k' = {}, δt = {}, M̄ = {}, Δt_SPH = {:.4e}; built in {:.1} s",
                 fmt_inverse(n as f64 / L),
-                dpd_points.len(),
+                lv.boxes,
                 spec.beads(),
                 spec.edge[0],
                 spec.edge[1],
                 spec.edge[2],
+                if lv.smoothing { ", τ_p kernel-smoothed" } else { "" },
                 pr.k_prime,
                 ex.interval(),
                 ex.macro_steps,
                 ex.dt_macro,
                 built.elapsed().as_secs_f64()
             ));
-            Box::new(Lhmm::with_exchange(
-                sph,
-                &mut dpd_points,
-                UnitsMapping::paper(case.alpha)?,
-                ex,
-            )?)
+            flow
         }
     };
     let sc = pr.schedule(model);
@@ -1199,6 +1265,21 @@ struct Args {
     /// k': DPD steps of each micro box per exchange (δt = k'·Δt_DPD, Δt_DPD = 0.01); ≥ 1
     #[arg(long, value_name = "K", value_parser = clap::value_parser!(u64).range(1..))]
     k_prime: Option<u64>,
+    /// K independent micro boxes per fluid particle, their stresses averaged (the noise
+    /// RMS falls like 1/√K at K times the DPD cost): 1, 2, 4 or 8
+    #[arg(long, value_name = "K", value_parser = ensemble_size)]
+    lhmm_boxes: Option<usize>,
+    /// Kernel-smooth the LHMM τ_p over the SPH neighbours (Shepard-normalised; divides the
+    /// variance of uncorrelated noise by the effective neighbour count, biased by
+    /// O(h²∇²τ_p) where the stress curves on the kernel's scale)
+    #[arg(long)]
+    lhmm_smoothing: bool,
+    /// Longest LHMM run before it counts as not steady [macro time] (> 0; the preset's by default)
+    #[arg(long, value_name = "T", value_parser = cli::positive, allow_negative_numbers = true)]
+    lhmm_t_max: Option<f64>,
+    /// Averaging window of the LHMM runs after steady state [macro time] (> 0; the preset's by default)
+    #[arg(long, value_name = "T", value_parser = cli::positive, allow_negative_numbers = true)]
+    lhmm_average_window: Option<f64>,
     /// Tolerance of the steady-state test for the LHMM runs (> 0; the preset's by default)
     #[arg(long, value_name = "TOL", value_parser = cli::positive, allow_negative_numbers = true)]
     lhmm_steady_tol: Option<f64>,
@@ -1243,6 +1324,19 @@ fn unit_interval(s: &str) -> Result<f64, String> {
         Ok(x)
     } else {
         Err(format!("must be below 1, got {s}"))
+    }
+}
+
+/// An ensemble size K of `micro_ensemble::ENSEMBLE_SIZES`.
+fn ensemble_size(s: &str) -> Result<usize, String> {
+    let k = cli::count_usize(s)?;
+    if micro_ensemble::ENSEMBLE_SIZES.contains(&k) {
+        Ok(k)
+    } else {
+        Err(format!(
+            "K must be one of {:?}, got {s}",
+            micro_ensemble::ENSEMBLE_SIZES
+        ))
     }
 }
 
@@ -1325,7 +1419,13 @@ fn main() {
         }
     }
     preset.k_prime = args.k_prime.unwrap_or(preset.k_prime);
+    preset.levers.boxes = args.lhmm_boxes.unwrap_or(preset.levers.boxes);
+    preset.levers.smoothing |= args.lhmm_smoothing;
     preset.lhmm.steady_tol = args.lhmm_steady_tol.unwrap_or(preset.lhmm.steady_tol);
+    preset.lhmm.t_max = args.lhmm_t_max.unwrap_or(preset.lhmm.t_max);
+    preset.lhmm.average_window = args
+        .lhmm_average_window
+        .unwrap_or(preset.lhmm.average_window);
     preset.steady_tol = args.steady_tol.unwrap_or(preset.steady_tol);
     preset.steady_window = args.steady_window.unwrap_or(preset.steady_window);
     preset.steady_hold = args.steady_hold.unwrap_or(preset.steady_hold);
@@ -1608,13 +1708,19 @@ fn print_case(case: &Case, preset: &Preset, out: &Path, models: &[Model]) {
             .map(|&n| format!("1/{}", fmt_inverse(n as f64 / L)))
             .collect();
         println!(
-            "  LHMM: one {}×{}×{} r_c³ box of N = {} chains ({} beads, ρ = 3, {} equilibration steps) per fluid particle at Δh = {}; k' = {}, δt = k'·Δt_DPD = {}; steady: δE, δF < {} over W = {} held for {}, then averaged over {}; t_max = {}{}",
+            "  LHMM: {} {}×{}×{} r_c³ box(es) of N = {} chains ({} beads, ρ = 3, {} equilibration steps) per fluid particle{} at Δh = {}; k' = {}, δt = k'·Δt_DPD = {}; steady: δE, δF < {} over W = {} held for {}, then averaged over {}; t_max = {}{}",
+            preset.levers.boxes,
             m.edge[0],
             m.edge[1],
             m.edge[2],
             micro_melt::CHAIN,
             m.beads(),
             m.equilibration_steps,
+            if preset.levers.smoothing {
+                ", τ_p kernel-smoothed over the SPH neighbours"
+            } else {
+                ""
+            },
             n.join(", "),
             preset.k_prime,
             preset.k_prime as f64 * lhmm::dpd::DpdParams::STANDARD.dt,
@@ -1791,10 +1897,19 @@ fn summarise(case: &Case, preset: &Preset, results: &[RunResult], models: &[Mode
         let rate = steady::mean(&r.history.values(5)[w]);
         let _ = writeln!(
             s,
-            "  {} {}: |αη₀S| = {law:.3e}, |τ_p − αη₀S| = {res:.3e} (ratio {:.2}); max √(γ̇:γ̇) = {rate:.3e}",
+            "  {} {}: |αη₀S| = {law:.3e}, |τ_p − αη₀S| = {res:.3e} (ratio {:.2}, SNR {:.3}); max √(γ̇:γ̇) = {rate:.3e}{}",
             r.model.name(),
             r.label(),
-            res / law
+            res / law,
+            law / res,
+            match (r.model, r.lhmm) {
+                (Model::Lhmm, Some(i)) => format!(
+                    "; {} box(es) per particle{}",
+                    i.boxes / i.points.max(1),
+                    if preset.levers.smoothing { ", smoothed" } else { "" }
+                ),
+                _ => String::new(),
+            }
         );
     }
     for r in results {
