@@ -105,6 +105,8 @@ mod particle_map;
 mod plot;
 #[path = "common/progress.rs"]
 mod progress;
+#[path = "common/richardson.rs"]
+mod richardson;
 #[path = "common/steady.rs"]
 mod steady;
 
@@ -118,7 +120,7 @@ use std::time::Instant;
 use clap::{Parser, ValueEnum};
 use glam::{DMat2, DVec2};
 
-use convergence::{richardson, Extrapolation};
+use convergence::Extrapolation;
 use fluid::{SHIFTING, STENCIL, TABLE_I_N16};
 use lhmm::closure::{Ensemble, MicroDpd, OldroydB};
 use lhmm::coupling::{Lhmm, MaterialPoint, UnitsMapping};
@@ -135,7 +137,8 @@ use micro_melt::MicroBoxSpec;
 use particle_map::FieldMap;
 use plot::{Axis, Legend, Panel, Series, BLACK, PALETTE};
 use progress::{Bars, Progress};
-use steady::{window_estimate, History, SteadyCriterion};
+use richardson::{richardson_propagated, Propagated};
+use steady::{window_estimate, window_estimate_correlated, History, SteadyCriterion};
 
 /// Box side L (the paper's 4 × 4 periodic box).
 const L: f64 = 4.0;
@@ -167,6 +170,10 @@ const OBSERVED: [&str; 6] = [
     "tau_p_residual_rms",
     "rate_max",
 ];
+/// Tolerance of the `lhmm-study` preset's steady-state test on the LHMM runs: twice the
+/// relative scatter of the half-window means of E and F over W = 20 at Δh = 1/4 with the
+/// smoothed τ_p (module docs).
+const LHMM_STUDY_TOL: f64 = 5e-2;
 /// Velocities in the figures are in units of 10⁻³ (distinct tick labels).
 const V_UNIT: f64 = 1e-3;
 const V_LABEL: &str = "10⁻³ macro velocity";
@@ -178,6 +185,8 @@ enum PresetName {
     Smoke,
     /// Δh = 1/8, 1/10, 1/12.5 (32², 40², 50²), tol 1e-2 over W = 20 held 5, average 30; LHMM at 1/4 (16²) in 5×5×3 boxes, tol 2e-2 (≤ 10 min)
     Quick,
+    /// Δh = 1/4, 1/5, 1/6.25 (16², 20², 25²) for every model, LHMM at all three (K boxes, smoothing: --lhmm-boxes, --lhmm-smoothing), each to its checked steady state; Richardson of the LHMM (≈ 40 CPU-min)
+    LhmmStudy,
     /// Δh = 1/16, 1/20, 1/25 (64², 80², 100², the paper's), tol 1e-2 over W = 20 held 5, average 60; LHMM at all three in 10×10×3 boxes (days on 2 cores)
     Paper,
 }
@@ -311,6 +320,35 @@ impl Preset {
                 lhmm_cut: false,
                 levers: NoiseLevers::NONE,
             },
+            PresetName::LhmmStudy => Preset {
+                name: "lhmm-study",
+                n: vec![16, 20, 25],
+                steady_tol: 1e-2,
+                steady_window: 20.0,
+                steady_hold: 5.0,
+                average_window: 30.0,
+                t_max: 300.0,
+                bins: 7,
+                lhmm_n: vec![16, 20, 25],
+                micro: MicroBoxSpec {
+                    edge: [5.0, 5.0, 3.0],
+                    equilibration_steps: 500,
+                    seed: 1000,
+                },
+                k_prime: 25,
+                lhmm: Schedule {
+                    steady_tol: LHMM_STUDY_TOL,
+                    steady_window: 20.0,
+                    steady_hold: 5.0,
+                    average_window: 40.0,
+                    t_max: 150.0,
+                },
+                lhmm_cut: false,
+                levers: NoiseLevers {
+                    boxes: 1,
+                    smoothing: true,
+                },
+            },
             PresetName::Paper => Preset {
                 name: "paper",
                 n: vec![64, 80, 100],
@@ -344,6 +382,7 @@ impl Preset {
     fn reduces(&self) -> &'static str {
         match self.name {
             "smoke" => "resolution (Δh = 1/4–1/6.25 for the paper's 1/16–1/25: 2.2–3.5 spacings per radius), tolerance and windows: a pipeline check; LHMM at Δh = 1/4 only, 224-bead 3D boxes (the paper's: 23 100 beads, 2D), cut at t = 8 (not steady)",
+            "lhmm-study" => "resolution (Δh = 1/4–1/6.25 for the paper's 1/16–1/25: 2.2–3.5 spacings per radius; the boxes cost the same per particle, their number grows as Δh⁻²), 224-bead 3D boxes (the paper's: 23 100 beads, 2D), τ_p kernel-smoothed; the LHMM runs' steady test δE, δF < 0.05 over W = 20 held 5, averaged over 40, t_max 150",
             "quick" => "resolution (Δh = 1/8–1/12.5 for the paper's 1/16–1/25) and the averaging window; LHMM at Δh = 1/4 only (16², 240 boxes; the other models run there too, for the comparison), 224-bead 3D boxes (the paper's: 23 100 beads, 2D), the LHMM run's steady test δE, δF < 0.1 over W = 40 held 10, averaged over 60, t_max 200 (its drag and energy carry the boxes' noise)",
             _ => "nothing in the set-up (the kernel is Wendland C2, support 3Δh, where the paper's is Lucy, support 4Δh; the LHMM boxes are 3D N = 8, 900 beads)",
         }
@@ -1130,7 +1169,7 @@ fn run(
     };
     let range = history.window(window.0, window.1);
     let est = |k: usize| {
-        let (mean, err) = window_estimate(&history.values(k)[range.clone()]);
+        let (mean, err) = window_estimate_correlated(&history.values(k)[range.clone()]);
         Estimate { mean, err }
     };
     let (drag, u) = (est(1), est(2));
@@ -1740,34 +1779,54 @@ fn print_case(case: &Case, preset: &Preset, out: &Path, models: &[Model]) {
 }
 
 /// Richardson extrapolation of `value(r)` over a model's three finest runs (`runs`
-/// ordered coarse to fine).
-fn extrapolate(
+/// ordered coarse to fine), the time averages' standard errors propagated
+/// (`examples/common/richardson.rs`).
+fn extrapolate_propagated(
     runs: &[&RunResult],
     value: impl Fn(&RunResult) -> Estimate,
-) -> Option<Extrapolation> {
+) -> Option<Propagated> {
     if runs.len() < 3 {
         return None;
     }
     let runs = &runs[runs.len() - 3..];
     let h = [runs[0].dx, runs[1].dx, runs[2].dx];
     let v: Vec<Estimate> = runs.iter().map(|r| value(r)).collect();
-    richardson(
+    richardson_propagated(
         h,
         [v[0].mean, v[1].mean, v[2].mean],
         [v[0].err, v[1].err, v[2].err],
     )
 }
 
-fn fmt_extrapolation(e: &Option<Extrapolation>, digits: usize) -> String {
+/// [`extrapolate_propagated`] as an [`Extrapolation`] whose uncertainty is the total
+/// (discretisation and statistical parts in quadrature).
+fn extrapolate(
+    runs: &[&RunResult],
+    value: impl Fn(&RunResult) -> Estimate,
+) -> Option<Extrapolation> {
+    extrapolate_propagated(runs, value).map(|p| Extrapolation {
+        uncertainty: p.uncertainty,
+        ..p.central
+    })
+}
+
+fn fmt_extrapolation(e: &Option<Propagated>, digits: usize) -> String {
     match e {
         Some(e) => format!(
-            "{:.*} ± {:.*} ({}{})",
+            "{:.*} ± {:.*} (discretisation {:.*}, statistical {:.*}; {}{}, {:.0} % of the draws monotone)",
             digits,
-            e.value,
+            e.central.value,
             digits,
             e.uncertainty,
-            e.convergence.name(),
-            e.order.map_or(String::new(), |p| format!(", order {p:.2}"))
+            digits,
+            e.discretisation,
+            digits,
+            e.statistical,
+            e.central.convergence.name(),
+            e.central
+                .order
+                .map_or(String::new(), |p| format!(", order {p:.2}")),
+            100.0 * e.monotone_share
         ),
         None => "— (needs three resolutions)".into(),
     }
@@ -1824,24 +1883,24 @@ fn summarise(case: &Case, preset: &Preset, results: &[RunResult], models: &[Mode
         s,
         "(U superficial velocity, F drag per unit length, u_gap the centre bin of the gap profile, Wi = Uλ/R with the model's λ; ± block standard errors of the time averages with half the drift between the window's halves)"
     );
-    let _ = writeln!(s, "\nRichardson extrapolation (Celik et al. 2008; ± GCI):");
+    let _ = writeln!(s, "\nRichardson extrapolation (Celik et al. 2008; ± √(GCI² + σ_stat²), σ_stat the time averages' errors propagated by Monte Carlo):");
     for &m in models {
         let runs: Vec<&RunResult> = results.iter().filter(|r| r.model == m).collect();
         if runs.is_empty() {
             continue;
         }
-        let ku = extrapolate(&runs, |r| r.k);
+        let ku = extrapolate_propagated(&runs, |r| r.k);
         let _ = writeln!(s, "  {}:", m.name());
         let _ = writeln!(
             s,
             "    U        = {}",
-            fmt_extrapolation(&extrapolate(&runs, |r| r.u), 6)
+            fmt_extrapolation(&extrapolate_propagated(&runs, |r| r.u), 6)
         );
         let _ = writeln!(s, "    F/(η⁰U)  = {}", fmt_extrapolation(&ku, 3));
         let _ = writeln!(
             s,
             "    u_gap    = {}",
-            fmt_extrapolation(&extrapolate(&runs, |r| r.u_gap), 6)
+            fmt_extrapolation(&extrapolate_propagated(&runs, |r| r.u_gap), 6)
         );
         if m == Model::Newtonian {
             let _ = writeln!(
@@ -1850,7 +1909,7 @@ fn summarise(case: &Case, preset: &Preset, results: &[RunResult], models: &[Mode
                 100.0 * (runs[runs.len() - 1].k.mean / k_sa - 1.0),
                 ku.map_or(String::new(), |e| format!(
                     ", extrapolated {:+.2} % ± {:.2} %",
-                    100.0 * (e.value / k_sa - 1.0),
+                    100.0 * (e.central.value / k_sa - 1.0),
                     100.0 * e.uncertainty / k_sa
                 ))
             );
@@ -1910,6 +1969,32 @@ fn summarise(case: &Case, preset: &Preset, results: &[RunResult], models: &[Mode
                 ),
                 _ => String::new(),
             }
+        );
+    }
+    let _ = writeln!(
+        s,
+        "\nsteady-state test over the averaging window (RMS of δE, δF there: the floor the noise puts under them; the tolerance must lie above it):"
+    );
+    for r in results.iter().filter(|r| r.steady_at.is_some()) {
+        let w = r.history.window(r.window.0, r.window.1);
+        let (mut se, mut sf, mut m) = (0.0, 0.0, 0usize);
+        for end in w.start + 1..=w.end {
+            if let Some(d) = r.criterion.changes(&r.history, end) {
+                se += d[0] * d[0];
+                sf += d[1] * d[1];
+                m += 1;
+            }
+        }
+        let m = m.max(1) as f64;
+        let _ = writeln!(
+            s,
+            "  {} {}: steady at t = {:.1} (tol {}), RMS δE = {:.2e}, RMS δF = {:.2e}",
+            r.model.name(),
+            r.label(),
+            r.steady_at.unwrap_or(f64::NAN),
+            r.criterion.tol,
+            (se / m).sqrt(),
+            (sf / m).sqrt()
         );
     }
     for r in results {

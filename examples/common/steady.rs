@@ -224,3 +224,60 @@ pub fn window_estimate(x: &[f64]) -> (f64, f64) {
     };
     (m, e.hypot(drift))
 }
+
+/// The integrated autocorrelation time of the series `x` in samples,
+/// τ_int = 1/2 + Σ_{t=1}^{M} ρ(t), with Sokal's self-consistent window: the smallest M
+/// with M ≥ 5 τ_int(M) (Sokal, "Monte Carlo methods in statistical mechanics", 1996;
+/// Madras & Sokal, J. Stat. Phys. 50 (1988) 109). ρ(t) is the normalised sample
+/// autocovariance. 0.5 for uncorrelated samples; NaN with fewer than 4 samples or a
+/// constant series.
+pub fn autocorrelation_time(x: &[f64]) -> f64 {
+    let n = x.len();
+    if n < 4 {
+        return f64::NAN;
+    }
+    let m = mean(x);
+    let c = |t: usize| (0..n - t).map(|i| (x[i] - m) * (x[i + t] - m)).sum::<f64>() / n as f64;
+    let c0 = c(0);
+    if c0 <= 0.0 {
+        return f64::NAN;
+    }
+    let mut tau = 0.5;
+    for t in 1..n / 2 {
+        tau += c(t) / c0;
+        if t as f64 >= 5.0 * tau {
+            break;
+        }
+    }
+    tau.max(0.5)
+}
+
+/// The standard error of the mean of a correlated series: the larger of the block
+/// standard error of [`mean_and_error`] and √(2τ_int s²/n) (s² the sample variance,
+/// τ_int of [`autocorrelation_time`]), the batch-means error with the autocorrelation
+/// accounted for even where the [`BLOCKS`] blocks are not long against it (Flyvbjerg &
+/// Petersen 1989; Sokal 1996). NaN with fewer than 4 samples.
+pub fn correlated_error(x: &[f64]) -> f64 {
+    let (m, block) = mean_and_error(x);
+    let n = x.len();
+    let tau = autocorrelation_time(x);
+    if !tau.is_finite() {
+        return if n >= 4 { block.max(0.0) } else { f64::NAN };
+    }
+    let var = x.iter().map(|v| (v - m) * (v - m)).sum::<f64>() / (n - 1) as f64;
+    block.max((2.0 * tau * var / n as f64).sqrt())
+}
+
+/// [`window_estimate`] with the standard error of [`correlated_error`]: the mean of `x`
+/// and its uncertainty, that error combined in quadrature with half the difference of the
+/// means of the window's halves.
+pub fn window_estimate_correlated(x: &[f64]) -> (f64, f64) {
+    let m = mean(x);
+    let half = x.len() / 2;
+    let drift = if half > 0 {
+        0.5 * (mean(&x[half..]) - mean(&x[..half])).abs()
+    } else {
+        0.0
+    };
+    (m, correlated_error(x).hypot(drift))
+}
