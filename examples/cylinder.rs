@@ -99,6 +99,8 @@ mod micro_ensemble;
 mod micro_melt;
 #[path = "common/output.rs"]
 mod output;
+#[path = "common/pac_plan.rs"]
+mod pac_plan;
 #[path = "common/particle_map.rs"]
 mod particle_map;
 #[path = "common/plot.rs"]
@@ -1351,6 +1353,10 @@ struct Args {
     /// Runs at the same time (≥ 1; default: the hardware threads)
     #[arg(long, value_name = "N", value_parser = cli::count_usize)]
     threads: Option<usize>,
+    /// Print the set-up, its derived numbers (α, β, Wi, Re, the SPH steps, M̄, Δt_SPH,
+    /// particle and bead counts) and the estimated cost, then exit without running
+    #[arg(long, alias = "dry-run")]
+    plan: bool,
     /// Output directory (created if missing)
     #[arg(long, value_name = "DIR", default_value = "out/cylinder")]
     out: PathBuf,
@@ -1538,6 +1544,12 @@ fn main() {
     };
     let out = cli::output_dir(&args.out);
     print_case(&case, &preset, &out, &models);
+    if args.plan {
+        match print_plan(&case, &preset, &models) {
+            Ok(()) => std::process::exit(0),
+            Err(e) => cli::fail(cli::EXIT_FAILED, format!("--plan: {e}")),
+        }
+    }
     let threads = args.threads.unwrap_or_else(cli::available_threads);
     let runs_at = |m: Model, n: usize| m != Model::Lhmm || preset.lhmm_n.contains(&n);
     // Maps, VTK and the time histories at the finest Δh at which every model runs.
@@ -1776,6 +1788,120 @@ fn print_case(case: &Case, preset: &Preset, out: &Path, models: &[Model]) {
         );
     }
     println!("  reduces: {}", preset.reduces());
+}
+
+/// DPD bead-steps per CPU-second of an LHMM run at Δh = 1/4 on this machine, SPH, box
+/// building and exchanges included (240 boxes of 224 beads, k' = 25, to t = 20: 1.075e8
+/// bead-steps in 28.7 CPU-s on one core of the shared 2-core machine).
+const LHMM_BEAD_STEPS_PER_CPU_S: f64 = 3.7e6;
+/// SPH particle-steps per CPU-second of the SPH-only runs on this machine (fluid and wall
+/// particles, Wendland C2 with h = 1.5Δh).
+const SPH_PARTICLE_STEPS_PER_CPU_S: f64 = 1.0e6;
+
+/// The `--plan` of a preset: per case (the paper's two β for `paper`) α, η⁰_tot and the
+/// Stokes and shear-thinning estimates of U₀, Wi, Re (`examples/common/pac_plan.rs`);
+/// per resolution the particle counts, the SPH step at rest, the LHMM schedule and
+/// boxes, and the cost in bead-steps and CPU-hours up to the runs' t_max.
+fn print_plan(case: &Case, preset: &Preset, models: &[Model]) -> Result<(), lhmm::Error> {
+    let pac = pac_plan::Pac::PAPER;
+    let betas: Vec<f64> = if preset.name == "paper" {
+        vec![0.46, 0.65]
+    } else {
+        vec![case.beta]
+    };
+    println!("\nplan of preset `{}` (nothing is run):", preset.name);
+    for &beta in &betas {
+        let stokes = pac.regime(beta, case.eta0, case.lambda, None)?;
+        let thin = match &case.cy_micro {
+            Some(cy) => Some(pac.regime(beta, case.eta0, case.lambda, Some(cy))?),
+            None => None,
+        };
+        println!(
+            "  β = {beta}: α = {:.4e}, η_p = αη₀ = {:.5}, η⁰_tot = {:.5}; Stokes at η⁰_tot: U₀ = {:.4e}, Wi = U₀λ/R = {:.2}, Re = ρU₀R/η⁰_tot = {:.4}{}",
+            stokes.alpha,
+            stokes.alpha * case.eta0,
+            stokes.eta_tot,
+            stokes.u0,
+            stokes.wi,
+            stokes.re,
+            thin.map_or(String::new(), |t| format!(
+                "; shear-thinning (η_s + αη_CY(U/R)): U₀ = {:.4e}, Wi = {:.2}, Re = {:.4}",
+                t.u0, t.wi, t.re
+            ))
+        );
+    }
+    if preset.name == "paper" {
+        println!("  (the paper, docs/design.md §9: α = 4e-4 → β = 0.46, Wi = 5.2, Re = 0.032; β = 0.65, Wi = 4.5, Re = 0.018; one run per β: --beta 0.46 / --beta 0.65, the paper's fluid --polymer table-i16)");
+    }
+    let sc_sph = preset.schedule(Model::Newtonian);
+    let sc_lhmm = preset.schedule(Model::Lhmm);
+    let spec = preset.micro;
+    let dt_dpd = lhmm::dpd::DpdParams::STANDARD.dt;
+    let (mut total_bs, mut total_cpu) = (0.0, 0.0);
+    println!(
+        "  {:>8} {:>7} {:>6} {:>6} {:>11} {:>4} {:>11} {:>7} {:>11} {:>12} {:>12} {:>9}",
+        "Δh", "lattice", "fluid", "wall", "Δt at rest", "M̄", "Δt_SPH", "boxes", "beads", "bead-steps", "SPH steps", "CPU h"
+    );
+    for &n in &preset.n {
+        let (p, cyl) = sph_params(Model::Newtonian, case, n)?;
+        let (nf, nw) = cyl.counts();
+        let cap = nf + nw;
+        let mut storage = SphStorage::new(Sph::storage_len(&p, cap, STENCIL)?);
+        let mut sph = Sph::new(p, storage.buffers(), cap, STENCIL)?;
+        cyl.fill(&mut sph, RHO)?;
+        sph.prepare()?;
+        let dt0 = sph.stable_dt();
+        let ex = micro_melt::exchange(preset.k_prime, 0.5 * dt0)?;
+        let sph_models = models.iter().filter(|&&m| m != Model::Lhmm).count();
+        let sph_steps = sph_models as f64 * (sc_sph.t_max / dt0).ceil();
+        let mut cpu = sph_steps * cap as f64 / SPH_PARTICLE_STEPS_PER_CPU_S;
+        let lhmm_here = preset.lhmm_n.contains(&n);
+        let boxes = nf * preset.levers.boxes;
+        let bs = if lhmm_here {
+            pac_plan::bead_steps(boxes, spec.beads(), sc_lhmm.t_max, dt_dpd)
+        } else {
+            0.0
+        };
+        cpu += bs / LHMM_BEAD_STEPS_PER_CPU_S;
+        total_bs += bs;
+        total_cpu += cpu;
+        println!(
+            "  {:>8} {:>7} {:>6} {:>6} {:>11.4e} {:>4} {:>11.4e} {:>7} {:>11} {:>12.3e} {:>12.3e} {:>9.2}",
+            format!("1/{}", fmt_inverse(n as f64 / L)),
+            format!("{n}²"),
+            nf,
+            nw,
+            dt0,
+            if lhmm_here { ex.macro_steps.to_string() } else { "—".into() },
+            ex.dt_macro,
+            if lhmm_here { boxes.to_string() } else { "—".into() },
+            if lhmm_here { (boxes * spec.beads()).to_string() } else { "—".into() },
+            bs,
+            sph_steps,
+            cpu / 3600.0
+        );
+    }
+    println!(
+        "  LHMM: {} box(es) of {} beads per fluid particle, k' = {}, δt = k'·Δt_DPD = {}, up to t_max = {} (steady test δE, δF < {} over W = {}); SPH-only models {:?} up to t_max = {}",
+        preset.levers.boxes,
+        spec.beads(),
+        preset.k_prime,
+        preset.k_prime as f64 * dt_dpd,
+        sc_lhmm.t_max,
+        sc_lhmm.steady_tol,
+        sc_lhmm.steady_window,
+        models.iter().filter(|&&m| m != Model::Lhmm).map(|m| m.tag()).collect::<Vec<_>>(),
+        sc_sph.t_max
+    );
+    println!(
+        "  total: {:.3e} bead-steps, {:.1} CPU-hours on this machine ({:.1} h on its 2 cores; rates {:.1e} bead-steps and {:.1e} SPH particle-steps per CPU-s, measured here)",
+        total_bs,
+        total_cpu / 3600.0,
+        total_cpu / 7200.0,
+        LHMM_BEAD_STEPS_PER_CPU_S,
+        SPH_PARTICLE_STEPS_PER_CPU_S
+    );
+    Ok(())
 }
 
 /// Richardson extrapolation of `value(r)` over a model's three finest runs (`runs`
