@@ -13,6 +13,9 @@
 //! cargo run --release --features parallel --example cylinder -- smoke    # ≤ 1 min
 //! cargo run --release --example cylinder -- paper --polymer table-i16 \
 //!     --models newtonian,cy,oldroyd-b                      # the paper's fluid (hours)
+//! cargo run --release --features parallel --example cylinder -- lhmm-study \
+//!     --models newtonian,oldroyd-b,lhmm                    # LHMM at three Δh (≈ 40 CPU-min)
+//! cargo run --release --example cylinder -- paper --polymer table-i16 --plan  # set-up, cost
 //! cargo run --release --example cylinder -- --help         # presets, models, flags
 //! ```
 //!
@@ -41,10 +44,21 @@
 //!   δt = k'·Δt_DPD each box is driven for k' DPD steps by its particle's gradient, and
 //!   α dev σ_IK averaged over those steps is the particle's τ_p for the next M̄ SPH steps
 //!   (Δt_SPH = δt/M̄ ≤ half the SPH stable step at rest). Δt_DPD = 0.01 (the standard
-//!   fluid's, where the paper has 0.005), so k' = 25 gives δt = 0.25. The presets run it
-//!   at their coarsest resolution only, in small boxes (`--micro-box`). Per step the
-//!   driver records the spread of τ_p about the zero-shear law αη₀(∇v + ∇vᵀ) over the
-//!   fluid (RMS), next to the RMS of that law itself: the boxes' noise against the signal.
+//!   fluid's, where the paper has 0.005), so k' = 25 gives δt = 0.25. `smoke` and
+//!   `quick` run it at their coarsest resolution only, `lhmm-study` at all three, in
+//!   small boxes (`--micro-box`). Per step the driver records the spread of τ_p about
+//!   the zero-shear law αη₀(∇v + ∇vᵀ) over the fluid (RMS), next to the RMS of that law
+//!   itself: the boxes' noise against the signal (their ratio, the SNR, in the summary;
+//!   the law is taken with the run's own gradients, which the noise also jitters, so a
+//!   noise-free run of the same Δh — the Oldroyd-B closures — gives the clean signal).
+//!
+//! **Noise levers** (`examples/common/micro_ensemble.rs`): `--lhmm-boxes K` gives each
+//! particle K independent boxes, their stresses averaged (`closure::Ensemble`: the noise
+//! RMS falls like 1/√K at K times the DPD cost); `--lhmm-smoothing` smooths τ_p over the
+//! SPH neighbours (`Lhmm::set_stress_smoothing`: Shepard-normalised kernel average, no
+//! DPD cost, the variance of uncorrelated noise divided by the effective neighbour
+//! count, biased by O(h²∇²τ_p) where the stress curves on the kernel's scale).
+//! `lhmm-study` smooths, one box per particle.
 //!
 //! **Steady state.** Kinetic energy and drag are recorded as averages over intervals of
 //! W/100; the run is steady at the first time t at which both changed by less than the
@@ -53,15 +67,19 @@
 //! before t (`examples/common/steady.rs`). The run then goes on for
 //! the averaging window (`--average-window`), over which the drag, the superficial
 //! velocity U = (1/L²) Σ (m/ρ) v_x and the gap profile are averaged (uncertainty: the
-//! standard error from 8 blocks combined with half the drift between the window's
-//! halves). A run that is not steady by `--t-max` is reported as such and the driver
+//! batch-means standard error from 8 blocks, or √(2τ_int s²/n) with the integrated
+//! autocorrelation time τ_int where that is larger (`steady::correlated_error`), combined
+//! with half the drift between the window's halves). A run that is not steady by `--t-max` is reported as such and the driver
 //! exits 1, unless `--allow-unsteady` (its averages then cover the last window).
 //! The LHMM runs use the same test and averages on their own schedule (`quick`: δE,
 //! δF < 0.1 over W = 40 held for 10, averaged over 60; `--lhmm-steady-tol`): their drag
 //! and energy carry the boxes' stress noise — at Δh = 1/4 with 224-bead boxes the
 //! half-window means of U and E scatter by about 5 %, so a tolerance of 1e-2 would never
 //! be met by a steady flow; 0.1 is twice that scatter, and only a drift larger than it
-//! can be told from the noise.
+//! can be told from the noise. `lhmm-study` (smoothed τ_p, noise RMS 2.7 times lower)
+//! tests δE, δF < 0.05 over W = 20 held for 5, averaged over 40. The summary gives, per
+//! run, the RMS of δE and δF over its averaging window — the floor the noise puts under
+//! them, which the tolerance must clear.
 //!
 //! **Gap profile.** u_x along the vertical line through the cylinder centre, over the gap
 //! from the cylinder's top (height R above the centre) to its periodic image's bottom
@@ -75,7 +93,19 @@
 //! planar creeping flow of a second-order fluid has the Newtonian velocity field, Tanner,
 //! Phys. Fluids 9 (1966) 1246, so the drag differs at O(Wi²)); the drag against the body force on the fluid (momentum balance at
 //! steady state); three resolutions with Richardson extrapolation, observed order and GCI
-//! (`examples/common/convergence.rs`).
+//! (`examples/common/convergence.rs`), the time averages' standard errors propagated
+//! through it by Monte Carlo — which also covers values whose convergence is
+//! oscillatory or within the noise — and combined with the GCI in quadrature
+//! (`examples/common/richardson.rs`); each model against the Newtonian one at the same
+//! Δh (the LHMM and Oldroyd-B at Wi ≈ 0.03 should give the Newtonian drag at
+//! η_s + αη₀).
+//!
+//! **Plan** (`--plan`, alias `--dry-run`): prints the set-up and its derived numbers —
+//! α and β, the Stokes and shear-thinning estimates of U₀ with Wi = U₀λ/R and
+//! Re = ρU₀R/η⁰_tot (`examples/common/pac_plan.rs`; for `paper` both of the paper's β),
+//! per Δh the particle counts, the SPH step at rest, M̄, Δt_SPH, boxes and beads — and
+//! the cost in bead-steps and CPU-hours at the rates measured on the 2-core machine,
+//! then exits without running.
 //!
 //! **Kernel.** Wendland C2 with h = 1.5 Δh (support 3Δh) where the paper uses Lucy's
 //! kernel with support 4Δh; the SPH is this crate's (summation density, Adami walls with
@@ -1840,7 +1870,18 @@ fn print_plan(case: &Case, preset: &Preset, models: &[Model]) -> Result<(), lhmm
     let (mut total_bs, mut total_cpu) = (0.0, 0.0);
     println!(
         "  {:>8} {:>7} {:>6} {:>6} {:>11} {:>4} {:>11} {:>7} {:>11} {:>12} {:>12} {:>9}",
-        "Δh", "lattice", "fluid", "wall", "Δt at rest", "M̄", "Δt_SPH", "boxes", "beads", "bead-steps", "SPH steps", "CPU h"
+        "Δh",
+        "lattice",
+        "fluid",
+        "wall",
+        "Δt at rest",
+        "M̄",
+        "Δt_SPH",
+        "boxes",
+        "beads",
+        "bead-steps",
+        "SPH steps",
+        "CPU h"
     );
     for &n in &preset.n {
         let (p, cyl) = sph_params(Model::Newtonian, case, n)?;
@@ -2082,14 +2123,14 @@ fn summarise(case: &Case, preset: &Preset, results: &[RunResult], models: &[Mode
         let rate = steady::mean(&r.history.values(5)[w]);
         let _ = writeln!(
             s,
-            "  {} {}: |αη₀S| = {law:.3e}, |τ_p − αη₀S| = {res:.3e} (ratio {:.2}, SNR {:.3}); max √(γ̇:γ̇) = {rate:.3e}{}",
+            "  {} {}: |αη₀S| = {law:.3e}, |τ_p − αη₀S| = {res:.3e} (ratio {:.2}); max √(γ̇:γ̇) = {rate:.3e}{}",
             r.model.name(),
             r.label(),
             res / law,
-            law / res,
             match (r.model, r.lhmm) {
                 (Model::Lhmm, Some(i)) => format!(
-                    "; {} box(es) per particle{}",
+                    "; SNR {:.3} ({} box(es) per particle{})",
+                    law / res,
                     i.boxes / i.points.max(1),
                     if preset.levers.smoothing { ", smoothed" } else { "" }
                 ),

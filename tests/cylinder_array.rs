@@ -3,12 +3,19 @@
 //! analytic sequences, the paper's periodic array of cylinders (Newtonian, coarse) run to
 //! that steady state against Sangani & Acrivos (1982), and its LHMM start-up (one DPD box
 //! of the N = 8 melt per fluid particle, `examples/common/micro_melt.rs`) against the
-//! Oldroyd-B closures of the same melt.
+//! Oldroyd-B closures of the same melt; the error propagation of the Richardson
+//! extrapolation (`examples/common/richardson.rs`) against the delta method, the
+//! autocorrelation time against an AR(1) process, and the derived numbers of the paper's
+//! set-up (`examples/common/pac_plan.rs`, the driver's `--plan`) against docs/design.md §9.
 
 #[path = "../examples/common/convergence.rs"]
 mod convergence;
 #[path = "../examples/common/micro_melt.rs"]
 mod micro_melt;
+#[path = "../examples/common/pac_plan.rs"]
+mod pac_plan;
+#[path = "../examples/common/richardson.rs"]
+mod richardson;
 #[path = "../examples/common/steady.rs"]
 mod steady;
 
@@ -21,7 +28,7 @@ use lhmm::sph::setup::CylinderArray;
 use lhmm::sph::{
     BodyForce, GhostVelocity, Kernel, KernelKind, ParticleKind, Sph, SphParams, SphStorage,
 };
-use steady::{mean_and_error, History, SteadyCriterion};
+use steady::{autocorrelation_time, correlated_error, mean_and_error, History, SteadyCriterion};
 
 /// φ(h) = φ₀ + C hᵖ exactly: Richardson returns φ₀ and p to round-off, for a constant
 /// and for a varying refinement ratio, and the GCI is F_s |φ₁ − φ₀| (Celik et al. 2008,
@@ -364,4 +371,154 @@ fn lhmm_start_up_carries_the_melt_viscosity() {
         off.abs() < 0.5 * solvent,
         "{u_lhmm} vs {u_newtonian}, {u_solvent}"
     );
+}
+
+/// For values far outside their errors the Monte Carlo propagation of
+/// `richardson_propagated` is the first-order (delta-method) propagation
+/// σ² = Σₖ (∂φ_ext/∂φₖ)² σₖ², the derivatives by central differences of
+/// `convergence::richardson` (an independent evaluation): within 5 % (the Monte Carlo
+/// error of a standard deviation from 4000 draws is 1.1 %). The total is the GCI and that
+/// error in quadrature.
+#[test]
+fn richardson_propagation_matches_the_delta_method() {
+    let h = [0.25, 0.2, 0.16];
+    let f = |h: f64| 16.0 - 20.0 * h.powf(1.5);
+    let phi = [f(h[0]), f(h[1]), f(h[2])];
+    let sigma = [4e-3, 3e-3, 2e-3];
+    let p = richardson::richardson_propagated(h, phi, sigma).unwrap();
+    assert_eq!(p.central.convergence, Convergence::Monotone);
+    assert!(p.monotone_share > 0.999, "{p:?}");
+    let mut var = 0.0;
+    for k in 0..3 {
+        let d = 1e-6;
+        let (mut up, mut down) = (phi, phi);
+        up[k] += d;
+        down[k] -= d;
+        let g = (richardson(h, up, [0.0; 3]).unwrap().value
+            - richardson(h, down, [0.0; 3]).unwrap().value)
+            / (2.0 * d);
+        var += (g * sigma[k]).powi(2);
+    }
+    let delta = var.sqrt();
+    assert!(
+        (p.statistical / delta - 1.0).abs() < 0.05,
+        "Monte Carlo {} vs delta method {delta}",
+        p.statistical
+    );
+    let gci = 1.25 * (p.central.value - phi[2]).abs();
+    assert!((p.discretisation - gci).abs() < 1e-12 * gci);
+    assert!((p.uncertainty - gci.hypot(p.statistical)).abs() < 1e-15);
+}
+
+/// Three equal values with errors σ: no order is seen (within noise), the value is the
+/// finest, and the propagated uncertainty is at least the finest value's own error (the
+/// draws that look monotone extrapolate further, so it is larger); few draws are
+/// monotone.
+#[test]
+fn richardson_propagation_of_values_within_noise() {
+    let s = 0.01;
+    let p = richardson::richardson_propagated([0.25, 0.2, 0.16], [1.0; 3], [s; 3]).unwrap();
+    assert_eq!(p.central.convergence, Convergence::WithinNoise);
+    assert_eq!(p.central.value, 1.0);
+    assert_eq!(p.discretisation, 0.0);
+    assert!(p.statistical >= 0.95 * s, "{p:?}");
+    assert!(p.monotone_share < 0.5, "{p:?}");
+}
+
+/// An AR(1) series x_t = ρ x_{t−1} + ε_t has the integrated autocorrelation time
+/// τ_int = 1/2 + Σ_{t≥1} ρᵗ = (1 + ρ)/(2(1 − ρ)) (Sokal 1996): 4.5 at ρ = 0.8, within
+/// 10 % from 10⁵ samples (the estimator's own error there is ≈ 3 %); the correlated
+/// standard error of the mean is √(2τ_int var/n), that of the process,
+/// σ_ε/(√n (1 − ρ)) with σ_ε = 1 (its long-run variance σ_ε²/(1 − ρ)², within 10 %),
+/// three times the naive √(var/n), var = 1/(1 − ρ²);
+/// white noise gives τ_int ≈ 1/2.
+#[test]
+fn autocorrelation_time_of_an_ar1_process() {
+    let mut state = 7u64;
+    let mut next = || {
+        state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = state;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+    };
+    let n = 100_000;
+    // Uniform innovations of variance 1/12, scaled to 1.
+    let eps: Vec<f64> = (0..n).map(|_| next() * 12f64.sqrt()).collect();
+    let rho = 0.8;
+    let mut x = vec![0.0; n];
+    for t in 1..n {
+        x[t] = rho * x[t - 1] + eps[t];
+    }
+    let tau = autocorrelation_time(&x);
+    let exact = (1.0 + rho) / (2.0 * (1.0 - rho));
+    assert!(
+        (tau / exact - 1.0).abs() < 0.1,
+        "τ_int = {tau}, exact {exact}"
+    );
+    let se = correlated_error(&x);
+    let exact_se = 1.0 / ((n as f64).sqrt() * (1.0 - rho));
+    assert!((se / exact_se - 1.0).abs() < 0.1, "SE {se} vs {exact_se}");
+    let naive = (1.0 / ((1.0 - rho * rho) * n as f64)).sqrt();
+    assert!(se > 2.5 * naive, "SE {se} vs naive {naive}");
+    let white = autocorrelation_time(&eps);
+    assert!((white - 0.5).abs() < 0.05, "white noise τ_int = {white}");
+}
+
+/// The derived numbers of the paper's PAC (docs/design.md §9) as the driver's `--plan`
+/// prints them: c = πR²/L² = 0.0616; the N = 16 melt of Table I at β = 0.46 gives
+/// α = 3.94e-4, the paper's "α = 4e-4" to its one digit, and α = 4e-4 gives back β = 0.46
+/// to two; the shear-thinning estimate of U₀ (pac_plan's γ̇ = U/R scale) gives the paper's
+/// Wi = U₀λ/R = 5.2 / 4.5 and Re = ρU₀R/η⁰_tot = 0.032 / 0.018 for β = 0.46 / 0.65 within
+/// 15 % (an estimate of the rate's scale, not a flow: the Stokes estimate at η⁰_tot is
+/// 30–50 % low); the lattices 64², 80², 100² hold n²(1 − c) fluid particles to 0.2 %; the
+/// LHMM cost of a 896-bead box per particle at 1/25 to t = 600 is 5.05e11 bead-steps.
+#[test]
+fn paper_set_up_derived_numbers() {
+    let pac = pac_plan::Pac::PAPER;
+    let c = pac.solid_fraction();
+    assert!((c - 0.0616).abs() < 5e-5, "c = {c}");
+    let [eta0, eta_inf, lambda, a, n] = [173.18, 4.45, 353.48, 0.55, 0.18];
+    let cy = lhmm::rheology::CarreauYasuda::new(eta0, eta_inf, lambda, a, n).unwrap();
+    let alpha = pac.alpha(0.46, eta0).unwrap();
+    assert!((alpha - 3.935e-4).abs() < 1e-7, "α = {alpha}");
+    assert_eq!(format!("{alpha:.0e}"), "4e-4");
+    let beta_back = 4e-4 * eta0 / (4e-4 * eta0 + pac.eta_s);
+    assert_eq!(format!("{beta_back:.2}"), "0.46");
+    for (beta, wi, re) in [(0.46, 5.2, 0.032), (0.65, 4.5, 0.018)] {
+        let t = pac.regime(beta, eta0, lambda, Some(&cy)).unwrap();
+        assert!(
+            (t.wi / wi - 1.0).abs() < 0.15,
+            "β = {beta}: Wi = {} vs {wi}",
+            t.wi
+        );
+        assert!(
+            (t.re / re - 1.0).abs() < 0.15,
+            "β = {beta}: Re = {} vs {re}",
+            t.re
+        );
+        let s = pac.regime(beta, eta0, lambda, None).unwrap();
+        assert!(
+            s.wi < 0.75 * wi && s.u0 < t.u0,
+            "Stokes {s:?} vs thinning {t:?}"
+        );
+    }
+    assert!(pac.alpha(1.0, eta0).is_err() && pac.alpha(0.5, 0.0).is_err());
+    for n in [64usize, 80, 100] {
+        let dx = 4.0 / n as f64;
+        let cyl = CylinderArray {
+            cell: 4.0,
+            radius: 0.56,
+            n,
+            depth: 4.0 * dx,
+        };
+        let (nf, _) = cyl.counts();
+        let expected = (n * n) as f64 * (1.0 - c);
+        assert!(
+            (nf as f64 / expected - 1.0).abs() < 2e-3,
+            "{n}²: {nf} vs {expected}"
+        );
+    }
+    let bs = pac_plan::bead_steps(9384, 896, 600.0, 0.01);
+    assert!((bs / 5.045e11 - 1.0).abs() < 1e-3, "{bs}");
 }
