@@ -891,7 +891,7 @@ fn sph_params(
 /// τ_p kernel-smoothed over the SPH neighbours if `smoothing`.
 fn lhmm_flow<'a, C: lhmm::closure::StressClosure + Send + 'a>(
     sph: Sph<'a>,
-    points: &'a mut Vec<MaterialPoint<C>>,
+    points: &'a mut [MaterialPoint<C>],
     mapping: UnitsMapping,
     ex: lhmm::coupling::Exchange,
     smoothing: bool,
