@@ -10,6 +10,8 @@
 
 #[path = "../examples/common/convergence.rs"]
 mod convergence;
+#[path = "../examples/common/micro_ensemble.rs"]
+mod micro_ensemble;
 #[path = "../examples/common/micro_melt.rs"]
 mod micro_melt;
 #[path = "../examples/common/pac_plan.rs"]
@@ -521,4 +523,47 @@ fn paper_set_up_derived_numbers() {
     }
     let bs = pac_plan::bead_steps(9384, 896, 600.0, 0.01);
     assert!((bs / 5.045e11 - 1.0).abs() < 1e-3, "{bs}");
+}
+
+/// The driver's K boxes per particle (`--lhmm-boxes`): member 0 of point k is the box of a
+/// single-box run (`MicroBoxSpec::build(k)`, bitwise the same state), the other members
+/// are boxes of other seeds (states differ), and the point's stress is their mean
+/// (`closure::Ensemble`): under the same gradient, the ensemble's stress equals the mean
+/// of its members advanced alone, to round-off.
+#[test]
+fn ensemble_points_extend_the_single_box_run() {
+    use lhmm::closure::{Checkpoint, Ensemble};
+    let spec = micro_melt::MicroBoxSpec {
+        edge: [5.0, 5.0, 3.0],
+        equilibration_steps: 50,
+        seed: 1000,
+    };
+    let state = |c: &dyn Checkpoint| {
+        let mut b = vec![0u8; c.state_bytes()];
+        c.save_state(&mut b).unwrap();
+        b
+    };
+    let mut point = micro_ensemble::ensemble_point::<2>(&spec, 3).unwrap();
+    let single = spec.build(3).unwrap();
+    let m: &[_; 2] = point.closure.members();
+    assert_eq!(state(&m[0]), state(&single));
+    assert_ne!(state(&m[0]), state(&m[1]));
+    // The members rebuilt alone (a build depends on its seed only).
+    let mut alone = [
+        micro_ensemble::member(&spec, 3, 0).unwrap(),
+        micro_ensemble::member(&spec, 3, 1).unwrap(),
+    ];
+    assert_eq!(state(&alone[1]), state(&m[1]));
+    let l = lhmm::tensor::mat3_from_rows([[0.0, 0.05, 0.0], [0.0; 3], [0.0; 3]]);
+    let dt = 0.25;
+    let s: lhmm::tensor::SymMat3 =
+        <Ensemble<_, 2> as StressClosure>::advance(&mut point.closure, &l, dt).unwrap();
+    let a0 = alone[0].advance(&l, dt).unwrap();
+    let a1 = alone[1].advance(&l, dt).unwrap();
+    let mean_xy = 0.5 * (a0.xy + a1.xy);
+    assert!(
+        (s.xy - mean_xy).abs() <= 1e-12 * mean_xy.abs().max(1e-3),
+        "{} vs {mean_xy}",
+        s.xy
+    );
 }
