@@ -251,6 +251,9 @@ struct Preset {
     lhmm_cut: bool,
     /// The noise levers of the LHMM polymer stress.
     levers: NoiseLevers,
+    /// The Oldroyd-B closures' τ_p kernel-smoothed too (the smoothing's bias on a
+    /// noise-free stress).
+    ob_smoothing: bool,
 }
 
 /// The noise levers of the LHMM polymer stress (`examples/common/micro_ensemble.rs`).
@@ -325,6 +328,7 @@ impl Preset {
                 },
                 lhmm_cut: true,
                 levers: NoiseLevers::NONE,
+                ob_smoothing: false,
             },
             PresetName::Quick => Preset {
                 name: "quick",
@@ -351,6 +355,7 @@ impl Preset {
                 },
                 lhmm_cut: false,
                 levers: NoiseLevers::NONE,
+                ob_smoothing: false,
             },
             PresetName::LhmmStudy => Preset {
                 name: "lhmm-study",
@@ -380,6 +385,7 @@ impl Preset {
                     boxes: 1,
                     smoothing: true,
                 },
+                ob_smoothing: false,
             },
             PresetName::Paper => Preset {
                 name: "paper",
@@ -406,6 +412,7 @@ impl Preset {
                 },
                 lhmm_cut: false,
                 levers: NoiseLevers::NONE,
+                ob_smoothing: false,
             },
         }
     }
@@ -581,11 +588,14 @@ fn couple<'a, C: lhmm::closure::StressClosure + Send + 'a>(
     mut make: impl FnMut(usize) -> Result<C, lhmm::Error>,
     mapping: UnitsMapping,
     every: usize,
+    smoothing: bool,
 ) -> Result<Box<dyn Flow + 'a>, lhmm::Error> {
     for k in 0..sph.n_fluid() {
         points.push(MaterialPoint::new(make(k)?));
     }
-    Ok(Box::new(Lhmm::new(sph, points, mapping, every)?))
+    let mut l = Lhmm::new(sph, points, mapping, every)?;
+    l.set_stress_smoothing(smoothing);
+    Ok(Box::new(l))
 }
 
 /// Fields of the fluid particles at one time (raw, macro units).
@@ -969,6 +979,7 @@ fn run(
                 |_| OldroydB::new(eta_p, lambda),
                 UnitsMapping::IDENTITY,
                 every,
+                pr.ob_smoothing,
             )?
         }
         Model::Lhmm => {
@@ -1345,6 +1356,10 @@ struct Args {
     /// O(h²∇²τ_p) where the stress curves on the kernel's scale)
     #[arg(long)]
     lhmm_smoothing: bool,
+    /// Kernel-smooth the Oldroyd-B closures' τ_p the same way (noise-free: measures the
+    /// smoothing's bias alone)
+    #[arg(long)]
+    ob_smoothing: bool,
     /// Longest LHMM run before it counts as not steady [macro time] (> 0; the preset's by default)
     #[arg(long, value_name = "T", value_parser = cli::positive, allow_negative_numbers = true)]
     lhmm_t_max: Option<f64>,
@@ -1496,6 +1511,7 @@ fn main() {
     preset.k_prime = args.k_prime.unwrap_or(preset.k_prime);
     preset.levers.boxes = args.lhmm_boxes.unwrap_or(preset.levers.boxes);
     preset.levers.smoothing |= args.lhmm_smoothing;
+    preset.ob_smoothing |= args.ob_smoothing;
     preset.lhmm.steady_tol = args.lhmm_steady_tol.unwrap_or(preset.lhmm.steady_tol);
     preset.lhmm.t_max = args.lhmm_t_max.unwrap_or(preset.lhmm.t_max);
     preset.lhmm.average_window = args
@@ -1824,8 +1840,9 @@ fn print_case(case: &Case, preset: &Preset, out: &Path, models: &[Model]) {
 /// building and exchanges included (240 boxes of 224 beads, k' = 25, to t = 20: 1.075e8
 /// bead-steps in 28.7 CPU-s on one core of the shared 2-core machine).
 const LHMM_BEAD_STEPS_PER_CPU_S: f64 = 3.7e6;
-/// SPH particle-steps per CPU-second of the SPH-only runs on this machine (fluid and wall
-/// particles, Wendland C2 with h = 1.5Δh).
+/// SPH particle-steps per CPU-second on this machine (fluid and wall particles, Wendland
+/// C2 with h = 1.5Δh): 7.6e6 particle-steps of the paper preset's Newtonian, CY and
+/// Oldroyd-B runs to t = 0.5 at Δh = 1/16–1/25 in 7.8 CPU-s, set-up included.
 const SPH_PARTICLE_STEPS_PER_CPU_S: f64 = 1.0e6;
 
 /// The `--plan` of a preset: per case (the paper's two β for `paper`) α, η⁰_tot and the
