@@ -58,7 +58,9 @@
 //! SPH neighbours (`Lhmm::set_stress_smoothing`: Shepard-normalised kernel average, no
 //! DPD cost, the variance of uncorrelated noise divided by the effective neighbour
 //! count, biased by O(h²∇²τ_p) where the stress curves on the kernel's scale).
-//! `lhmm-study` smooths, one box per particle.
+//! `--ob-smoothing` smooths the Oldroyd-B closures' τ_p the same way: on a noise-free
+//! stress it measures the smoothing's bias alone. `lhmm-study` smooths both, one box per
+//! particle, so that the LHMM and the closures share their stress path.
 //!
 //! **Steady state.** Kinetic energy and drag are recorded as averages over intervals of
 //! W/100; the run is steady at the first time t at which both changed by less than the
@@ -385,7 +387,7 @@ impl Preset {
                     boxes: 1,
                     smoothing: true,
                 },
-                ob_smoothing: false,
+                ob_smoothing: true,
             },
             PresetName::Paper => Preset {
                 name: "paper",
@@ -1353,13 +1355,14 @@ struct Args {
     lhmm_boxes: Option<usize>,
     /// Kernel-smooth the LHMM τ_p over the SPH neighbours (Shepard-normalised; divides the
     /// variance of uncorrelated noise by the effective neighbour count, biased by
-    /// O(h²∇²τ_p) where the stress curves on the kernel's scale)
-    #[arg(long)]
-    lhmm_smoothing: bool,
+    /// O(h²∇²τ_p) where the stress curves on the kernel's scale); `--lhmm-smoothing false`
+    /// switches off a preset's
+    #[arg(long, value_name = "BOOL", num_args = 0..=1, default_missing_value = "true")]
+    lhmm_smoothing: Option<bool>,
     /// Kernel-smooth the Oldroyd-B closures' τ_p the same way (noise-free: measures the
-    /// smoothing's bias alone)
-    #[arg(long)]
-    ob_smoothing: bool,
+    /// smoothing's bias alone); `--ob-smoothing false` switches off a preset's
+    #[arg(long, value_name = "BOOL", num_args = 0..=1, default_missing_value = "true")]
+    ob_smoothing: Option<bool>,
     /// Longest LHMM run before it counts as not steady [macro time] (> 0; the preset's by default)
     #[arg(long, value_name = "T", value_parser = cli::positive, allow_negative_numbers = true)]
     lhmm_t_max: Option<f64>,
@@ -1510,8 +1513,8 @@ fn main() {
     }
     preset.k_prime = args.k_prime.unwrap_or(preset.k_prime);
     preset.levers.boxes = args.lhmm_boxes.unwrap_or(preset.levers.boxes);
-    preset.levers.smoothing |= args.lhmm_smoothing;
-    preset.ob_smoothing |= args.ob_smoothing;
+    preset.levers.smoothing = args.lhmm_smoothing.unwrap_or(preset.levers.smoothing);
+    preset.ob_smoothing = args.ob_smoothing.unwrap_or(preset.ob_smoothing);
     preset.lhmm.steady_tol = args.lhmm_steady_tol.unwrap_or(preset.lhmm.steady_tol);
     preset.lhmm.t_max = args.lhmm_t_max.unwrap_or(preset.lhmm.t_max);
     preset.lhmm.average_window = args
@@ -2126,6 +2129,29 @@ fn summarise(case: &Case, preset: &Preset, results: &[RunResult], models: &[Mode
                 100.0 * (r.u.mean / nw.u.mean - 1.0),
                 100.0 * (r.u.err / nw.u.mean).hypot(nw.u.err * r.u.mean / (nw.u.mean * nw.u.mean)),
                 100.0 * (r.k.mean / nw.k.mean - 1.0)
+            );
+        }
+    }
+    // The LHMM against the closures of the same stress path (noise-free, same smoothing
+    // switch only where --ob-smoothing matches --lhmm-smoothing).
+    for r in results.iter().filter(|r| r.model == Model::Lhmm) {
+        if let Some(ob) = results
+            .iter()
+            .find(|q| q.model == Model::OldroydB && q.n == r.n)
+        {
+            let _ = writeln!(
+                s,
+                "LHMM vs Oldroyd-B closures{}, {}: U {:+.2} % ± {:.2} %, F/(η⁰U) {:+.2} % ± {:.2} %",
+                if preset.ob_smoothing == preset.levers.smoothing {
+                    " (the same τ_p smoothing)"
+                } else {
+                    " (NOT the same τ_p smoothing: --ob-smoothing)"
+                },
+                r.label(),
+                100.0 * (r.u.mean / ob.u.mean - 1.0),
+                100.0 * (r.u.err / ob.u.mean).hypot(ob.u.err * r.u.mean / (ob.u.mean * ob.u.mean)),
+                100.0 * (r.k.mean / ob.k.mean - 1.0),
+                100.0 * (r.k.err / ob.k.mean).hypot(ob.k.err * r.k.mean / (ob.k.mean * ob.k.mean))
             );
         }
     }
