@@ -14,7 +14,7 @@
 //! cargo run --release --example cylinder -- paper --polymer table-i16 \
 //!     --models newtonian,cy,oldroyd-b                      # the paper's fluid (hours)
 //! cargo run --release --features parallel --example cylinder -- lhmm-study \
-//!     --models newtonian,oldroyd-b,lhmm                    # LHMM at three Δh (≈ 40 CPU-min)
+//!     --models newtonian,oldroyd-b,lhmm                    # LHMM at three Δh (≈ 20 CPU-min)
 //! cargo run --release --example cylinder -- paper --polymer table-i16 --plan  # set-up, cost
 //! cargo run --release --example cylinder -- --help         # presets, models, flags
 //! ```
@@ -79,9 +79,11 @@
 //! half-window means of U and E scatter by about 5 %, so a tolerance of 1e-2 would never
 //! be met by a steady flow; 0.1 is twice that scatter, and only a drift larger than it
 //! can be told from the noise. `lhmm-study` (smoothed τ_p, noise RMS 2.7 times lower)
-//! tests δE, δF < 0.05 over W = 20 held for 5, averaged over 40. The summary gives, per
-//! run, the RMS of δE and δF over its averaging window — the floor the noise puts under
-//! them, which the tolerance must clear.
+//! tests δE, δF < 0.2 over W = 20 held for 5 — twice the floor that the noise puts under
+//! max(δE, δF) at Δh = 1/4 and 1/5 (median 0.1 over a steady flow; 0.06 at 1/6.25) — and
+//! averages over 100: U wanders with an integrated autocorrelation time of 3–9 time
+//! units there. The summary gives, per run, the RMS of δE and δF over its averaging
+//! window — the floor, which the tolerance must clear.
 //!
 //! **Gap profile.** u_x along the vertical line through the cylinder centre, over the gap
 //! from the cylinder's top (height R above the centre) to its periodic image's bottom
@@ -205,9 +207,10 @@ const OBSERVED: [&str; 6] = [
     "rate_max",
 ];
 /// Tolerance of the `lhmm-study` preset's steady-state test on the LHMM runs: twice the
-/// relative scatter of the half-window means of E and F over W = 20 at Δh = 1/4 with the
-/// smoothed τ_p (module docs).
-const LHMM_STUDY_TOL: f64 = 5e-2;
+/// floor that the boxes' noise puts under max(δE, δF) over W = 20 with the smoothed τ_p
+/// and one box per particle (its median over a steady flow, 0.1 at Δh = 1/4 and 1/5,
+/// 0.06 at 1/6.25; module docs).
+const LHMM_STUDY_TOL: f64 = 0.2;
 /// Velocities in the figures are in units of 10⁻³ (distinct tick labels).
 const V_UNIT: f64 = 1e-3;
 const V_LABEL: &str = "10⁻³ macro velocity";
@@ -219,7 +222,7 @@ enum PresetName {
     Smoke,
     /// Δh = 1/8, 1/10, 1/12.5 (32², 40², 50²), tol 1e-2 over W = 20 held 5, average 30; LHMM at 1/4 (16²) in 5×5×3 boxes, tol 2e-2 (≤ 10 min)
     Quick,
-    /// Δh = 1/4, 1/5, 1/6.25 (16², 20², 25²) for every model, LHMM at all three (K boxes, smoothing: --lhmm-boxes, --lhmm-smoothing), each to its checked steady state; Richardson of the LHMM (≈ 40 CPU-min)
+    /// Δh = 1/4, 1/5, 1/6.25 (16², 20², 25²) for every model, LHMM at all three (one box per particle, τ_p smoothed: --lhmm-boxes, --lhmm-smoothing), each to its checked steady state; Richardson of the LHMM (≈ 20 CPU-min)
     LhmmStudy,
     /// Δh = 1/16, 1/20, 1/25 (64², 80², 100², the paper's), tol 1e-2 over W = 20 held 5, average 60; LHMM at all three in 10×10×3 boxes (days on 2 cores)
     Paper,
@@ -379,8 +382,8 @@ impl Preset {
                     steady_tol: LHMM_STUDY_TOL,
                     steady_window: 20.0,
                     steady_hold: 5.0,
-                    average_window: 40.0,
-                    t_max: 150.0,
+                    average_window: 100.0,
+                    t_max: 200.0,
                 },
                 lhmm_cut: false,
                 levers: NoiseLevers {
@@ -423,7 +426,7 @@ impl Preset {
     fn reduces(&self) -> &'static str {
         match self.name {
             "smoke" => "resolution (Δh = 1/4–1/6.25 for the paper's 1/16–1/25: 2.2–3.5 spacings per radius), tolerance and windows: a pipeline check; LHMM at Δh = 1/4 only, 224-bead 3D boxes (the paper's: 23 100 beads, 2D), cut at t = 8 (not steady)",
-            "lhmm-study" => "resolution (Δh = 1/4–1/6.25 for the paper's 1/16–1/25: 2.2–3.5 spacings per radius; the boxes cost the same per particle, their number grows as Δh⁻²), 224-bead 3D boxes (the paper's: 23 100 beads, 2D), τ_p kernel-smoothed; the LHMM runs' steady test δE, δF < 0.05 over W = 20 held 5, averaged over 40, t_max 150",
+            "lhmm-study" => "resolution (Δh = 1/4–1/6.25 for the paper's 1/16–1/25: 2.2–3.5 spacings per radius; the boxes cost the same per particle, their number grows as Δh⁻²), 224-bead 3D boxes (the paper's: 23 100 beads, 2D), τ_p kernel-smoothed (the Oldroyd-B closures' too); the LHMM runs' steady test δE, δF < 0.2 over W = 20 held 5 (twice the noise floor), averaged over 100 (the noise's correlation time is 3–9), t_max 200",
             "quick" => "resolution (Δh = 1/8–1/12.5 for the paper's 1/16–1/25) and the averaging window; LHMM at Δh = 1/4 only (16², 240 boxes; the other models run there too, for the comparison), 224-bead 3D boxes (the paper's: 23 100 beads, 2D), the LHMM run's steady test δE, δF < 0.1 over W = 40 held 10, averaged over 60, t_max 200 (its drag and energy carry the boxes' noise)",
             _ => "nothing in the set-up (the kernel is Wendland C2, support 3Δh, where the paper's is Lucy, support 4Δh; the LHMM boxes are 3D N = 8, 900 beads)",
         }
