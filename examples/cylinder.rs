@@ -13,6 +13,9 @@
 //! cargo run --release --features parallel --example cylinder -- smoke    # ≤ 1 min
 //! cargo run --release --example cylinder -- paper --polymer table-i16 \
 //!     --models newtonian,cy,oldroyd-b                      # the paper's fluid (hours)
+//! cargo run --release --features parallel --example cylinder -- lhmm-study \
+//!     --models newtonian,oldroyd-b,lhmm                    # LHMM at three Δh (≈ 20 CPU-min)
+//! cargo run --release --example cylinder -- paper --polymer table-i16 --plan  # set-up, cost
 //! cargo run --release --example cylinder -- --help         # presets, models, flags
 //! ```
 //!
@@ -46,10 +49,23 @@
 //!   α dev σ_IK averaged over those steps is the particle's τ_p for the next M̄ SPH steps
 //!   (Δt_SPH = δt/M̄ ≤ half the SPH stable step at rest). Δt_DPD = 0.01 in 3D (the
 //!   standard fluid's), so k' = 25 gives δt = 0.25; the 2D melt has the paper's 0.005,
-//!   δt = 0.125. The presets run it
-//!   at their coarsest resolution only, in small boxes (`--micro-box`). Per step the
-//!   driver records the spread of τ_p about the zero-shear law αη₀(∇v + ∇vᵀ) over the
-//!   fluid (RMS), next to the RMS of that law itself: the boxes' noise against the signal.
+//!   δt = 0.125. `smoke` and
+//!   `quick` run it at their coarsest resolution only, `lhmm-study` at all three, in
+//!   small boxes (`--micro-box`). Per step the driver records the spread of τ_p about
+//!   the zero-shear law αη₀(∇v + ∇vᵀ) over the fluid (RMS), next to the RMS of that law
+//!   itself: the boxes' noise against the signal (their ratio, the SNR, in the summary;
+//!   the law is taken with the run's own gradients, which the noise also jitters, so a
+//!   noise-free run of the same Δh — the Oldroyd-B closures — gives the clean signal).
+//!
+//! **Noise levers** (`examples/common/micro_ensemble.rs`): `--lhmm-boxes K` gives each
+//! particle K independent boxes, their stresses averaged (`closure::Ensemble`: the noise
+//! RMS falls like 1/√K at K times the DPD cost); `--lhmm-smoothing` smooths τ_p over the
+//! SPH neighbours (`Lhmm::set_stress_smoothing`: Shepard-normalised kernel average, no
+//! DPD cost, the variance of uncorrelated noise divided by the effective neighbour
+//! count, biased by O(h²∇²τ_p) where the stress curves on the kernel's scale).
+//! `--ob-smoothing` smooths the Oldroyd-B closures' τ_p the same way: on a noise-free
+//! stress it measures the smoothing's bias alone. `lhmm-study` smooths both, one box per
+//! particle, so that the LHMM and the closures share their stress path.
 //!
 //! **Steady state.** Kinetic energy and drag are recorded as averages over intervals of
 //! W/100; the run is steady at the first time t at which both changed by less than the
@@ -58,15 +74,21 @@
 //! before t (`examples/common/steady.rs`). The run then goes on for
 //! the averaging window (`--average-window`), over which the drag, the superficial
 //! velocity U = (1/L²) Σ (m/ρ) v_x and the gap profile are averaged (uncertainty: the
-//! standard error from 8 blocks combined with half the drift between the window's
-//! halves). A run that is not steady by `--t-max` is reported as such and the driver
+//! batch-means standard error from 8 blocks, or √(2τ_int s²/n) with the integrated
+//! autocorrelation time τ_int where that is larger (`steady::correlated_error`), combined
+//! with half the drift between the window's halves). A run that is not steady by `--t-max` is reported as such and the driver
 //! exits 1, unless `--allow-unsteady` (its averages then cover the last window).
 //! The LHMM runs use the same test and averages on their own schedule (`quick`: δE,
 //! δF < 0.1 over W = 40 held for 10, averaged over 60; `--lhmm-steady-tol`): their drag
 //! and energy carry the boxes' stress noise — at Δh = 1/4 with 224-bead boxes the
 //! half-window means of U and E scatter by about 5 %, so a tolerance of 1e-2 would never
 //! be met by a steady flow; 0.1 is twice that scatter, and only a drift larger than it
-//! can be told from the noise.
+//! can be told from the noise. `lhmm-study` (smoothed τ_p, noise RMS 2.7 times lower)
+//! tests δE, δF < 0.2 over W = 20 held for 5 — twice the floor that the noise puts under
+//! max(δE, δF) at Δh = 1/4 and 1/5 (median 0.1 over a steady flow; 0.06 at 1/6.25) — and
+//! averages over 100: U wanders with an integrated autocorrelation time of 3–9 time
+//! units there. The summary gives, per run, the RMS of δE and δF over its averaging
+//! window — the floor, which the tolerance must clear.
 //!
 //! **Gap profile.** u_x along the vertical line through the cylinder centre, over the gap
 //! from the cylinder's top (height R above the centre) to its periodic image's bottom
@@ -80,7 +102,19 @@
 //! planar creeping flow of a second-order fluid has the Newtonian velocity field, Tanner,
 //! Phys. Fluids 9 (1966) 1246, so the drag differs at O(Wi²)); the drag against the body force on the fluid (momentum balance at
 //! steady state); three resolutions with Richardson extrapolation, observed order and GCI
-//! (`examples/common/convergence.rs`).
+//! (`examples/common/convergence.rs`), the time averages' standard errors propagated
+//! through it by Monte Carlo — which also covers values whose convergence is
+//! oscillatory or within the noise — and combined with the GCI in quadrature
+//! (`examples/common/richardson.rs`); each model against the Newtonian one at the same
+//! Δh (the LHMM and Oldroyd-B at Wi ≈ 0.03 should give the Newtonian drag at
+//! η_s + αη₀).
+//!
+//! **Plan** (`--plan`, alias `--dry-run`): prints the set-up and its derived numbers —
+//! α and β, the Stokes and shear-thinning estimates of U₀ with Wi = U₀λ/R and
+//! Re = ρU₀R/η⁰_tot (`examples/common/pac_plan.rs`; for `paper` both of the paper's β),
+//! per Δh the particle counts, the SPH step at rest, M̄, Δt_SPH, boxes and beads — and
+//! the cost in bead-steps and CPU-hours at the rates measured on the 2-core machine,
+//! then exits without running.
 //!
 //! **Kernel.** Wendland C2 with h = 1.5 Δh (support 3Δh) where the paper uses Lucy's
 //! kernel with support 4Δh; the SPH is this crate's (summation density, Adami walls with
@@ -96,16 +130,22 @@ mod cli;
 mod convergence;
 #[path = "common/fluid.rs"]
 mod fluid;
+#[path = "common/micro_ensemble.rs"]
+mod micro_ensemble;
 #[path = "common/micro_melt.rs"]
 mod micro_melt;
 #[path = "common/output.rs"]
 mod output;
+#[path = "common/pac_plan.rs"]
+mod pac_plan;
 #[path = "common/particle_map.rs"]
 mod particle_map;
 #[path = "common/plot.rs"]
 mod plot;
 #[path = "common/progress.rs"]
 mod progress;
+#[path = "common/richardson.rs"]
+mod richardson;
 #[path = "common/steady.rs"]
 mod steady;
 
@@ -119,9 +159,9 @@ use std::time::Instant;
 use clap::{Parser, ValueEnum};
 use glam::{DMat2, DVec2};
 
-use convergence::{richardson, Extrapolation};
+use convergence::Extrapolation;
 use fluid::{SHIFTING, STENCIL, TABLE_I_N16};
-use lhmm::closure::{MicroDpd, OldroydB};
+use lhmm::closure::{Ensemble, MicroDpd, OldroydB};
 use lhmm::coupling::{Lhmm, MaterialPoint, UnitsMapping};
 use lhmm::dpd::HeapStorage;
 use lhmm::rheology::CarreauYasuda;
@@ -136,7 +176,8 @@ use micro_melt::MicroBoxSpec;
 use particle_map::FieldMap;
 use plot::{Axis, Legend, Panel, Series, BLACK, PALETTE};
 use progress::{Bars, Progress};
-use steady::{window_estimate, History, SteadyCriterion};
+use richardson::{richardson_propagated, Propagated};
+use steady::{window_estimate, window_estimate_correlated, History, SteadyCriterion};
 
 /// Box side L (the paper's 4 × 4 periodic box).
 const L: f64 = 4.0;
@@ -168,6 +209,11 @@ const OBSERVED: [&str; 6] = [
     "tau_p_residual_rms",
     "rate_max",
 ];
+/// Tolerance of the `lhmm-study` preset's steady-state test on the LHMM runs: twice the
+/// floor that the boxes' noise puts under max(δE, δF) over W = 20 with the smoothed τ_p
+/// and one box per particle (its median over a steady flow, 0.1 at Δh = 1/4 and 1/5,
+/// 0.06 at 1/6.25; module docs).
+const LHMM_STUDY_TOL: f64 = 0.2;
 /// Velocities in the figures are in units of 10⁻³ (distinct tick labels).
 const V_UNIT: f64 = 1e-3;
 const V_LABEL: &str = "10⁻³ macro velocity";
@@ -179,6 +225,8 @@ enum PresetName {
     Smoke,
     /// Δh = 1/8, 1/10, 1/12.5 (32², 40², 50²), tol 1e-2 over W = 20 held 5, average 30; LHMM at 1/4 (16²) in 5×5×3 boxes, tol 2e-2 (≤ 10 min)
     Quick,
+    /// Δh = 1/4, 1/5, 1/6.25 (16², 20², 25²) for every model, LHMM at all three (one box per particle, τ_p smoothed: --lhmm-boxes, --lhmm-smoothing), each to its checked steady state; Richardson of the LHMM (≈ 20 CPU-min)
+    LhmmStudy,
     /// Δh = 1/16, 1/20, 1/25 (64², 80², 100², the paper's), tol 1e-2 over W = 20 held 5, average 60; LHMM at all three in 10×10×3 boxes (days on 2 cores)
     Paper,
 }
@@ -209,6 +257,28 @@ struct Preset {
     /// The LHMM runs end at `lhmm.t_max` and are not expected to be steady (a note, not a
     /// failure): the `smoke` preset's pipeline check.
     lhmm_cut: bool,
+    /// The noise levers of the LHMM polymer stress.
+    levers: NoiseLevers,
+    /// The Oldroyd-B closures' τ_p kernel-smoothed too (the smoothing's bias on a
+    /// noise-free stress).
+    ob_smoothing: bool,
+}
+
+/// The noise levers of the LHMM polymer stress (`examples/common/micro_ensemble.rs`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+struct NoiseLevers {
+    /// K independent micro boxes per fluid particle, their stresses averaged.
+    boxes: usize,
+    /// τ_p kernel-smoothed over the SPH neighbours.
+    smoothing: bool,
+}
+
+impl NoiseLevers {
+    /// One box per particle, no smoothing.
+    const NONE: NoiseLevers = NoiseLevers {
+        boxes: 1,
+        smoothing: false,
+    };
 }
 
 /// The steady-state test and the windows of a run (macro time).
@@ -265,6 +335,8 @@ impl Preset {
                     t_max: 8.0,
                 },
                 lhmm_cut: true,
+                levers: NoiseLevers::NONE,
+                ob_smoothing: false,
             },
             PresetName::Quick => Preset {
                 name: "quick",
@@ -290,6 +362,38 @@ impl Preset {
                     t_max: 200.0,
                 },
                 lhmm_cut: false,
+                levers: NoiseLevers::NONE,
+                ob_smoothing: false,
+            },
+            PresetName::LhmmStudy => Preset {
+                name: "lhmm-study",
+                n: vec![16, 20, 25],
+                steady_tol: 1e-2,
+                steady_window: 20.0,
+                steady_hold: 5.0,
+                average_window: 30.0,
+                t_max: 300.0,
+                bins: 7,
+                lhmm_n: vec![16, 20, 25],
+                micro: MicroBoxSpec {
+                    edge: [5.0, 5.0, 3.0],
+                    equilibration_steps: 500,
+                    seed: 1000,
+                },
+                k_prime: 25,
+                lhmm: Schedule {
+                    steady_tol: LHMM_STUDY_TOL,
+                    steady_window: 20.0,
+                    steady_hold: 5.0,
+                    average_window: 100.0,
+                    t_max: 200.0,
+                },
+                lhmm_cut: false,
+                levers: NoiseLevers {
+                    boxes: 1,
+                    smoothing: true,
+                },
+                ob_smoothing: true,
             },
             PresetName::Paper => Preset {
                 name: "paper",
@@ -315,6 +419,8 @@ impl Preset {
                     t_max: 600.0,
                 },
                 lhmm_cut: false,
+                levers: NoiseLevers::NONE,
+                ob_smoothing: false,
             },
         }
     }
@@ -323,6 +429,7 @@ impl Preset {
     fn reduces(&self) -> &'static str {
         match self.name {
             "smoke" => "resolution (Δh = 1/4–1/6.25 for the paper's 1/16–1/25: 2.2–3.5 spacings per radius), tolerance and windows: a pipeline check; LHMM at Δh = 1/4 only, 224-bead 3D boxes (the paper's: 23 100 beads, 2D), cut at t = 8 (not steady)",
+            "lhmm-study" => "resolution (Δh = 1/4–1/6.25 for the paper's 1/16–1/25: 2.2–3.5 spacings per radius; the boxes cost the same per particle, their number grows as Δh⁻²), 224-bead 3D boxes (the paper's: 23 100 beads, 2D), τ_p kernel-smoothed (the Oldroyd-B closures' too); the LHMM runs' steady test δE, δF < 0.2 over W = 20 held 5 (twice the noise floor), averaged over 100 (the noise's correlation time is 3–9), t_max 200",
             "quick" => "resolution (Δh = 1/8–1/12.5 for the paper's 1/16–1/25) and the averaging window; LHMM at Δh = 1/4 only (16², 240 boxes; the other models run there too, for the comparison), 224-bead 3D boxes (the paper's: 23 100 beads, 2D), the LHMM run's steady test δE, δF < 0.1 over W = 40 held 10, averaged over 60, t_max 200 (its drag and energy carry the boxes' noise)",
             _ => "nothing in the set-up (the kernel is Wendland C2, support 3Δh, where the paper's is Lucy, support 4Δh; the LHMM boxes are 3D N = 8, 900 beads)",
         }
@@ -491,11 +598,14 @@ fn couple<'a, C: lhmm::closure::StressClosure + Send + 'a>(
     mut make: impl FnMut(usize) -> Result<C, lhmm::Error>,
     mapping: UnitsMapping,
     every: usize,
+    smoothing: bool,
 ) -> Result<Box<dyn Flow + 'a>, lhmm::Error> {
     for k in 0..sph.n_fluid() {
         points.push(MaterialPoint::new(make(k)?));
     }
-    Ok(Box::new(Lhmm::new(sph, points, mapping, every)?))
+    let mut l = Lhmm::new(sph, points, mapping, every)?;
+    l.set_stress_smoothing(smoothing);
+    Ok(Box::new(l))
 }
 
 /// Fields of the fluid particles at one time (raw, macro units).
@@ -690,6 +800,8 @@ struct RunResult {
 /// The micro side of an LHMM run.
 #[derive(Clone, Copy, Debug)]
 struct LhmmInfo {
+    /// Material points (fluid particles) and micro boxes in all.
+    points: usize,
     boxes: usize,
     beads: usize,
     k_prime: u64,
@@ -795,6 +907,20 @@ fn sph_params(
     Ok((p, cyl))
 }
 
+/// The LHMM flow of `sph` with the closures `points` on the exchange schedule `ex`,
+/// τ_p kernel-smoothed over the SPH neighbours if `smoothing`.
+fn lhmm_flow<'a, C: lhmm::closure::StressClosure + Send + 'a>(
+    sph: Sph<'a>,
+    points: &'a mut [MaterialPoint<C>],
+    mapping: UnitsMapping,
+    ex: lhmm::coupling::Exchange,
+    smoothing: bool,
+) -> Result<Box<dyn Flow + 'a>, lhmm::Error> {
+    let mut l = Lhmm::with_exchange(sph, points, mapping, ex)?;
+    l.set_stress_smoothing(smoothing);
+    Ok(Box::new(l))
+}
+
 /// The equilibrated micro boxes of the fluid particles, point k seeded `seed + k` (in
 /// parallel with the feature `parallel`).
 fn micro_points(
@@ -848,6 +974,9 @@ fn run(
     };
     let mut ob_points: Vec<MaterialPoint<OldroydB>> = Vec::new();
     let mut dpd_points: Vec<MaterialPoint<MicroDpd<HeapStorage>>> = Vec::new();
+    let mut ens2: Vec<MaterialPoint<Ensemble<MicroDpd<HeapStorage>, 2>>> = Vec::new();
+    let mut ens4: Vec<MaterialPoint<Ensemble<MicroDpd<HeapStorage>, 4>>> = Vec::new();
+    let mut ens8: Vec<MaterialPoint<Ensemble<MicroDpd<HeapStorage>, 8>>> = Vec::new();
     // (filled below for the LHMM model only)
     let mut lhmm_info = None;
     let mut flow: Box<dyn Flow + '_> = match model {
@@ -861,19 +990,52 @@ fn run(
                 |_| OldroydB::new(eta_p, lambda),
                 UnitsMapping::IDENTITY,
                 every,
+                pr.ob_smoothing,
             )?
         }
         Model::Lhmm => {
-            let (spec, micro) = (pr.micro, case.micro);
-            let edges = micro.edges_for(spec.edge);
+            let lv = &pr.levers;
+            let micro = case.micro;
+            let edges = micro.edges_for(pr.micro.edge);
             let beads = micro.beads(edges)?;
-            bar.message(format!("building {} boxes of {beads} beads", sph.n_fluid()));
+            bar.message(format!(
+                "building {} × {} boxes of {} beads",
+                sph.n_fluid(),
+                lv.boxes,
+                beads
+            ));
             let built = Instant::now();
-            dpd_points.append(&mut micro_points(&spec, &micro, sph.n_fluid())?);
-            // Δt_SPH ≤ half the stable step at rest (the flow speeds up from rest).
+            let nf = sph.n_fluid();
             let ex = micro.exchange(pr.k_prime, 0.5 * dt0)?;
+            let mapping = UnitsMapping::paper(case.alpha)?;
+            let spec = pr.micro;
+            let flow = match lv.boxes {
+                1 => {
+                    dpd_points.append(&mut micro_points(&spec, &micro, nf)?);
+                    lhmm_flow(sph, &mut dpd_points, mapping, ex, lv.smoothing)?
+                }
+                2 => {
+                    ens2.append(&mut micro_ensemble::ensemble_points::<2>(&spec, &micro, nf)?);
+                    lhmm_flow(sph, &mut ens2, mapping, ex, lv.smoothing)?
+                }
+                4 => {
+                    ens4.append(&mut micro_ensemble::ensemble_points::<4>(&spec, &micro, nf)?);
+                    lhmm_flow(sph, &mut ens4, mapping, ex, lv.smoothing)?
+                }
+                8 => {
+                    ens8.append(&mut micro_ensemble::ensemble_points::<8>(&spec, &micro, nf)?);
+                    lhmm_flow(sph, &mut ens8, mapping, ex, lv.smoothing)?
+                }
+                _ => {
+                    return Err(Failure::Setup(lhmm::Error::InvalidParameter {
+                        name: "lhmm_boxes",
+                        reason: "K must be 1, 2, 4 or 8",
+                    }))
+                }
+            };
             lhmm_info = Some(LhmmInfo {
-                boxes: dpd_points.len(),
+                points: nf,
+                boxes: nf * lv.boxes,
                 beads,
                 k_prime: pr.k_prime,
                 m_bar: ex.macro_steps,
@@ -882,24 +1044,20 @@ fn run(
                 build_s: built.elapsed().as_secs_f64(),
             });
             bar.println(&format!(
-                "LHMM Δh = 1/{}: {} boxes of {} beads ({}, {}), k' = {}, δt = {}, M̄ = {}, Δt_SPH = {:.4e}; built in {:.1} s",
+                "LHMM Δh = 1/{}: {nf} points × {} boxes of {} beads ({}, {}){}, k' = {}, δt = {}, M̄ = {}, Δt_SPH = {:.4e}; built in {:.1} s",
                 fmt_inverse(n as f64 / L),
-                dpd_points.len(),
+                lv.boxes,
                 beads,
                 box_label(&micro, edges),
                 micro.label(),
+                if lv.smoothing { ", τ_p kernel-smoothed" } else { "" },
                 pr.k_prime,
                 ex.interval(),
                 ex.macro_steps,
                 ex.dt_macro,
                 built.elapsed().as_secs_f64()
             ));
-            Box::new(Lhmm::with_exchange(
-                sph,
-                &mut dpd_points,
-                UnitsMapping::paper(case.alpha)?,
-                ex,
-            )?)
+            flow
         }
     };
     let sc = pr.schedule(model);
@@ -1067,7 +1225,7 @@ fn run(
     };
     let range = history.window(window.0, window.1);
     let est = |k: usize| {
-        let (mean, err) = window_estimate(&history.values(k)[range.clone()]);
+        let (mean, err) = window_estimate_correlated(&history.values(k)[range.clone()]);
         Estimate { mean, err }
     };
     let (drag, u) = (est(1), est(2));
@@ -1209,6 +1367,26 @@ struct Args {
     /// k': DPD steps of each micro box per exchange (δt = k'·Δt_DPD, Δt_DPD = 0.01); ≥ 1
     #[arg(long, value_name = "K", value_parser = clap::value_parser!(u64).range(1..))]
     k_prime: Option<u64>,
+    /// K independent micro boxes per fluid particle, their stresses averaged (the noise
+    /// RMS falls like 1/√K at K times the DPD cost): 1, 2, 4 or 8
+    #[arg(long, value_name = "K", value_parser = ensemble_size)]
+    lhmm_boxes: Option<usize>,
+    /// Kernel-smooth the LHMM τ_p over the SPH neighbours (Shepard-normalised; divides the
+    /// variance of uncorrelated noise by the effective neighbour count, biased by
+    /// O(h²∇²τ_p) where the stress curves on the kernel's scale); `--lhmm-smoothing false`
+    /// switches off a preset's
+    #[arg(long, value_name = "BOOL", num_args = 0..=1, default_missing_value = "true")]
+    lhmm_smoothing: Option<bool>,
+    /// Kernel-smooth the Oldroyd-B closures' τ_p the same way (noise-free: measures the
+    /// smoothing's bias alone); `--ob-smoothing false` switches off a preset's
+    #[arg(long, value_name = "BOOL", num_args = 0..=1, default_missing_value = "true")]
+    ob_smoothing: Option<bool>,
+    /// Longest LHMM run before it counts as not steady [macro time] (> 0; the preset's by default)
+    #[arg(long, value_name = "T", value_parser = cli::positive, allow_negative_numbers = true)]
+    lhmm_t_max: Option<f64>,
+    /// Averaging window of the LHMM runs after steady state [macro time] (> 0; the preset's by default)
+    #[arg(long, value_name = "T", value_parser = cli::positive, allow_negative_numbers = true)]
+    lhmm_average_window: Option<f64>,
     /// Tolerance of the steady-state test for the LHMM runs (> 0; the preset's by default)
     #[arg(long, value_name = "TOL", value_parser = cli::positive, allow_negative_numbers = true)]
     lhmm_steady_tol: Option<f64>,
@@ -1241,6 +1419,10 @@ struct Args {
     /// Runs at the same time (≥ 1; default: the hardware threads)
     #[arg(long, value_name = "N", value_parser = cli::count_usize)]
     threads: Option<usize>,
+    /// Print the set-up, its derived numbers (α, β, Wi, Re, the SPH steps, M̄, Δt_SPH,
+    /// particle and bead counts) and the estimated cost, then exit without running
+    #[arg(long, alias = "dry-run")]
+    plan: bool,
     /// Output directory (created if missing)
     #[arg(long, value_name = "DIR", default_value = "out/cylinder")]
     out: PathBuf,
@@ -1253,6 +1435,19 @@ fn unit_interval(s: &str) -> Result<f64, String> {
         Ok(x)
     } else {
         Err(format!("must be below 1, got {s}"))
+    }
+}
+
+/// An ensemble size K of `micro_ensemble::ENSEMBLE_SIZES`.
+fn ensemble_size(s: &str) -> Result<usize, String> {
+    let k = cli::count_usize(s)?;
+    if micro_ensemble::ENSEMBLE_SIZES.contains(&k) {
+        Ok(k)
+    } else {
+        Err(format!(
+            "K must be one of {:?}, got {s}",
+            micro_ensemble::ENSEMBLE_SIZES
+        ))
     }
 }
 
@@ -1335,7 +1530,14 @@ fn main() {
         }
     }
     preset.k_prime = args.k_prime.unwrap_or(preset.k_prime);
+    preset.levers.boxes = args.lhmm_boxes.unwrap_or(preset.levers.boxes);
+    preset.levers.smoothing = args.lhmm_smoothing.unwrap_or(preset.levers.smoothing);
+    preset.ob_smoothing = args.ob_smoothing.unwrap_or(preset.ob_smoothing);
     preset.lhmm.steady_tol = args.lhmm_steady_tol.unwrap_or(preset.lhmm.steady_tol);
+    preset.lhmm.t_max = args.lhmm_t_max.unwrap_or(preset.lhmm.t_max);
+    preset.lhmm.average_window = args
+        .lhmm_average_window
+        .unwrap_or(preset.lhmm.average_window);
     preset.steady_tol = args.steady_tol.unwrap_or(preset.steady_tol);
     preset.steady_window = args.steady_window.unwrap_or(preset.steady_window);
     preset.steady_hold = args.steady_hold.unwrap_or(preset.steady_hold);
@@ -1425,6 +1627,12 @@ fn main() {
     };
     let out = cli::output_dir(&args.out);
     print_case(&case, &preset, &out, &models);
+    if args.plan {
+        match print_plan(&case, &preset, &models) {
+            Ok(()) => std::process::exit(0),
+            Err(e) => cli::fail(cli::EXIT_FAILED, format!("--plan: {e}")),
+        }
+    }
     let threads = args.threads.unwrap_or_else(cli::available_threads);
     let runs_at = |m: Model, n: usize| m != Model::Lhmm || preset.lhmm_n.contains(&n);
     // Maps, VTK and the time histories at the finest Δh at which every model runs.
@@ -1643,12 +1851,18 @@ fn print_case(case: &Case, preset: &Preset, out: &Path, models: &[Model]) {
             .map(|&n| format!("1/{}", fmt_inverse(n as f64 / L)))
             .collect();
         println!(
-            "  LHMM: one {} box of the {} melt ({} beads, ρ = {}, {} equilibration steps) per fluid particle at Δh = {}; k' = {}, δt = k'·Δt_DPD = {}; steady: δE, δF < {} over W = {} held for {}, then averaged over {}; t_max = {}{}",
+            "  LHMM: {} {} box(es) of the {} melt ({} beads, ρ = {}, {} equilibration steps) per fluid particle{} at Δh = {}; k' = {}, δt = k'·Δt_DPD = {}; steady: δE, δF < {} over W = {} held for {}, then averaged over {}; t_max = {}{}",
+            preset.levers.boxes,
             box_label(micro, edges),
             micro.label(),
             micro.beads(edges).unwrap_or(0),
             micro.model.params().density,
             m.equilibration_steps,
+            if preset.levers.smoothing {
+                ", τ_p kernel-smoothed over the SPH neighbours"
+            } else {
+                ""
+            },
             n.join(", "),
             preset.k_prime,
             preset.k_prime as f64 * micro.dt(),
@@ -1667,35 +1881,182 @@ fn print_case(case: &Case, preset: &Preset, out: &Path, models: &[Model]) {
     println!("  reduces: {}", preset.reduces());
 }
 
+/// DPD bead-steps per CPU-second of an LHMM run at Δh = 1/4 on this machine, SPH, box
+/// building and exchanges included (240 boxes of 224 beads, k' = 25, to t = 20: 1.075e8
+/// bead-steps in 28.7 CPU-s on one core of the shared 2-core machine).
+const LHMM_BEAD_STEPS_PER_CPU_S: f64 = 3.7e6;
+/// SPH particle-steps per CPU-second on this machine (fluid and wall particles, Wendland
+/// C2 with h = 1.5Δh): 7.6e6 particle-steps of the paper preset's Newtonian, CY and
+/// Oldroyd-B runs to t = 0.5 at Δh = 1/16–1/25 in 7.8 CPU-s, set-up included.
+const SPH_PARTICLE_STEPS_PER_CPU_S: f64 = 1.0e6;
+
+/// The `--plan` of a preset: per case (the paper's two β for `paper`) α, η⁰_tot and the
+/// Stokes and shear-thinning estimates of U₀, Wi, Re (`examples/common/pac_plan.rs`);
+/// per resolution the particle counts, the SPH step at rest, the LHMM schedule and
+/// boxes, and the cost in bead-steps and CPU-hours up to the runs' t_max.
+fn print_plan(case: &Case, preset: &Preset, models: &[Model]) -> Result<(), lhmm::Error> {
+    let pac = pac_plan::Pac::PAPER;
+    let betas: Vec<f64> = if preset.name == "paper" {
+        vec![0.46, 0.65]
+    } else {
+        vec![case.beta]
+    };
+    println!("\nplan of preset `{}` (nothing is run):", preset.name);
+    for &beta in &betas {
+        let stokes = pac.regime(beta, case.eta0, case.lambda, None)?;
+        let thin = match &case.cy_micro {
+            Some(cy) => Some(pac.regime(beta, case.eta0, case.lambda, Some(cy))?),
+            None => None,
+        };
+        println!(
+            "  β = {beta}: α = {:.4e}, η_p = αη₀ = {:.5}, η⁰_tot = {:.5}; Stokes at η⁰_tot: U₀ = {:.4e}, Wi = U₀λ/R = {:.2}, Re = ρU₀R/η⁰_tot = {:.4}{}",
+            stokes.alpha,
+            stokes.alpha * case.eta0,
+            stokes.eta_tot,
+            stokes.u0,
+            stokes.wi,
+            stokes.re,
+            thin.map_or(String::new(), |t| format!(
+                "; shear-thinning (η_s + αη_CY(U/R)): U₀ = {:.4e}, Wi = {:.2}, Re = {:.4}",
+                t.u0, t.wi, t.re
+            ))
+        );
+    }
+    if preset.name == "paper" {
+        println!("  (the paper, docs/design.md §9: α = 4e-4 → β = 0.46, Wi = 5.2, Re = 0.032; β = 0.65, Wi = 4.5, Re = 0.018; one run per β: --beta 0.46 / --beta 0.65, the paper's fluid --polymer table-i16)");
+    }
+    let sc_sph = preset.schedule(Model::Newtonian);
+    let sc_lhmm = preset.schedule(Model::Lhmm);
+    let micro = &case.micro;
+    let beads = micro.beads(micro.edges_for(preset.micro.edge))?;
+    let dt_dpd = micro.dt();
+    let (mut total_bs, mut total_cpu) = (0.0, 0.0);
+    println!(
+        "  {:>8} {:>7} {:>6} {:>6} {:>11} {:>4} {:>11} {:>7} {:>11} {:>12} {:>12} {:>9}",
+        "Δh",
+        "lattice",
+        "fluid",
+        "wall",
+        "Δt at rest",
+        "M̄",
+        "Δt_SPH",
+        "boxes",
+        "beads",
+        "bead-steps",
+        "SPH steps",
+        "CPU h"
+    );
+    for &n in &preset.n {
+        let (p, cyl) = sph_params(Model::Newtonian, case, n)?;
+        let (nf, nw) = cyl.counts();
+        let cap = nf + nw;
+        let mut storage = SphStorage::new(Sph::storage_len(&p, cap, STENCIL)?);
+        let mut sph = Sph::new(p, storage.buffers(), cap, STENCIL)?;
+        cyl.fill(&mut sph, RHO)?;
+        sph.prepare()?;
+        let dt0 = sph.stable_dt();
+        let ex = micro.exchange(preset.k_prime, 0.5 * dt0)?;
+        let sph_models = models.iter().filter(|&&m| m != Model::Lhmm).count();
+        let sph_steps = sph_models as f64 * (sc_sph.t_max / dt0).ceil();
+        let mut cpu = sph_steps * cap as f64 / SPH_PARTICLE_STEPS_PER_CPU_S;
+        let lhmm_here = preset.lhmm_n.contains(&n);
+        let boxes = nf * preset.levers.boxes;
+        let bs = if lhmm_here {
+            pac_plan::bead_steps(boxes, beads, sc_lhmm.t_max, dt_dpd)
+        } else {
+            0.0
+        };
+        cpu += bs / LHMM_BEAD_STEPS_PER_CPU_S;
+        total_bs += bs;
+        total_cpu += cpu;
+        println!(
+            "  {:>8} {:>7} {:>6} {:>6} {:>11.4e} {:>4} {:>11.4e} {:>7} {:>11} {:>12.3e} {:>12.3e} {:>9.2}",
+            format!("1/{}", fmt_inverse(n as f64 / L)),
+            format!("{n}²"),
+            nf,
+            nw,
+            dt0,
+            if lhmm_here { ex.macro_steps.to_string() } else { "—".into() },
+            ex.dt_macro,
+            if lhmm_here { boxes.to_string() } else { "—".into() },
+            if lhmm_here { (boxes * beads).to_string() } else { "—".into() },
+            bs,
+            sph_steps,
+            cpu / 3600.0
+        );
+    }
+    println!(
+        "  LHMM: {} box(es) of {} beads per fluid particle, k' = {}, δt = k'·Δt_DPD = {}, up to t_max = {} (steady test δE, δF < {} over W = {}); SPH-only models {:?} up to t_max = {}",
+        preset.levers.boxes,
+        beads,
+        preset.k_prime,
+        preset.k_prime as f64 * dt_dpd,
+        sc_lhmm.t_max,
+        sc_lhmm.steady_tol,
+        sc_lhmm.steady_window,
+        models.iter().filter(|&&m| m != Model::Lhmm).map(|m| m.tag()).collect::<Vec<_>>(),
+        sc_sph.t_max
+    );
+    println!(
+        "  total: {:.3e} bead-steps, {:.1} CPU-hours on this machine ({:.1} h on its 2 cores; rates {:.1e} bead-steps and {:.1e} SPH particle-steps per CPU-s, measured here)",
+        total_bs,
+        total_cpu / 3600.0,
+        total_cpu / 7200.0,
+        LHMM_BEAD_STEPS_PER_CPU_S,
+        SPH_PARTICLE_STEPS_PER_CPU_S
+    );
+    Ok(())
+}
+
 /// Richardson extrapolation of `value(r)` over a model's three finest runs (`runs`
-/// ordered coarse to fine).
-fn extrapolate(
+/// ordered coarse to fine), the time averages' standard errors propagated
+/// (`examples/common/richardson.rs`).
+fn extrapolate_propagated(
     runs: &[&RunResult],
     value: impl Fn(&RunResult) -> Estimate,
-) -> Option<Extrapolation> {
+) -> Option<Propagated> {
     if runs.len() < 3 {
         return None;
     }
     let runs = &runs[runs.len() - 3..];
     let h = [runs[0].dx, runs[1].dx, runs[2].dx];
     let v: Vec<Estimate> = runs.iter().map(|r| value(r)).collect();
-    richardson(
+    richardson_propagated(
         h,
         [v[0].mean, v[1].mean, v[2].mean],
         [v[0].err, v[1].err, v[2].err],
     )
 }
 
-fn fmt_extrapolation(e: &Option<Extrapolation>, digits: usize) -> String {
+/// [`extrapolate_propagated`] as an [`Extrapolation`] whose uncertainty is the total
+/// (discretisation and statistical parts in quadrature).
+fn extrapolate(
+    runs: &[&RunResult],
+    value: impl Fn(&RunResult) -> Estimate,
+) -> Option<Extrapolation> {
+    extrapolate_propagated(runs, value).map(|p| Extrapolation {
+        uncertainty: p.uncertainty,
+        ..p.central
+    })
+}
+
+fn fmt_extrapolation(e: &Option<Propagated>, digits: usize) -> String {
     match e {
         Some(e) => format!(
-            "{:.*} ± {:.*} ({}{})",
+            "{:.*} ± {:.*} (discretisation {:.*}, statistical {:.*}; {}{}, {:.0} % of the draws monotone)",
             digits,
-            e.value,
+            e.central.value,
             digits,
             e.uncertainty,
-            e.convergence.name(),
-            e.order.map_or(String::new(), |p| format!(", order {p:.2}"))
+            digits,
+            e.discretisation,
+            digits,
+            e.statistical,
+            e.central.convergence.name(),
+            e.central
+                .order
+                .map_or(String::new(), |p| format!(", order {p:.2}")),
+            100.0 * e.monotone_share
         ),
         None => "— (needs three resolutions)".into(),
     }
@@ -1752,24 +2113,24 @@ fn summarise(case: &Case, preset: &Preset, results: &[RunResult], models: &[Mode
         s,
         "(U superficial velocity, F drag per unit length, u_gap the centre bin of the gap profile, Wi = Uλ/R with the model's λ; ± block standard errors of the time averages with half the drift between the window's halves)"
     );
-    let _ = writeln!(s, "\nRichardson extrapolation (Celik et al. 2008; ± GCI):");
+    let _ = writeln!(s, "\nRichardson extrapolation (Celik et al. 2008; ± √(GCI² + σ_stat²), σ_stat the time averages' errors propagated by Monte Carlo):");
     for &m in models {
         let runs: Vec<&RunResult> = results.iter().filter(|r| r.model == m).collect();
         if runs.is_empty() {
             continue;
         }
-        let ku = extrapolate(&runs, |r| r.k);
+        let ku = extrapolate_propagated(&runs, |r| r.k);
         let _ = writeln!(s, "  {}:", m.name());
         let _ = writeln!(
             s,
             "    U        = {}",
-            fmt_extrapolation(&extrapolate(&runs, |r| r.u), 6)
+            fmt_extrapolation(&extrapolate_propagated(&runs, |r| r.u), 6)
         );
         let _ = writeln!(s, "    F/(η⁰U)  = {}", fmt_extrapolation(&ku, 3));
         let _ = writeln!(
             s,
             "    u_gap    = {}",
-            fmt_extrapolation(&extrapolate(&runs, |r| r.u_gap), 6)
+            fmt_extrapolation(&extrapolate_propagated(&runs, |r| r.u_gap), 6)
         );
         if m == Model::Newtonian {
             let _ = writeln!(
@@ -1778,7 +2139,7 @@ fn summarise(case: &Case, preset: &Preset, results: &[RunResult], models: &[Mode
                 100.0 * (runs[runs.len() - 1].k.mean / k_sa - 1.0),
                 ku.map_or(String::new(), |e| format!(
                     ", extrapolated {:+.2} % ± {:.2} %",
-                    100.0 * (e.value / k_sa - 1.0),
+                    100.0 * (e.central.value / k_sa - 1.0),
                     100.0 * e.uncertainty / k_sa
                 ))
             );
@@ -1814,6 +2175,29 @@ fn summarise(case: &Case, preset: &Preset, results: &[RunResult], models: &[Mode
             );
         }
     }
+    // The LHMM against the closures of the same stress path (noise-free, same smoothing
+    // switch only where --ob-smoothing matches --lhmm-smoothing).
+    for r in results.iter().filter(|r| r.model == Model::Lhmm) {
+        if let Some(ob) = results
+            .iter()
+            .find(|q| q.model == Model::OldroydB && q.n == r.n)
+        {
+            let _ = writeln!(
+                s,
+                "LHMM vs Oldroyd-B closures{}, {}: U {:+.2} % ± {:.2} %, F/(η⁰U) {:+.2} % ± {:.2} %",
+                if preset.ob_smoothing == preset.levers.smoothing {
+                    " (the same τ_p smoothing)"
+                } else {
+                    " (NOT the same τ_p smoothing: --ob-smoothing)"
+                },
+                r.label(),
+                100.0 * (r.u.mean / ob.u.mean - 1.0),
+                100.0 * (r.u.err / ob.u.mean).hypot(ob.u.err * r.u.mean / (ob.u.mean * ob.u.mean)),
+                100.0 * (r.k.mean / ob.k.mean - 1.0),
+                100.0 * (r.k.err / ob.k.mean).hypot(ob.k.err * r.k.mean / (ob.k.mean * ob.k.mean))
+            );
+        }
+    }
     let _ = writeln!(
         s,
         "\npolymer stress against the zero-shear law αη₀S (S = ∇v + ∇vᵀ), RMS over the fluid, mean over the averaging window:"
@@ -1825,10 +2209,45 @@ fn summarise(case: &Case, preset: &Preset, results: &[RunResult], models: &[Mode
         let rate = steady::mean(&r.history.values(5)[w]);
         let _ = writeln!(
             s,
-            "  {} {}: |αη₀S| = {law:.3e}, |τ_p − αη₀S| = {res:.3e} (ratio {:.2}); max √(γ̇:γ̇) = {rate:.3e}",
+            "  {} {}: |αη₀S| = {law:.3e}, |τ_p − αη₀S| = {res:.3e} (ratio {:.2}); max √(γ̇:γ̇) = {rate:.3e}{}",
             r.model.name(),
             r.label(),
-            res / law
+            res / law,
+            match (r.model, r.lhmm) {
+                (Model::Lhmm, Some(i)) => format!(
+                    "; SNR {:.3} ({} box(es) per particle{})",
+                    law / res,
+                    i.boxes / i.points.max(1),
+                    if preset.levers.smoothing { ", smoothed" } else { "" }
+                ),
+                _ => String::new(),
+            }
+        );
+    }
+    let _ = writeln!(
+        s,
+        "\nsteady-state test over the averaging window (RMS of δE, δF there: the floor the noise puts under them; the tolerance must lie above it):"
+    );
+    for r in results.iter().filter(|r| r.steady_at.is_some()) {
+        let w = r.history.window(r.window.0, r.window.1);
+        let (mut se, mut sf, mut m) = (0.0, 0.0, 0usize);
+        for end in w.start + 1..=w.end {
+            if let Some(d) = r.criterion.changes(&r.history, end) {
+                se += d[0] * d[0];
+                sf += d[1] * d[1];
+                m += 1;
+            }
+        }
+        let m = m.max(1) as f64;
+        let _ = writeln!(
+            s,
+            "  {} {}: steady at t = {:.1} (tol {}), RMS δE = {:.2e}, RMS δF = {:.2e}",
+            r.model.name(),
+            r.label(),
+            r.steady_at.unwrap_or(f64::NAN),
+            r.criterion.tol,
+            (se / m).sqrt(),
+            (sf / m).sqrt()
         );
     }
     for r in results {
