@@ -8,7 +8,9 @@
 //! cargo run --release --example dpd_speed -- melt  [steps] [threads]
 //! cargo run --release --example dpd_speed -- small [K] [cycles] [threads]
 //! cargo run --release --example dpd_speed -- abc [K] [cycles]
+//! cargo run --release --example dpd_speed -- micro [--dim 3|2] [--box flow|periodic] [K] [cycles]
 //! cargo run --release --example dpd_speed -- fingerprint [steps]
+//! cargo run --release --example dpd_speed -- fingerprint2d [steps]
 //! cargo run --release --example dpd_speed -- pairs
 //! cargo run --release --example dpd_speed -- --simd 1 melt   # or LHMM_SIMD=1
 //! cargo run --release --example dpd_speed -- --help
@@ -17,16 +19,25 @@
 //! `melt` with threads = T runs T independent 24 000-bead melts side by side;
 //! `small` runs 4 boxes per thread; `abc` runs 4 LHMM-style ABC boxes (~3 000 beads,
 //! N = 16, a general gradient with shear, extension and rotation: buffer drive, image
-//! gradient, re-insertion), each advanced K steps per cycle. Each line prints bead-steps/s (all threads
-//! together); parallel efficiency = rate(T) / (T · rate(1)). `fingerprint` prints a hash
-//! of the state after `steps` steps (bitwise reproducibility per seed).
+//! gradient, re-insertion), each advanced K steps per cycle. `micro` runs 4 LHMM micro
+//! boxes, each advanced K steps per cycle and its stress read back: `--box flow` the
+//! flow-following periodic box (`dpd::flow_box`, the coupling's default) under the general
+//! gradient L = [[0.05, 0.3], [−0.1, −0.05]] (shear, extension, rotation), `--box
+//! periodic` the plain periodic box of the same melt (the rate the flow box is compared
+//! with); `--dim 3` the coupling's melt (N = 8, 10 × 10 × 3, `DpdParams::STANDARD`),
+//! `--dim 2` the paper's 2D melt (N = 16, 16 × 16, `DpdParams::PAPER_2D`,
+//! `FeneParams::PAPER`). Each line prints bead-steps/s (all threads together); parallel
+//! efficiency = rate(T) / (T · rate(1)). `fingerprint` (3D) and `fingerprint2d` (the 2D
+//! paper melt) print a hash of the state after `steps` steps (bitwise reproducibility per
+//! seed, the same at every `--simd` level).
 
 #[path = "common/cli.rs"]
 mod cli;
 
 use clap::{Parser, Subcommand};
 use lhmm::dpd::{
-    build_melt, Boundary, BoundaryKind, DpdBox, DpdParams, FeneParams, HeapStorage, MeltSpec,
+    build_melt, melt_capacity, Boundary, BoundaryKind, DpdBox, DpdParams, FeneParams, HeapStorage,
+    MeltSpec,
 };
 use lhmm::Error;
 use std::sync::Mutex;
@@ -85,6 +96,24 @@ enum Mode {
         #[arg(default_value_t = 60, value_parser = cli::count, allow_negative_numbers = true)]
         cycles: u64,
     },
+    /// 4 LHMM micro boxes (flow-following or plain periodic, 2D or 3D), each advanced K
+    /// steps then its stress read back, for `cycles` cycles
+    Micro {
+        /// Dimension: 3 (N = 8, 10 × 10 × 3, the coupling's box) or 2 (N = 16, 16 × 16,
+        /// the paper's 2D melt)
+        #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u8).range(2..=3))]
+        dim: u8,
+        /// `flow`: the flow-following box under a general gradient; `periodic`: the
+        /// plain periodic box of the same melt
+        #[arg(long = "box", value_enum, default_value_t = MicroKind::Flow)]
+        kind: MicroKind,
+        /// Steps per box and cycle
+        #[arg(default_value_t = 10, value_parser = cli::count, allow_negative_numbers = true)]
+        k: u64,
+        /// Cycles
+        #[arg(default_value_t = 100, value_parser = cli::count, allow_negative_numbers = true)]
+        cycles: u64,
+    },
     /// A hash of the state of a 3 000-bead melt after `steps` steps (bitwise
     /// reproducibility per seed)
     Fingerprint {
@@ -92,8 +121,52 @@ enum Mode {
         #[arg(default_value_t = 200, value_parser = cli::count, allow_negative_numbers = true)]
         steps: u64,
     },
+    /// A hash of the state of a 2D paper melt (N = 16, 10 × 10, 400 beads) after `steps`
+    /// steps (bitwise reproducibility per seed)
+    Fingerprint2d {
+        /// Steps
+        #[arg(default_value_t = 200, value_parser = cli::count, allow_negative_numbers = true)]
+        steps: u64,
+    },
     /// Pairs within r_c per bead in an equilibrated 10³ melt (brute force)
     Pairs,
+}
+
+/// The box of `dpd_speed micro`.
+#[derive(clap::ValueEnum, Clone, Copy, PartialEq, Eq)]
+enum MicroKind {
+    /// The flow-following periodic box under the general gradient
+    Flow,
+    /// The plain periodic box of the same melt
+    Periodic,
+}
+
+/// The gradient of the `abc` and `micro` modes: shear, extension and rotation
+/// (Δ = a² + bc = −0.0275: rotation-dominated, so the flow box's lattice stays bounded
+/// and is never re-seeded).
+const GENERAL_GRADIENT: [[f64; 3]; 3] = [[0.05, 0.3, 0.0], [-0.1, -0.05, 0.0], [0.0, 0.0, 0.0]];
+
+/// The LHMM micro melt of dimension `dim` (module docs), equilibrated 100 steps.
+fn micro_melt(dim: u8, seed: u64) -> Result<DpdBox<HeapStorage>, Error> {
+    let (b, p, fene, n) = if dim == 2 {
+        (
+            Boundary::new_2d([16.0, 16.0], BoundaryKind::Periodic)?,
+            DpdParams::PAPER_2D,
+            FeneParams::PAPER,
+            16,
+        )
+    } else {
+        (
+            Boundary::new([10.0, 10.0, 3.0], BoundaryKind::Periodic)?,
+            DpdParams::STANDARD,
+            FeneParams::DEFAULT,
+            8,
+        )
+    };
+    let mut spec = MeltSpec::new(n, seed);
+    spec.equilibration_steps = 100;
+    let cap = melt_capacity(p.density, &b, n)?;
+    build_melt(HeapStorage::new(cap), p, fene, b, &spec)
 }
 
 fn melt(edge: f64, seed: u64) -> Result<DpdBox<HeapStorage>, Error> {
@@ -230,11 +303,7 @@ fn run(mode: Mode) -> Result<(), Error> {
             let mut boxes = Vec::with_capacity(4);
             for b in 0..4 {
                 let mut abc = AbcBox::new(melt(10.0, 3000 + b)?, AbcParams::DEFAULT)?;
-                abc.set_gradient_general(&lhmm::tensor::mat3_from_rows([
-                    [0.05, 0.3, 0.0],
-                    [-0.1, -0.05, 0.0],
-                    [0.0, 0.0, 0.0],
-                ]))?;
+                abc.set_gradient_general(&lhmm::tensor::mat3_from_rows(GENERAL_GRADIENT))?;
                 boxes.push(abc);
             }
             let n = boxes[0].dpd().len();
@@ -257,6 +326,79 @@ fn run(mode: Mode) -> Result<(), Error> {
             println!(
                 "abc: 4 boxes x {n} beads, K = {k_steps}, {cycles} cycles: {:.3} M bead-steps/s ({moved} chains re-inserted; state {h:016x})",
                 rate / 1e6
+            );
+        }
+        Mode::Micro {
+            dim,
+            kind,
+            k,
+            cycles,
+        } => {
+            use lhmm::dpd::flow_box::{FlowAverages, FlowBox, FlowBoxParams};
+            let k_steps = k;
+            let mut acc = 0.0;
+            let (n, secs, h) = if kind == MicroKind::Flow {
+                let mut boxes = Vec::with_capacity(4);
+                for b in 0..4 {
+                    let mut fb = FlowBox::new(micro_melt(dim, 5000 + b)?, FlowBoxParams::DEFAULT)?;
+                    fb.set_gradient(&lhmm::tensor::mat3_from_rows(GENERAL_GRADIENT))?;
+                    boxes.push(fb);
+                }
+                let t = Instant::now();
+                for _ in 0..cycles {
+                    for b in boxes.iter_mut() {
+                        let mut avg = FlowAverages::default();
+                        b.run(k_steps, &mut avg)?;
+                        acc += avg.stress().get(0, 1);
+                    }
+                }
+                let secs = t.elapsed().as_secs_f64();
+                let mut h = FNV_OFFSET;
+                for b in &boxes {
+                    h = state_hash(h, b.dpd())?;
+                }
+                (boxes[0].dpd().len(), secs, h)
+            } else {
+                let mut boxes = (0..4)
+                    .map(|b| micro_melt(dim, 5000 + b))
+                    .collect::<Result<Vec<_>, _>>()?;
+                let t = Instant::now();
+                for _ in 0..cycles {
+                    for b in boxes.iter_mut() {
+                        b.run(k_steps)?;
+                        acc += b.stress().get(0, 1);
+                    }
+                }
+                let secs = t.elapsed().as_secs_f64();
+                let mut h = FNV_OFFSET;
+                for b in &boxes {
+                    h = state_hash(h, b)?;
+                }
+                (boxes[0].len(), secs, h)
+            };
+            std::hint::black_box(acc);
+            let rate = (4 * cycles * k_steps * n as u64) as f64 / secs;
+            let name = match kind {
+                MicroKind::Flow => "flow-following",
+                MicroKind::Periodic => "periodic",
+            };
+            println!(
+                "micro {dim}D {name}: 4 boxes x {n} beads, K = {k_steps}, {cycles} cycles: {:.3} M bead-steps/s (state {h:016x})",
+                rate / 1e6
+            );
+        }
+        Mode::Fingerprint2d { steps } => {
+            let b = Boundary::new_2d([10.0, 10.0], BoundaryKind::Periodic)?;
+            let (p, n) = (DpdParams::PAPER_2D, 16);
+            let mut spec = MeltSpec::new(n, 7);
+            spec.equilibration_steps = 100;
+            let cap = melt_capacity(p.density, &b, n)?;
+            let mut b = build_melt(HeapStorage::new(cap), p, FeneParams::PAPER, b, &spec)?;
+            b.run(steps)?;
+            let h = state_hash(FNV_OFFSET, &b)?;
+            println!(
+                "fingerprint2d after {steps} steps: {h:016x} (p = {:.6})",
+                lhmm::dpd::pressure(&b)
             );
         }
         Mode::Fingerprint { steps } => {

@@ -1,0 +1,25 @@
+#!/usr/bin/env bash
+# Instructions per bead-step of a `dpd_speed` mode, robust to the load of a shared
+# machine: callgrind counts the instructions of two run lengths and the difference is
+# divided by the bead-steps it adds, so the set-up (melt building, equilibration)
+# cancels. Usage:
+#   benches/instructions.sh BEADSTEPS_PER_UNIT SHORT LONG dpd_speed-args... (@ = the length)
+# e.g. the small boxes (4 x 2 992 beads x K = 10 per cycle = 119 680 bead-steps a cycle):
+#   benches/instructions.sh 119680 5 10 --simd 1 small 10 @ 1
+# Prints "Ir/bead-step = ..." and both totals. Needs valgrind; builds the example first.
+set -euo pipefail
+root="$(cd "$(dirname "$0")/.." && pwd)"
+per="$1" short="$2" long="$3"; shift 3
+(cd "$root" && cargo build --release --example dpd_speed >&2)
+bin="$root/target/release/examples/dpd_speed"
+count() {
+  local args=() a
+  for a in "$@"; do args+=("${a//@/$len}"); done
+  valgrind --tool=callgrind --callgrind-out-file=/dev/null "$bin" "${args[@]}" 2>&1 >/dev/null \
+    | sed -nE 's/.*Collected : ([0-9]+).*/\1/p'
+}
+len="$short"; a="$(count "$@")"
+len="$long"; b="$(count "$@")"
+python3 -c "
+a, b, per, s, l = $a, $b, $per, $short, $long
+print(f'Ir: {a} (length {s}), {b} (length {l}); Ir/bead-step = {(b - a) / (per * (l - s)):.1f}')"
