@@ -12,6 +12,14 @@
 //!   under a general gradient (shear, extension, rotation: buffer drive, image velocity
 //!   shifts, core virial, chain re-insertion), each advanced 10 steps and its core stress
 //!   read back (no LAMMPS counterpart; `dpd_speed abc` is the same set-up).
+//! - `melt2d_25600_N16`: ten steps of the 2D reference melt (`in.melt2d`: the paper's
+//!   micro model, n = 4, FENE K = 50, R₀ = 1.5, N = 16, Δt = 0.005, 80 × 80).
+//! - `micro{3d,2d}_{flow,periodic}_4x*_K10`: the LHMM micro boxes of `dpd_speed micro`:
+//!   four flow-following periodic boxes (`dpd::flow_box`, the coupling's default) under
+//!   the general gradient L = [[0.05, 0.3], [−0.1, −0.05]], each advanced 10 steps and
+//!   its stress read back, against four plain periodic boxes of the same melt; 3D the
+//!   coupling's N = 8 melt in 10 × 10 × 3 (896 beads), 2D the paper melt N = 16 in
+//!   16 × 16 (1 024 beads).
 //! - `*_2threads`: the same on two persistent threads, one independent set of boxes per
 //!   thread (the LHMM pattern: boxes of different fluid particles never interact);
 //!   parallel efficiency = rate(2 threads) / (2 · rate(1 thread)).
@@ -22,8 +30,10 @@
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use lhmm::dpd::abc::{AbcAverages, AbcBox, AbcParams};
+use lhmm::dpd::flow_box::{FlowAverages, FlowBox, FlowBoxParams};
 use lhmm::dpd::{
-    build_melt, Boundary, BoundaryKind, DpdBox, DpdParams, FeneParams, HeapStorage, MeltSpec,
+    build_melt, melt_capacity, Boundary, BoundaryKind, DpdBox, DpdParams, FeneParams, HeapStorage,
+    MeltSpec,
 };
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Barrier};
@@ -42,6 +52,33 @@ fn melt(edge: f64, seed: u64) -> DpdBox<HeapStorage> {
     )
     .unwrap()
 }
+
+/// The 2D paper melt (N = 16) in a square periodic box of side `edge`.
+fn paper_melt_2d(edge: f64, seed: u64) -> DpdBox<HeapStorage> {
+    let b = Boundary::new_2d([edge, edge], BoundaryKind::Periodic).unwrap();
+    let p = DpdParams::PAPER_2D;
+    let mut spec = MeltSpec::new(16, seed);
+    spec.equilibration_steps = 200;
+    let cap = melt_capacity(p.density, &b, 16).unwrap();
+    build_melt(HeapStorage::new(cap), p, FeneParams::PAPER, b, &spec).unwrap()
+}
+
+/// The LHMM micro melt of `dpd_speed micro`: 3D N = 8 in 10 × 10 × 3, 2D the paper melt
+/// in 16 × 16.
+fn micro_melt(dim: usize, seed: u64) -> DpdBox<HeapStorage> {
+    if dim == 2 {
+        return paper_melt_2d(16.0, seed);
+    }
+    let b = Boundary::new([10.0, 10.0, 3.0], BoundaryKind::Periodic).unwrap();
+    let p = DpdParams::STANDARD;
+    let mut spec = MeltSpec::new(8, seed);
+    spec.equilibration_steps = 200;
+    let cap = melt_capacity(p.density, &b, 8).unwrap();
+    build_melt(HeapStorage::new(cap), p, FeneParams::DEFAULT, b, &spec).unwrap()
+}
+
+/// The general gradient of the ABC and flow-box rows (shear, extension, rotation).
+const GENERAL_GRADIENT: [[f64; 3]; 3] = [[0.05, 0.3, 0.0], [-0.1, -0.05, 0.0], [0.0, 0.0, 0.0]];
 
 /// Runs `work` on two persistent worker threads, one iteration per `iter()` call (a
 /// barrier starts and ends each iteration), so thread start-up is not timed.
@@ -144,12 +181,8 @@ fn dpd_step(c: &mut Criterion) {
     let mut abc: Vec<_> = (0..4)
         .map(|k| {
             let mut a = AbcBox::new(melt(10.0, 3000 + k), AbcParams::DEFAULT).unwrap();
-            a.set_gradient_general(&lhmm::tensor::mat3_from_rows([
-                [0.05, 0.3, 0.0],
-                [-0.1, -0.05, 0.0],
-                [0.0, 0.0, 0.0],
-            ]))
-            .unwrap();
+            a.set_gradient_general(&lhmm::tensor::mat3_from_rows(GENERAL_GRADIENT))
+                .unwrap();
             a
         })
         .collect();
@@ -165,6 +198,43 @@ fn dpd_step(c: &mut Criterion) {
             acc
         })
     });
+
+    let mut m2 = paper_melt_2d(80.0, 34387);
+    assert_eq!(m2.len(), 25_600);
+    g.throughput(Throughput::Elements(10 * m2.len() as u64));
+    g.bench_function(row("melt2d_25600_N16"), |bench| {
+        bench.iter(|| m2.run(10).unwrap())
+    });
+    drop(m2);
+
+    for dim in [3, 2] {
+        let mut flow: Vec<_> = (0..4)
+            .map(|k| {
+                let mut f =
+                    FlowBox::new(micro_melt(dim, 5000 + k), FlowBoxParams::DEFAULT).unwrap();
+                f.set_gradient(&lhmm::tensor::mat3_from_rows(GENERAL_GRADIENT))
+                    .unwrap();
+                f
+            })
+            .collect();
+        let n = flow[0].dpd().len() as u64;
+        g.throughput(Throughput::Elements(4 * 10 * n));
+        g.bench_function(row(&format!("micro{dim}d_flow_4x{n}_K10")), |bench| {
+            bench.iter(|| {
+                let mut acc = 0.0;
+                for f in flow.iter_mut() {
+                    let mut avg = FlowAverages::default();
+                    f.run(10, &mut avg).unwrap();
+                    acc += avg.stress().get(0, 1);
+                }
+                acc
+            })
+        });
+        let mut periodic: Vec<_> = (0..4).map(|k| micro_melt(dim, 5000 + k)).collect();
+        g.bench_function(row(&format!("micro{dim}d_periodic_4x{n}_K10")), |bench| {
+            bench.iter(|| cycle(&mut periodic))
+        });
+    }
 
     let sets = Pair::new(
         [0u64, 1].map(|t| {

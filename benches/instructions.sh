@@ -11,7 +11,10 @@ set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 per="$1" short="$2" long="$3"; shift 3
 (cd "$root" && cargo build --release --example dpd_speed >&2)
-bin="$root/target/release/examples/dpd_speed"
+# A private copy, so that a rebuild during the (slow) callgrind runs cannot mix binaries.
+bin="$(mktemp)"
+trap 'rm -f "$bin"' EXIT
+cp "$root/target/release/examples/dpd_speed" "$bin" && chmod +x "$bin"
 count() {
   local args=() a
   for a in "$@"; do args+=("${a//@/$len}"); done
@@ -20,6 +23,7 @@ count() {
 }
 len="$short"; a="$(count "$@")"
 len="$long"; b="$(count "$@")"
+if [ -z "$a" ] || [ -z "$b" ]; then echo "callgrind gave no count" >&2; exit 1; fi
 python3 -c "
 a, b, per, s, l = $a, $b, $per, $short, $long
 print(f'Ir: {a} (length {s}), {b} (length {l}); Ir/bead-step = {(b - a) / (per * (l - s)):.1f}')"

@@ -6,6 +6,7 @@
 //!
 //! ```text
 //! cargo run --release --example dpd_speed -- melt  [steps] [threads]
+//! cargo run --release --example dpd_speed -- melt2d [steps] [threads]
 //! cargo run --release --example dpd_speed -- small [K] [cycles] [threads]
 //! cargo run --release --example dpd_speed -- abc [K] [cycles]
 //! cargo run --release --example dpd_speed -- micro [--dim 3|2] [--box flow|periodic] [K] [cycles]
@@ -17,6 +18,8 @@
 //! ```
 //!
 //! `melt` with threads = T runs T independent 24 000-bead melts side by side;
+//! `melt2d` the same for the 2D reference melt of `benches/peers/in.melt2d` (the paper's
+//! micro model: n = 4, FENE K = 50, R₀ = 1.5, N = 16, Δt = 0.005, 80 × 80, 25 600 beads);
 //! `small` runs 4 boxes per thread; `abc` runs 4 LHMM-style ABC boxes (~3 000 beads,
 //! N = 16, a general gradient with shear, extension and rotation: buffer drive, image
 //! gradient, re-insertion), each advanced K steps per cycle. `micro` runs 4 LHMM micro
@@ -66,6 +69,16 @@ struct Args {
 enum Mode {
     /// `threads` independent 24 000-bead periodic melts side by side, `steps` steps each
     Melt {
+        /// Steps per melt
+        #[arg(default_value_t = 300, value_parser = cli::count, allow_negative_numbers = true)]
+        steps: u64,
+        /// Threads (one melt each)
+        #[arg(default_value_t = 1, value_parser = cli::count_usize, allow_negative_numbers = true)]
+        threads: usize,
+    },
+    /// `threads` independent 25 600-bead 2D periodic paper melts side by side, `steps`
+    /// steps each
+    Melt2d {
         /// Steps per melt
         #[arg(default_value_t = 300, value_parser = cli::count, allow_negative_numbers = true)]
         steps: u64,
@@ -146,23 +159,24 @@ enum MicroKind {
 /// and is never re-seeded).
 const GENERAL_GRADIENT: [[f64; 3]; 3] = [[0.05, 0.3, 0.0], [-0.1, -0.05, 0.0], [0.0, 0.0, 0.0]];
 
+/// The 2D paper melt (N = 16, `DpdParams::PAPER_2D`, `FeneParams::PAPER`) in a square
+/// periodic box of side `edge`, equilibrated 100 steps.
+fn paper_melt_2d(edge: f64, seed: u64) -> Result<DpdBox<HeapStorage>, Error> {
+    let b = Boundary::new_2d([edge, edge], BoundaryKind::Periodic)?;
+    let (p, n) = (DpdParams::PAPER_2D, 16);
+    let mut spec = MeltSpec::new(n, seed);
+    spec.equilibration_steps = 100;
+    let cap = melt_capacity(p.density, &b, n)?;
+    build_melt(HeapStorage::new(cap), p, FeneParams::PAPER, b, &spec)
+}
+
 /// The LHMM micro melt of dimension `dim` (module docs), equilibrated 100 steps.
 fn micro_melt(dim: u8, seed: u64) -> Result<DpdBox<HeapStorage>, Error> {
-    let (b, p, fene, n) = if dim == 2 {
-        (
-            Boundary::new_2d([16.0, 16.0], BoundaryKind::Periodic)?,
-            DpdParams::PAPER_2D,
-            FeneParams::PAPER,
-            16,
-        )
-    } else {
-        (
-            Boundary::new([10.0, 10.0, 3.0], BoundaryKind::Periodic)?,
-            DpdParams::STANDARD,
-            FeneParams::DEFAULT,
-            8,
-        )
-    };
+    if dim == 2 {
+        return paper_melt_2d(16.0, seed);
+    }
+    let b = Boundary::new([10.0, 10.0, 3.0], BoundaryKind::Periodic)?;
+    let (p, fene, n) = (DpdParams::STANDARD, FeneParams::DEFAULT, 8);
     let mut spec = MeltSpec::new(n, seed);
     spec.equilibration_steps = 100;
     let cap = melt_capacity(p.density, &b, n)?;
@@ -229,6 +243,32 @@ fn timed<F: Fn(usize) + Sync>(threads: usize, work: F) -> f64 {
     t.elapsed().as_secs_f64()
 }
 
+/// `threads` independent melts `make(k)` side by side, `steps` steps each; prints the rate.
+fn melts(
+    steps: u64,
+    threads: usize,
+    name: &str,
+    make: impl Fn(usize) -> Result<DpdBox<HeapStorage>, Error>,
+) -> Result<(), Error> {
+    let boxes: Vec<_> = (0..threads)
+        .map(|k| make(k).map(Mutex::new))
+        .collect::<Result<_, _>>()?;
+    let n = lock(&boxes[0]).len();
+    let errors = Mutex::new(None);
+    let secs = timed(threads, |k| {
+        if let Err(e) = lock(&boxes[k]).run(steps) {
+            lock(&errors).get_or_insert(e);
+        }
+    });
+    first_error(errors)?;
+    let rate = (threads as u64 * steps * n as u64) as f64 / secs;
+    println!(
+        "{name}: {threads} thread(s) x {n} beads x {steps} steps: {:.3} M bead-steps/s",
+        rate / 1e6
+    );
+    Ok(())
+}
+
 fn main() {
     let args: Args = cli::parse();
     if let Some(level) = args.simd {
@@ -246,23 +286,11 @@ fn main() {
 fn run(mode: Mode) -> Result<(), Error> {
     match mode {
         Mode::Melt { steps, threads } => {
-            let boxes: Vec<_> = (0..threads)
-                .map(|k| melt(20.0, 34387 + k as u64).map(Mutex::new))
-                .collect::<Result<_, _>>()?;
-            let n = lock(&boxes[0]).len();
-            let errors = Mutex::new(None);
-            let secs = timed(threads, |k| {
-                if let Err(e) = lock(&boxes[k]).run(steps) {
-                    lock(&errors).get_or_insert(e);
-                }
-            });
-            first_error(errors)?;
-            let rate = (threads as u64 * steps * n as u64) as f64 / secs;
-            println!(
-                "melt: {threads} thread(s) x {n} beads x {steps} steps: {:.3} M bead-steps/s",
-                rate / 1e6
-            );
+            melts(steps, threads, "melt", |k| melt(20.0, 34387 + k as u64))?
         }
+        Mode::Melt2d { steps, threads } => melts(steps, threads, "melt2d", |k| {
+            paper_melt_2d(80.0, 34387 + k as u64)
+        })?,
         Mode::Small { k, cycles, threads } => {
             let k_steps = k;
             let boxes: Vec<Vec<_>> = (0..threads)
@@ -388,12 +416,7 @@ fn run(mode: Mode) -> Result<(), Error> {
             );
         }
         Mode::Fingerprint2d { steps } => {
-            let b = Boundary::new_2d([10.0, 10.0], BoundaryKind::Periodic)?;
-            let (p, n) = (DpdParams::PAPER_2D, 16);
-            let mut spec = MeltSpec::new(n, 7);
-            spec.equilibration_steps = 100;
-            let cap = melt_capacity(p.density, &b, n)?;
-            let mut b = build_melt(HeapStorage::new(cap), p, FeneParams::PAPER, b, &spec)?;
+            let mut b = paper_melt_2d(10.0, 7)?;
             b.run(steps)?;
             let h = state_hash(FNV_OFFSET, &b)?;
             println!(
