@@ -6,15 +6,20 @@
 #   benches/instructions.sh BEADSTEPS_PER_UNIT SHORT LONG dpd_speed-args... (@ = the length)
 # e.g. the small boxes (4 x 2 992 beads x K = 10 per cycle = 119 680 bead-steps a cycle):
 #   benches/instructions.sh 119680 5 10 --simd 1 small 10 @ 1
-# Prints "Ir/bead-step = ..." and both totals. Needs valgrind; builds the example first.
+# Prints "Ir/bead-step = ..." and both totals. Needs valgrind; builds the example first,
+# or measures the binary DPD_SPEED=path (e.g. a copy of an older build, for before/after).
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 per="$1" short="$2" long="$3"; shift 3
-(cd "$root" && cargo build --release --example dpd_speed >&2)
+src="${DPD_SPEED:-}"
+if [ -z "$src" ]; then
+  (cd "$root" && cargo build --release --example dpd_speed >&2)
+  src="$root/target/release/examples/dpd_speed"
+fi
 # A private copy, so that a rebuild during the (slow) callgrind runs cannot mix binaries.
 bin="$(mktemp)"
 trap 'rm -f "$bin"' EXIT
-cp "$root/target/release/examples/dpd_speed" "$bin" && chmod +x "$bin"
+cp "$src" "$bin" && chmod +x "$bin"
 count() {
   local args=() a
   for a in "$@"; do args+=("${a//@/$len}"); done

@@ -10,6 +10,11 @@
 //!    ([`LaneForce`]: the DPD force of Groot & Warren, or any [`PairKernel`]), summed
 //!    into i's lane accumulators and −F_ij added to each partner j (Newton's third law).
 //!
+//! A 2D box (every z and v_z zero, no images in z) runs the same loop without its z
+//! arithmetic (`const Z: bool = false`): there d_z = v_ij,z = 0 exactly, so every term
+//! dropped is an exact +0 (a no-op on r², d·v_ij, the force and the virial, all of which
+//! are +0 in z) and the 2D build gives the bits of the 3D code on the same box.
+//!
 //! A short last group of hits has padding lanes with d = 0 and zero force: their f and
 //! d ⊗ f are +0 (a no-op on the accumulators, which are never −0), and −0 is added to the
 //! partner's force (a no-op on any value). The order of every sum is fixed, so the loop
@@ -245,21 +250,29 @@ impl<I: Isa, K: PairKernel, V: VirialSink, const TOTAL: bool> Task
             with_w,
         } = self;
         let rc2 = kernel.cutoff2();
-        match kernel.dpd_coefficients() {
-            Some(c) => {
+        match (kernel.dpd_coefficients(), b.is_2d()) {
+            (Some(c), false) => {
                 let force = DpdLanes::new(isa, &c);
-                sweep::<I, _, V, TOTAL>(isa, grid, a, b, &force, rc2, virial, with_w)
+                sweep::<I, _, V, TOTAL, true>(isa, grid, a, b, &force, rc2, virial, with_w)
             }
-            None => {
+            (Some(c), true) => {
+                let force = DpdLanes::new(isa, &c);
+                sweep::<I, _, V, TOTAL, false>(isa, grid, a, b, &force, rc2, virial, with_w)
+            }
+            (None, false) => {
                 let force = KernelLanes { isa, kernel };
-                sweep::<I, _, V, TOTAL>(isa, grid, a, b, &force, rc2, virial, with_w)
+                sweep::<I, _, V, TOTAL, true>(isa, grid, a, b, &force, rc2, virial, with_w)
+            }
+            (None, true) => {
+                let force = KernelLanes { isa, kernel };
+                sweep::<I, _, V, TOTAL, false>(isa, grid, a, b, &force, rc2, virial, with_w)
             }
         }
     }
 }
 
-/// [`Pack::pack`], as a [`Task`].
-struct PackTask<'a, 'p, I> {
+/// [`Pack::pack`] (with z if `Z`), as a [`Task`].
+struct PackTask<'a, 'p, I, const Z: bool> {
     isa: I,
     pack: &'a mut Pack,
     p: &'a PairView<'p>,
@@ -268,19 +281,20 @@ struct PackTask<'a, 'p, I> {
     s1: usize,
 }
 
-impl<I: Isa> Task for PackTask<'_, '_, I> {
+impl<I: Isa, const Z: bool> Task for PackTask<'_, '_, I, Z> {
     type Output = ();
     #[inline(always)]
     fn run(self) {
         self.pack
-            .pack(self.isa, self.p, self.pieces, self.s0, self.s1);
+            .pack::<I, Z>(self.isa, self.p, self.pieces, self.s0, self.s1);
     }
 }
 
-/// All cells with their stencils, the pair force `force` within r_c² = `rc2`.
+/// All cells with their stencils, the pair force `force` within r_c² = `rc2`; `Z`:
+/// false for a 2D box (no z arithmetic, module docs).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn sweep<I: Isa, F: LaneForce<I>, V: VirialSink, const TOTAL: bool>(
+fn sweep<I: Isa, F: LaneForce<I>, V: VirialSink, const TOTAL: bool, const Z: bool>(
     isa: I,
     grid: &CellGrid,
     a: &mut Arrays<'_>,
@@ -295,7 +309,7 @@ fn sweep<I: Isa, F: LaneForce<I>, V: VirialSink, const TOTAL: bool>(
     let cs = &*a.cell_start;
     // All arrays cut to one length, so that one bounds check covers them all.
     let n = a.x.len();
-    let mut ctx: PairCtx<I, F, V, TOTAL> = PairCtx {
+    let mut ctx: PairCtx<I, F, V, TOTAL, Z> = PairCtx {
         isa,
         p: PairView {
             x: &a.x[..n],
@@ -342,8 +356,8 @@ fn lane_sum(v: [f64; LANES]) -> f64 {
 }
 
 /// The state of the pair loop: arrays, the packed candidates of the current cell, the
-/// hit list, the lane accumulators of the virial.
-struct PairCtx<'a, 'k, I: Isa, F, V, const TOTAL: bool> {
+/// hit list, the lane accumulators of the virial; `Z`: false in 2D (no z arithmetic).
+struct PairCtx<'a, 'k, I: Isa, F, V, const TOTAL: bool, const Z: bool> {
     isa: I,
     p: PairView<'a>,
     pack: Pack,
@@ -355,7 +369,9 @@ struct PairCtx<'a, 'k, I: Isa, F, V, const TOTAL: bool> {
     virial: &'k mut V,
 }
 
-impl<I: Isa, F: LaneForce<I>, V: VirialSink, const TOTAL: bool> PairCtx<'_, '_, I, F, V, TOTAL> {
+impl<I: Isa, F: LaneForce<I>, V: VirialSink, const TOTAL: bool, const Z: bool>
+    PairCtx<'_, '_, I, F, V, TOTAL, Z>
+{
     /// All pairs of the beads c0..c1 of one cell with their candidates `pieces` (the
     /// first piece starts with the cell itself: bead c0 + k pairs with the candidates
     /// after position k of the list). The list is packed in segments of ≤ `PACK`.
@@ -365,7 +381,7 @@ impl<I: Isa, F: LaneForce<I>, V: VirialSink, const TOTAL: bool> PairCtx<'_, '_, 
         let mut s0 = 0;
         while s0 < total {
             let s1 = total.min(s0 + PACK);
-            self.isa.run(PackTask {
+            self.isa.run(PackTask::<I, Z> {
                 isa: self.isa,
                 pack: &mut self.pack,
                 p: &self.p,
@@ -417,7 +433,7 @@ impl<I: Isa, F: LaneForce<I>, V: VirialSink, const TOTAL: bool> PairCtx<'_, '_, 
         let r = [x[i], y[i], z[i]];
         let v = [wx[i], wy[i], wz[i]];
         let id_i = id[i];
-        let cnt = candidates(isa, q, h, r, *rc2, q0, q1);
+        let cnt = candidates::<I, Z>(isa, q, h, r, *rc2, q0, q1);
         // All arrays of the view have this length (`sweep` cut them).
         let n = x.len();
         let last = n - 1;
@@ -443,8 +459,13 @@ impl<I: Isa, F: LaneForce<I>, V: VirialSink, const TOTAL: bool> PairCtx<'_, '_, 
             let valid = isa.first(m);
             let (d, sl) = if I::C::KEEPS_D {
                 // d and the slot as the candidate test computed and compressed them.
-                let d: [I::F; 3] =
-                    core::array::from_fn(|c| isa.load(lanes_f64(&h.d[c], k)).and(valid));
+                let d: [I::F; 3] = core::array::from_fn(|c| {
+                    if Z || c < 2 {
+                        isa.load(lanes_f64(&h.d[c], k)).and(valid)
+                    } else {
+                        zero
+                    }
+                });
                 (d, *lanes_u32(&h.slot, k))
             } else {
                 // Four scalar loads (cheaper than a gather instruction on current x86).
@@ -453,7 +474,11 @@ impl<I: Isa, F: LaneForce<I>, V: VirialSink, const TOTAL: bool> PairCtx<'_, '_, 
                 let d = [
                     (rv[0] - g(&q.x)).and(valid),
                     (rv[1] - g(&q.y)).and(valid),
-                    (rv[2] - g(&q.z)).and(valid),
+                    if Z {
+                        (rv[2] - g(&q.z)).and(valid)
+                    } else {
+                        zero
+                    },
                 ];
                 // SAFETY: as for `g`.
                 (d, e.map(|e| unsafe { *q.slot.get_unchecked(e) }))
@@ -470,24 +495,34 @@ impl<I: Isa, F: LaneForce<I>, V: VirialSink, const TOTAL: bool> PairCtx<'_, '_, 
                     gj(a)
                 }
             };
-            let dv = [vv[0] - wj(wx, 0), vv[1] - wj(wy, 1), vv[2] - wj(wz, 2)];
-            let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+            let dv = [
+                vv[0] - wj(wx, 0),
+                vv[1] - wj(wy, 1),
+                if Z { vv[2] - wj(wz, 2) } else { zero },
+            ];
+            let r2 = if Z {
+                d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
+            } else {
+                d[0] * d[0] + d[1] * d[1]
+            };
             // SAFETY: as for `gj`.
             let id_j = j.map(|j| unsafe { *id.get_unchecked(j) });
             let s = force.scale(r2, &d, &dv, id_i, id_j);
             // Valid lanes with r² > 0 (coincident beads have no direction).
             let s = s.and(valid & r2.gt(zero));
-            let f = [s * d[0], s * d[1], s * d[2]];
-            for c in 0..3 {
+            let f = [s * d[0], s * d[1], if Z { s * d[2] } else { zero }];
+            for c in 0..if Z { 3 } else { 2 } {
                 fa[c] = fa[c] + f[c];
             }
             if TOTAL {
                 wa[0] = wa[0] + d[0] * f[0];
                 wa[1] = wa[1] + d[0] * f[1];
-                wa[2] = wa[2] + d[0] * f[2];
                 wa[3] = wa[3] + d[1] * f[1];
-                wa[4] = wa[4] + d[1] * f[2];
-                wa[5] = wa[5] + d[2] * f[2];
+                if Z {
+                    wa[2] = wa[2] + d[0] * f[2];
+                    wa[4] = wa[4] + d[1] * f[2];
+                    wa[5] = wa[5] + d[2] * f[2];
+                }
             }
             // −f on valid lanes, −0 on padding lanes.
             let nf = f.map(|f| F64x4::select(valid, -f, neg_zero).to_array());
@@ -496,7 +531,9 @@ impl<I: Isa, F: LaneForce<I>, V: VirialSink, const TOTAL: bool> PairCtx<'_, '_, 
                 unsafe {
                     *fx.get_unchecked_mut(j[l]) += nf[0][l];
                     *fy.get_unchecked_mut(j[l]) += nf[1][l];
-                    *fz.get_unchecked_mut(j[l]) += nf[2][l];
+                    if Z {
+                        *fz.get_unchecked_mut(j[l]) += nf[2][l];
+                    }
                 }
             }
             if V::ACTIVE {
@@ -508,7 +545,9 @@ impl<I: Isa, F: LaneForce<I>, V: VirialSink, const TOTAL: bool> PairCtx<'_, '_, 
         }
         fx[i] += lane_sum(fa[0].to_array());
         fy[i] += lane_sum(fa[1].to_array());
-        fz[i] += lane_sum(fa[2].to_array());
+        if Z {
+            fz[i] += lane_sum(fa[2].to_array());
+        }
         if TOTAL {
             for (w, bw) in w.iter_mut().zip(wa) {
                 *w = *w + bw;
@@ -518,10 +557,10 @@ impl<I: Isa, F: LaneForce<I>, V: VirialSink, const TOTAL: bool> PairCtx<'_, '_, 
 }
 
 /// The candidate test: the packed candidates q0..q1 within r_c² = `rc2` of r, `WIDTH`
-/// at a time without a branch on the test, compacted into `hits`. Returns the number of
-/// hits.
+/// at a time without a branch on the test, compacted into `hits` (in 2D, `Z` false, the
+/// z terms, exact zeros, are left out). Returns the number of hits.
 #[inline(always)]
-fn candidates<I: Isa>(
+fn candidates<I: Isa, const Z: bool>(
     isa: I,
     q: &Pack,
     hits: &mut Hits,
@@ -532,6 +571,7 @@ fn candidates<I: Isa>(
 ) -> usize {
     let [rx, ry, rz] = r.map(|c| isa.splat_candidates(c));
     let rc2 = isa.splat_candidates(rc2);
+    let zero = isa.splat_candidates(0.0);
     let mut cnt = 0;
     let mut k = q0;
     // q0 < q1 (the caller skips empty ranges): at least one group.
@@ -539,9 +579,17 @@ fn candidates<I: Isa>(
         let d = [
             rx - isa.load_candidates(&q.x, k),
             ry - isa.load_candidates(&q.y, k),
-            rz - isa.load_candidates(&q.z, k),
+            if Z {
+                rz - isa.load_candidates(&q.z, k)
+            } else {
+                zero
+            },
         ];
-        let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+        let r2 = if Z {
+            d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
+        } else {
+            d[0] * d[0] + d[1] * d[1]
+        };
         let hit = r2.below(rc2);
         // Before this group cnt ≤ k − q0 < PACK, so the mask changes nothing and the
         // stores stay inside the list.

@@ -65,9 +65,10 @@ impl Pack {
     /// shifts, then pads with positions at infinity (never within the cut-off) and slot 0
     /// (so that every slot entry ever in the pack is a valid slot). A short last group
     /// writes past its range, and the next range (or the padding) overwrites it; past the
-    /// end of the arrays the last bead is repeated.
+    /// end of the arrays the last bead is repeated. With `Z` false (a 2D box) z is not
+    /// packed: the pair loop of a 2D box never reads it.
     #[inline(always)]
-    pub(super) fn pack<'a, I: Isa>(
+    pub(super) fn pack<'a, I: Isa, const Z: bool>(
         &mut self,
         isa: I,
         p: &PairView<'a>,
@@ -112,7 +113,9 @@ impl Pack {
                             |a: &'a [f64]| unsafe { &*a.as_ptr().add(j).cast::<[f64; LANES]>() };
                         (isa.load(src(px)) + sx).store(lanes_mut(&mut self.x, o));
                         (isa.load(src(py)) + sy).store(lanes_mut(&mut self.y, o));
-                        (isa.load(src(pz)) + sz).store(lanes_mut(&mut self.z, o));
+                        if Z {
+                            (isa.load(src(pz)) + sz).store(lanes_mut(&mut self.z, o));
+                        }
                         let slots = (isa.splat_u32(j as u32) + iota) | tagv;
                         let dst: &mut [u32; LANES] =
                             (&mut self.slot[o..o + LANES]).try_into().expect("lanes");
@@ -127,7 +130,9 @@ impl Pack {
         for k in out..out + PAD {
             self.x[k] = f64::INFINITY;
             self.y[k] = f64::INFINITY;
-            self.z[k] = f64::INFINITY;
+            if Z {
+                self.z[k] = f64::INFINITY;
+            }
             self.slot[k] = 0;
         }
     }
