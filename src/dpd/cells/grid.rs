@@ -158,7 +158,9 @@ impl CellGrid {
     /// forces are accumulated.
     ///
     /// The predicted velocities ṽ are only carried if `with_w` (λ ≠ ½; for λ = ½, ṽ = v
-    /// and the `w` arrays are not used).
+    /// and the `w` arrays are not used). In a 2D box (one layer of cells) every z, v_z and
+    /// ṽ_z is 0 (docs/design.md §3), so those arrays are left as they are: permuting them
+    /// would change no bit.
     pub(crate) fn sort(&self, a: &mut Arrays<'_>, n: usize, with_w: bool) {
         let nc = self.len();
         let cs = &mut a.cell_start[..nc + 1];
@@ -187,7 +189,15 @@ impl CellGrid {
             &mut *a.x, &mut *a.y, &mut *a.z, &mut *a.vx, &mut *a.vy, &mut *a.vz, &mut *a.wx,
             &mut *a.wy, &mut *a.wz,
         ];
-        for arr in arrays.into_iter().take(if with_w { 9 } else { 6 }) {
+        let planar = self.n[2] == 1;
+        for (c, arr) in arrays
+            .into_iter()
+            .enumerate()
+            .take(if with_w { 9 } else { 6 })
+        {
+            if planar && c % 3 == 2 {
+                continue;
+            }
             let arr = &mut arr[..n];
             for (k, &d) in dest.iter().enumerate() {
                 tmp[d as usize] = arr[k];

@@ -212,19 +212,33 @@ pub(super) fn pair_forces<I: Isa, K: PairKernel, V: VirialSink, const TOTAL: boo
     virial: &mut V,
     with_w: bool,
 ) -> SymMat3 {
-    isa.run(PairForces::<I, K, V, TOTAL> {
-        isa,
-        grid,
-        a,
-        b,
-        kernel,
-        virial,
-        with_w,
-    })
+    // One instruction-set function per dimension (one function holding both loops
+    // would be too large for the compiler to inline the loop into).
+    if b.is_2d() {
+        isa.run(PairForces::<I, K, V, TOTAL, false> {
+            isa,
+            grid,
+            a,
+            b,
+            kernel,
+            virial,
+            with_w,
+        })
+    } else {
+        isa.run(PairForces::<I, K, V, TOTAL, true> {
+            isa,
+            grid,
+            a,
+            b,
+            kernel,
+            virial,
+            with_w,
+        })
+    }
 }
 
-/// The arguments of [`pair_forces`], as a [`Task`].
-struct PairForces<'a, 'b, I, K, V, const TOTAL: bool> {
+/// The arguments of [`pair_forces`], as a [`Task`]; `Z`: false in 2D.
+struct PairForces<'a, 'b, I, K, V, const TOTAL: bool, const Z: bool> {
     isa: I,
     grid: &'a CellGrid,
     a: &'a mut Arrays<'b>,
@@ -234,8 +248,8 @@ struct PairForces<'a, 'b, I, K, V, const TOTAL: bool> {
     with_w: bool,
 }
 
-impl<I: Isa, K: PairKernel, V: VirialSink, const TOTAL: bool> Task
-    for PairForces<'_, '_, I, K, V, TOTAL>
+impl<I: Isa, K: PairKernel, V: VirialSink, const TOTAL: bool, const Z: bool> Task
+    for PairForces<'_, '_, I, K, V, TOTAL, Z>
 {
     type Output = SymMat3;
     #[inline(always)]
@@ -250,22 +264,14 @@ impl<I: Isa, K: PairKernel, V: VirialSink, const TOTAL: bool> Task
             with_w,
         } = self;
         let rc2 = kernel.cutoff2();
-        match (kernel.dpd_coefficients(), b.is_2d()) {
-            (Some(c), false) => {
+        match kernel.dpd_coefficients() {
+            Some(c) => {
                 let force = DpdLanes::new(isa, &c);
-                sweep::<I, _, V, TOTAL, true>(isa, grid, a, b, &force, rc2, virial, with_w)
+                sweep::<I, _, V, TOTAL, Z>(isa, grid, a, b, &force, rc2, virial, with_w)
             }
-            (Some(c), true) => {
-                let force = DpdLanes::new(isa, &c);
-                sweep::<I, _, V, TOTAL, false>(isa, grid, a, b, &force, rc2, virial, with_w)
-            }
-            (None, false) => {
+            None => {
                 let force = KernelLanes { isa, kernel };
-                sweep::<I, _, V, TOTAL, true>(isa, grid, a, b, &force, rc2, virial, with_w)
-            }
-            (None, true) => {
-                let force = KernelLanes { isa, kernel };
-                sweep::<I, _, V, TOTAL, false>(isa, grid, a, b, &force, rc2, virial, with_w)
+                sweep::<I, _, V, TOTAL, Z>(isa, grid, a, b, &force, rc2, virial, with_w)
             }
         }
     }
