@@ -73,6 +73,8 @@ mod particle_map;
 mod plot;
 #[path = "common/progress.rs"]
 mod progress;
+#[path = "common/ranks.rs"]
+mod ranks;
 #[path = "common/steady.rs"]
 mod steady;
 
@@ -98,6 +100,7 @@ use lhmm::sph::{
 use particle_map::FieldMap;
 use plot::{Axis, Legend, Panel, Series, BLACK, PALETTE};
 use progress::{Bars, Progress};
+use ranks::{Ranks, Runner};
 use steady::{History, SteadyCriterion};
 
 /// Box side L (the paper's 4 × 4 box).
@@ -364,6 +367,9 @@ struct Preset {
     cases: Vec<(CaseName, Option<f64>)>,
     /// Longest run, in units of the melt's λ.
     t_max: f64,
+    /// A short run's fixed end, in units of λ (`--t-end`: no steady-state search, no
+    /// checks claimed).
+    t_end: Option<f64>,
     /// Profile snapshot times, in units of λ.
     snapshots: Vec<f64>,
     /// Micro box edges (r_c).
@@ -414,6 +420,7 @@ impl Preset {
                 box_edges: SMALL_BOX,
                 equilibration: 300,
                 claim_reference: false,
+                t_end: None,
             },
             PresetName::Quick => Preset {
                 name: "quick",
@@ -424,6 +431,7 @@ impl Preset {
                 box_edges: SMALL_BOX,
                 equilibration: 300,
                 claim_reference: true,
+                t_end: None,
             },
             PresetName::Paper => Preset {
                 name: "paper",
@@ -440,6 +448,7 @@ impl Preset {
                 box_edges: [28.0, 28.0, 10.0],
                 equilibration: 3000,
                 claim_reference: true,
+                t_end: None,
             },
         }
     }
@@ -680,20 +689,25 @@ struct RunResult {
     schedule: Option<(f64, usize, f64)>,
     /// Why it stopped early, if it did.
     failure: Option<String>,
+    /// `ranks::state_hash` of the final flow (every particle's x, v, τ_p).
+    hash: Option<u64>,
+    /// The LHMM's time split of each rank, [s]: its boxes, waiting in the exchange
+    /// collectives, the rest of the run (the replicated SPH, the driver's sampling).
+    rank_times: Vec<[f64; 3]>,
 }
 
-enum Flow<'s, 'p, C> {
+enum Flow<'s, 'p, 'c, C> {
     Plain(Sph<'s>),
     Coupled(Lhmm<'s, 'p, OldroydB>),
-    Micro(Lhmm<'s, 'p, C>),
+    Micro(Runner<'s, 'p, 'c, C>),
 }
 
-impl<C: StressClosure + Send> Flow<'_, '_, C> {
+impl<C: StressClosure + Send> Flow<'_, '_, '_, C> {
     fn sph(&self) -> &Sph<'_> {
         match self {
             Flow::Plain(s) => s,
             Flow::Coupled(c) => c.sph(),
-            Flow::Micro(c) => c.sph(),
+            Flow::Micro(c) => c.lhmm().sph(),
         }
     }
     /// One step, not past `t_next` (the next sample time) except on the fixed LHMM
@@ -751,7 +765,9 @@ fn ensemble<const K: usize>(
 }
 
 /// Runs `model` on design `d` from rest until steady state plus the averaging window (or
-/// t_max), writing a VTK snapshot at each snapshot time; reports on `bar`.
+/// t_max), writing a VTK snapshot at each snapshot time; reports on `bar`. With `ranks`
+/// (the LHMM under `mpirun`: called on every rank) its boxes are spread over the ranks
+/// and rank 0 alone writes.
 fn run(
     model: Model,
     d: &Design,
@@ -759,6 +775,7 @@ fn run(
     opt: &Options,
     out: &Path,
     bar: &Progress,
+    ranks: Option<&Ranks>,
 ) -> RunResult {
     let start = Instant::now();
     let n = preset.n;
@@ -784,6 +801,8 @@ fn run(
         boxes: 0,
         schedule: None,
         failure: None,
+        hash: None,
+        rank_times: Vec::new(),
     };
     let (edges, eq) = (preset.box_edges, preset.equilibration);
     let ctx = Context {
@@ -795,6 +814,8 @@ fn run(
         bar,
         t_max,
         start,
+        ranks,
+        write: ranks.is_none_or(Ranks::is_root),
     };
     let done = match (model, opt.ensemble) {
         (Model::Synthetic, _) => run_into(&mut r, &ctx, &|k| {
@@ -802,7 +823,9 @@ fn run(
         }),
         (Model::Lhmm, 2) => run_into(&mut r, &ctx, &|k| ensemble::<2>(k, edges, eq)),
         (Model::Lhmm, 4) => run_into(&mut r, &ctx, &|k| ensemble::<4>(k, edges, eq)),
-        _ => run_into(&mut r, &ctx, &|k| micro_box(1000 + k as u64, edges, eq)),
+        _ => run_into(&mut r, &ctx, &|k| {
+            micro_box(split_seed(1000, k as u64), edges, eq)
+        }),
     };
     if let Err(e) = done {
         r.failure = Some(e);
@@ -821,6 +844,10 @@ struct Context<'a> {
     bar: &'a Progress,
     t_max: f64,
     start: Instant,
+    /// The ranks a distributed LHMM run is spread over (`None`: this process alone).
+    ranks: Option<&'a Ranks>,
+    /// Whether this process writes the run's files (rank 0).
+    write: bool,
 }
 
 /// The run of [`run`], with the micro closures (`--models lhmm`, `synthetic`) of type `C`
@@ -839,6 +866,8 @@ fn run_into<C: StressClosure + Send>(
         bar,
         t_max,
         start,
+        ranks,
+        write,
     } = *ctx;
     let err = |e: lhmm::Error| format!("set-up: {e}");
     bar.message("setting up");
@@ -891,7 +920,7 @@ fn run_into<C: StressClosure + Send>(
     pbox.fill(&mut sph, RHO).map_err(err)?;
     let interval = opt.k_prime as f64 * DpdParams::STANDARD.dt;
     let mut points: Vec<MaterialPoint<OldroydB>> = Vec::new();
-    let mut micro: Vec<MaterialPoint<C>> = Vec::new();
+    let mut micro;
     let map = UnitsMapping::paper(d.alpha).map_err(err)?;
     let mut flow = match model {
         Model::OldroydB => {
@@ -904,10 +933,11 @@ fn run_into<C: StressClosure + Send>(
         }
         Model::Lhmm | Model::Synthetic => {
             let nf = sph.n_fluid();
-            for k in 0..nf {
-                micro.push(MaterialPoint::new(closure(k).map_err(err)?));
+            micro = ranks::points(ranks, nf, |k| {
                 bar.message(format!("building closure {}/{nf}", k + 1));
-            }
+                closure(k)
+            })
+            .map_err(err)?;
             if model == Model::Lhmm {
                 let b = Boundary::new(preset.box_edges, BoundaryKind::Periodic).map_err(err)?;
                 r.beads = opt.ensemble
@@ -922,8 +952,8 @@ fn run_into<C: StressClosure + Send>(
             let ex = Exchange::from_micro(opt.k_prime, DpdParams::STANDARD.dt, m_bar, &map)
                 .map_err(err)?;
             r.schedule = Some((ex.interval(), m_bar, ex.dt_macro));
-            let mut c = Lhmm::with_exchange(sph, &mut micro, map, ex).map_err(err)?;
-            c.set_stress_smoothing(opt.smoothing);
+            let mut c = ranks::coupled(ranks, sph, &mut micro, map, ex).map_err(err)?;
+            c.lhmm_mut().set_stress_smoothing(opt.smoothing);
             Flow::Micro(c)
         }
         Model::Newtonian | Model::CarreauYasuda => Flow::Plain(sph),
@@ -944,16 +974,30 @@ fn run_into<C: StressClosure + Send>(
     let mut averages = [Binned::new(n), Binned::new(n), Binned::new(n)];
     r.energy.push((0.0, 0.0));
     r.peaks.push((0.0, 0.0));
-    let mut t_end = t_max;
+    let mut t_end = preset.t_end.map_or(t_max, |t| t * lambda);
     let mut snaps = preset.snapshots.iter().map(|s| s * lambda).peekable();
     let tau_max = d.tau_max();
     let mut exchanges_seen = 0u64;
+    // A file rank 0 cannot write stops nothing (the other ranks step on): reported at the end.
+    let mut write_error = None;
     loop {
         let t0 = flow.sph().time();
         let t_next = (history.times().last().copied().unwrap_or(0.0) + interval).min(t_end);
-        let dt = flow
-            .step(t_next)
-            .map_err(|e| format!("stopped at t = {t0:.4} (step {}): {e}", r.steps))?;
+        let dt = match flow.step(t_next) {
+            Ok(dt) => dt,
+            Err(e) => {
+                let owner = match &flow {
+                    Flow::Micro(c) => c
+                        .failed_rank()
+                        .map_or(String::new(), |k| format!(" (the point's rank: {k})")),
+                    _ => String::new(),
+                };
+                return Err(format!(
+                    "stopped at t = {t0:.4} (step {}): {e}{owner}",
+                    r.steps
+                ));
+            }
+        };
         r.steps += 1;
         let t = flow.sph().time();
         let sph = flow.sph();
@@ -974,6 +1018,7 @@ fn run_into<C: StressClosure + Send>(
         let peak = u.iter().fold(0.0f64, |m, x| m.max(x.abs()));
         let ek = output::kinetic_energy(sph);
         if let Flow::Micro(c) = &flow {
+            let c = c.lhmm();
             if c.exchanges() > exchanges_seen {
                 exchanges_seen = c.exchanges();
                 r.exchanges.push(exchange_stats(c.sph(), c.points(), n));
@@ -982,27 +1027,28 @@ fn run_into<C: StressClosure + Send>(
         if snaps.peek().is_some_and(|&s| t >= s - 1e-9) {
             let s = snaps.next().unwrap_or(t);
             r.profiles.push((t, u.clone()));
-            output::write_vtk(
-                &out.join(format!(
-                    "case_{}_{}_t{:.2}.vtk",
-                    d.case.letter(),
-                    model.tag(),
-                    s
-                )),
-                flow.sph(),
-                &format!(
-                    "double Poiseuille case {}, {}, t = {t:.3}",
-                    d.case.letter(),
-                    model.name()
-                ),
-            )
-            .map_err(|e| format!("cannot write a snapshot: {e}"))?;
+            let path = out.join(format!(
+                "case_{}_{}_t{:.2}.vtk",
+                d.case.letter(),
+                model.tag(),
+                s
+            ));
+            let title = format!(
+                "double Poiseuille case {}, {}, t = {t:.3}",
+                d.case.letter(),
+                model.name()
+            );
+            if write {
+                if let Err(e) = output::write_vtk(&path, flow.sph(), &title) {
+                    write_error.get_or_insert(format!("cannot write a snapshot: {e}"));
+                }
+            }
         }
         let q = [um / n as f64, tp / n as f64, ek, peak];
         if history.add(t, dt, &q) {
             r.energy.push((t, ek));
             r.peaks.push((t, q[3]));
-            if r.t_steady.is_none() && criterion.is_steady(&history) {
+            if r.t_steady.is_none() && preset.t_end.is_none() && criterion.is_steady(&history) {
                 r.t_steady = Some(t);
                 // The full averaging window, even when it ends after t_max (which bounds
                 // the search for steady state only).
@@ -1024,6 +1070,17 @@ fn run_into<C: StressClosure + Send>(
         }
     }
     r.bead_steps = (r.boxes * r.beads) as f64 * opt.k_prime as f64 * exchanges_seen as f64;
+    if let Flow::Micro(c) = &flow {
+        // Every rank's split, gathered on rank 0 (collective on every rank of `ranks`).
+        let (boxes, wait) = c.times();
+        let (boxes, wait) = (boxes.as_secs_f64(), wait.as_secs_f64());
+        let rest = start.elapsed().as_secs_f64() - r.setup_s - boxes - wait;
+        r.rank_times = match ranks {
+            Some(rk) => rk.gather([boxes, wait, rest]).unwrap_or_default(),
+            None => vec![[boxes, wait, rest]],
+        };
+    }
+    r.hash = Some(ranks::state_hash(flow.sph()));
     r.t_end = flow.sph().time();
     r.u_avg = averages[0].mean();
     r.solvent_avg = averages[1].mean();
@@ -1042,18 +1099,23 @@ fn run_into<C: StressClosure + Send>(
             )
         })
         .collect();
-    output::write_vtk(
-        &out.join(format!("case_{}_{}_end.vtk", d.case.letter(), model.tag())),
-        sph,
-        &format!(
-            "double Poiseuille case {}, {}, t = {:.3}",
-            d.case.letter(),
-            model.name(),
-            r.t_end
-        ),
-    )
-    .map_err(|e| format!("cannot write a snapshot: {e}"))?;
-    if r.t_steady.is_none() {
+    if write {
+        output::write_vtk(
+            &out.join(format!("case_{}_{}_end.vtk", d.case.letter(), model.tag())),
+            sph,
+            &format!(
+                "double Poiseuille case {}, {}, t = {:.3}",
+                d.case.letter(),
+                model.name(),
+                r.t_end
+            ),
+        )
+        .map_err(|e| format!("cannot write a snapshot: {e}"))?;
+    }
+    if let Some(e) = write_error {
+        return Err(e);
+    }
+    if r.t_steady.is_none() && preset.t_end.is_none() {
         return Err(format!(
             "no steady state by t_max = {t_max:.1} ({} λ)",
             preset.t_max
@@ -1092,7 +1154,7 @@ fn checks(
         value: r.t_steady.unwrap_or(f64::NAN),
         limit: f64::NAN,
         pass: r.t_steady.is_some() && r.failure.is_none(),
-        claimed: true,
+        claimed: preset.t_end.is_none(),
     }];
     if r.t_steady.is_none() {
         return Ok(c);
@@ -1228,6 +1290,10 @@ struct Args {
     /// Longest run, in units of λ (default: the preset's); > 0
     #[arg(long, value_name = "T", value_parser = cli::positive, allow_negative_numbers = true)]
     t_max: Option<f64>,
+    /// Stop at this time, in units of λ, without looking for steady state (a short run:
+    /// its output and state hash, no checks claimed); > 0
+    #[arg(long, value_name = "T", value_parser = cli::positive, allow_negative_numbers = true)]
+    t_end: Option<f64>,
     /// Independent DPD boxes per SPH particle, averaged (closure::Ensemble): 1, 2 or 4
     #[arg(long, value_name = "K", value_parser = ensemble_size, default_value_t = 1)]
     ensemble: usize,
@@ -1298,6 +1364,7 @@ fn main() {
     if let Some(t) = args.t_max {
         preset.t_max = t;
     }
+    preset.t_end = args.t_end;
     if !args.cases.is_empty() {
         preset.cases = args.cases.iter().map(|&c| (c, None)).collect();
     }
@@ -1328,7 +1395,13 @@ fn main() {
             Err(e) => cli::fail(cli::EXIT_USAGE, format!("case {}: {e}", case.letter())),
         }
     }
-    println!(
+    // Under `mpirun` every rank gets here with the same arguments; rank 0 prints.
+    let mut ranks = Ranks::init();
+    let root = ranks.is_root();
+    macro_rules! say {
+        ($($t:tt)*) => { if root { println!($($t)*) } };
+    }
+    say!(
         "double Poiseuille, preset `{}`: {}² SPH particles in L = {L}, ρ = {RHO}; models {}",
         preset.name,
         preset.n,
@@ -1338,51 +1411,92 @@ fn main() {
             .collect::<Vec<_>>()
             .join(", ")
     );
-    println!(
+    say!(
         "melt N = {CHAIN}: η₀ = {:.3}, η∞ = {:.3}, λ = {:.3}, a = {:.3}, n = {:.3} — {source}",
         melt.eta0, melt.eta_inf, melt.lambda, melt.a, melt.n
     );
+    if ranks.size() > 1 {
+        say!(
+            "on {} MPI ranks: the LHMM's boxes spread over them (the flow replicated), the other models on rank 0",
+            ranks.size()
+        );
+    }
     for d in &designs {
         let (beta_p, re_p, wi_p, f_p) = d.case.paper();
-        println!(
+        say!(
             "case {}: β = {:.3}, Re = {:.3}, Wi = {:.3} (paper: {beta_p} / {re_p} / {wi_p} at F = {f_p:e}) ⇒ U₀ = {:.4}, η⁰_tot = {:.4}, α = {:.4e}, η_s = {:.4}, F = {:.4e}, τ_max = {:.4e}, CY wall rate {:.3}",
             d.case.letter(), d.beta, d.re, d.wi, d.u0, d.eta_tot, d.alpha, d.eta_s, d.force, d.tau_max(),
             d.wall_rate().unwrap_or(f64::NAN)
         );
     }
     if args.preset == PresetName::Paper && !args.run {
-        paper_estimate(&preset, &designs, opt.k_prime);
-        return;
+        if root {
+            paper_estimate(&preset, &designs, opt.k_prime);
+        }
+        ranks.exit(0);
     }
-    let out = cli::output_dir(&args.out);
+    let out = ranks.output_dir(&args.out);
     let mut failures = Vec::new();
     let mut all = Vec::new();
     for d in &designs {
-        let bars = Bars::new();
-        let results: Vec<RunResult> = std::thread::scope(|s| {
+        let bars = if root { Bars::new() } else { Bars::hidden() };
+        let bar_of = |m: Model| bars.add(&format!("case {} {}", d.case.letter(), m.name()), 1000);
+        let close = |bar: &Progress, r: &RunResult| match &r.failure {
+            None => bar.finish(format!("t = {:.2}", r.t_end)),
+            Some(e) => bar.abandon(format!("FAILED: {e}")),
+        };
+        // The LHMM in this (MPI's) thread on every rank, the other models in threads of
+        // rank 0 beside it; results in the order of --models.
+        let mut results: Vec<(usize, RunResult)> = std::thread::scope(|s| {
             let handles: Vec<_> = args
                 .models
                 .iter()
-                .map(|&m| {
-                    let bar = bars.add(&format!("case {} {}", d.case.letter(), m.name()), 1000);
+                .enumerate()
+                .filter(|&(_, &m)| m != Model::Lhmm && root)
+                .map(|(k, &m)| {
+                    let bar = bar_of(m);
                     let (preset, out, opt) = (&preset, &out, &opt);
-                    s.spawn(move || {
-                        let r = run(m, d, preset, opt, out, &bar);
-                        match &r.failure {
-                            None => bar.finish(format!("t = {:.2}", r.t_end)),
-                            Some(e) => bar.abandon(format!("FAILED: {e}")),
-                        }
-                        r
-                    })
+                    (
+                        k,
+                        s.spawn(move || {
+                            let r = run(m, d, preset, opt, out, &bar, None);
+                            close(&bar, &r);
+                            r
+                        }),
+                    )
                 })
                 .collect();
-            handles.into_iter().filter_map(|h| h.join().ok()).collect()
+            let mut done = Vec::new();
+            if let Some(k) = args.models.iter().position(|&m| m == Model::Lhmm) {
+                let bar = bar_of(Model::Lhmm);
+                let r = run(Model::Lhmm, d, &preset, &opt, &out, &bar, Some(&ranks));
+                close(&bar, &r);
+                done.push((k, r));
+            }
+            done.extend(
+                handles
+                    .into_iter()
+                    .filter_map(|(k, h)| h.join().ok().map(|r| (k, r))),
+            );
+            done
         });
-        if results.len() != args.models.len() {
+        results.sort_by_key(|r| r.0);
+        let results: Vec<RunResult> = results.into_iter().map(|r| r.1).collect();
+        let expected = if root {
+            args.models.len()
+        } else {
+            usize::from(args.models.contains(&Model::Lhmm))
+        };
+        if results.len() != expected {
             failures.push(format!(
                 "case {}: a model's thread panicked",
                 d.case.letter()
             ));
+        }
+        if !root {
+            // The same failure as rank 0's, which reports it.
+            failures.extend(results.iter().filter_map(|r| r.failure.clone()));
+            continue;
         }
         match report(d, &preset, &opt, &results, &out) {
             Ok(mut f) => failures.append(&mut f),
@@ -1390,22 +1504,23 @@ fn main() {
         }
         all.push((d.clone(), results));
     }
-    if let Err(e) = write_energy(&out, &all) {
-        failures.push(format!("output: {e}"));
-    }
-    println!("wrote {}/ (CSV, VTK, PNG)", out.display());
-    if !failures.is_empty() {
+    if root {
+        if let Err(e) = write_energy(&out, &all) {
+            failures.push(format!("output: {e}"));
+        }
+        println!("wrote {}/ (CSV, VTK, PNG)", out.display());
         for f in &failures {
             eprintln!("error: {f}");
         }
-        cli::fail(
-            cli::EXIT_FAILED,
-            format!(
-                "{} failure(s); everything the runs produced is written",
+        if !failures.is_empty() {
+            eprintln!(
+                "error: {} failure(s); everything the runs produced is written",
                 failures.len()
-            ),
-        );
+            );
+        }
     }
+    // Every rank exits with the same status: 1 if any rank saw a failure.
+    ranks.exit(if failures.is_empty() { 0 } else { cli::EXIT_FAILED });
 }
 
 /// Prints the `paper` preset's cost from a measured bead-step rate (a short timing of one
@@ -1532,6 +1647,22 @@ fn report(
                 "  {closures}, k' = {}, δt = {dtx:.3}, M̄ = {m_bar}, Δt_SPH = {dt_sph:.3e}; {} exchanges; set-up {:.1} s, run {:.1} s, {:.3e} bead-steps/s (run, SPH included)",
                 opt.k_prime, r.exchanges.len(), r.setup_s, run_s, r.bead_steps / run_s.max(1e-9)
             );
+            if !r.rank_times.is_empty() {
+                let per = |x: f64| 1e3 * x / r.exchanges.len().max(1) as f64;
+                println!(
+                    "  time per exchange on {} rank(s), boxes / exchange wait / SPH and sampling [ms]: {}",
+                    r.rank_times.len(),
+                    r.rank_times
+                        .iter()
+                        .enumerate()
+                        .map(|(k, t)| format!("rank {k} {:.1} / {:.1} / {:.1}", per(t[0]), per(t[1]), per(t[2])))
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                );
+            }
+            if let Some(h) = r.hash {
+                println!("  state hash {h:016x} (every particle's x, v, τ_p at t_end; the same on any number of ranks)");
+            }
             println!(
                 "  SNR per exchange (steady window, y-bins of the boxes' τ_p,xy): {snr:.2} (bin-mean rms {sig:.3e}, spread {noise:.3e}; α·η₀·γ̇_wall = {:.3e}); first exchanges: {}; {}; noise options: {}",
                 d.alpha * d.melt.eta0 * d.wall_rate().unwrap_or(f64::NAN),

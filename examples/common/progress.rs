@@ -43,6 +43,14 @@ impl Bars {
         }
     }
 
+    /// Bars that draw and log nothing (the ranks other than 0 of an MPI run).
+    pub fn hidden() -> Bars {
+        Bars {
+            multi: MultiProgress::with_draw_target(ProgressDrawTarget::hidden()),
+            terminal: true,
+        }
+    }
+
     /// A new bar of `total` units, its lines prefixed by `label`.
     pub fn add(&self, label: &str, total: u64) -> Progress {
         let bar = self.multi.add(ProgressBar::new(total.max(1)));
