@@ -103,6 +103,8 @@ mod particle_map;
 mod plot;
 #[path = "common/progress.rs"]
 mod progress;
+#[path = "common/ranks.rs"]
+mod ranks;
 #[path = "common/steady.rs"]
 mod steady;
 
@@ -119,6 +121,7 @@ use glam::{DMat2, DVec2};
 use convergence::{richardson, Extrapolation};
 use fluid::{SHIFTING, STENCIL, TABLE_I_N16};
 use lhmm::closure::{MicroDpd, OldroydB};
+use lhmm::coupling::distributed::RankPoint;
 use lhmm::coupling::{Lhmm, MaterialPoint, UnitsMapping};
 use lhmm::dpd::HeapStorage;
 use lhmm::rheology::CarreauYasuda;
@@ -133,6 +136,7 @@ use micro_melt::MicroBoxSpec;
 use particle_map::FieldMap;
 use plot::{Axis, Legend, Panel, Series, BLACK, PALETTE};
 use progress::{Bars, Progress};
+use ranks::{Ranks, Runner};
 use steady::{window_estimate, History, SteadyCriterion};
 
 /// Box side L (the paper's 4 × 4 periodic box).
@@ -448,6 +452,10 @@ trait Flow {
     fn exchanges(&self) -> u64 {
         0
     }
+    /// An LHMM run's time in its boxes and in the exchange collectives.
+    fn times(&self) -> Option<(std::time::Duration, std::time::Duration)> {
+        None
+    }
 }
 
 impl Flow for Sph<'_> {
@@ -459,6 +467,22 @@ impl Flow for Sph<'_> {
         let dt = self.stable_dt().min(t - self.time());
         self.advance(dt)?;
         Ok(dt)
+    }
+}
+
+impl<C: lhmm::closure::StressClosure + Send> Flow for Runner<'_, '_, '_, C> {
+    fn sph(&self) -> &Sph<'_> {
+        self.lhmm().sph()
+    }
+    fn step_to(&mut self, _t: f64) -> Result<f64, lhmm::Error> {
+        // Always on the exchange schedule (`ranks::coupled`).
+        self.step()
+    }
+    fn exchanges(&self) -> u64 {
+        self.lhmm().exchanges()
+    }
+    fn times(&self) -> Option<(std::time::Duration, std::time::Duration)> {
+        Some(Runner::times(self))
     }
 }
 
@@ -680,6 +704,11 @@ struct RunResult {
     wall_s: f64,
     /// The micro side of an LHMM run.
     lhmm: Option<LhmmInfo>,
+    /// `ranks::state_hash` of the final flow (every particle's x, v, τ_p).
+    hash: u64,
+    /// An LHMM run's time split of each rank, [s]: its boxes, waiting in the exchange
+    /// collectives, the rest of the run (the replicated SPH, the driver's sampling).
+    rank_times: Vec<[f64; 3]>,
 }
 
 /// The micro side of an LHMM run.
@@ -790,30 +819,36 @@ fn sph_params(
     Ok((p, cyl))
 }
 
-/// The equilibrated micro boxes of the fluid particles, point k seeded `seed + k` (in
-/// parallel with the feature `parallel`).
+/// The equilibrated micro boxes of the fluid particles, point k seeded `seed + k`: all
+/// here (in parallel with the feature `parallel`), or with `ranks` of K > 1 each rank's
+/// own (`ranks::points`, collective).
 fn micro_points(
     spec: &MicroBoxSpec,
     n: usize,
-) -> Result<Vec<MaterialPoint<MicroDpd<HeapStorage>>>, lhmm::Error> {
+    ranks: Option<&Ranks>,
+) -> Result<Vec<MaterialPoint<RankPoint<MicroDpd<HeapStorage>>>>, lhmm::Error> {
+    if let Some(r) = ranks.filter(|r| r.size() > 1) {
+        return ranks::points(Some(r), n, |k| spec.build(k));
+    }
+    let point = |k| {
+        spec.build(k)
+            .map(|c| MaterialPoint::new(RankPoint::Local(c)))
+    };
     #[cfg(feature = "parallel")]
     {
         use rayon::prelude::*;
-        (0..n)
-            .into_par_iter()
-            .map(|k| spec.build(k).map(MaterialPoint::new))
-            .collect()
+        (0..n).into_par_iter().map(point).collect()
     }
     #[cfg(not(feature = "parallel"))]
     {
-        (0..n)
-            .map(|k| spec.build(k).map(MaterialPoint::new))
-            .collect()
+        (0..n).map(point).collect()
     }
 }
 
 /// Runs one model at `n` points per side from rest to steady state and through the
-/// averaging window; `maps_here`: record the field maps and VTK snapshots.
+/// averaging window; `maps_here`: record the field maps and VTK snapshots. With `ranks`
+/// (the LHMM under `mpirun`: called on every rank) its boxes are spread over the ranks
+/// and rank 0 alone prints and writes.
 fn run(
     model: Model,
     n: usize,
@@ -821,7 +856,9 @@ fn run(
     case: &Case,
     o: &Options,
     bar: &Progress,
+    ranks: Option<&Ranks>,
 ) -> Result<RunResult, Failure> {
+    let write = ranks.is_none_or(Ranks::is_root);
     bar.message("setting up");
     let start = Instant::now();
     let pr = &o.preset;
@@ -841,7 +878,7 @@ fn run(
         sph.stable_dt()
     };
     let mut ob_points: Vec<MaterialPoint<OldroydB>> = Vec::new();
-    let mut dpd_points: Vec<MaterialPoint<MicroDpd<HeapStorage>>> = Vec::new();
+    let mut dpd_points;
     // (filled below for the LHMM model only)
     let mut lhmm_info = None;
     let mut flow: Box<dyn Flow + '_> = match model {
@@ -865,7 +902,7 @@ fn run(
                 spec.beads()
             ));
             let built = Instant::now();
-            dpd_points.append(&mut micro_points(&spec, sph.n_fluid())?);
+            dpd_points = micro_points(&spec, sph.n_fluid(), ranks)?;
             // Δt_SPH ≤ half the stable step at rest (the flow speeds up from rest).
             let ex = micro_melt::exchange(pr.k_prime, 0.5 * dt0)?;
             lhmm_info = Some(LhmmInfo {
@@ -877,7 +914,8 @@ fn run(
                 exchanges: 0,
                 build_s: built.elapsed().as_secs_f64(),
             });
-            bar.println(&format!(
+            if write {
+                bar.println(&format!(
                 "LHMM Δh = 1/{}: {} boxes of {} beads ({}×{}×{} r_c³), k' = {}, δt = {}, M̄ = {}, Δt_SPH = {:.4e}; built in {:.1} s",
                 fmt_inverse(n as f64 / L),
                 dpd_points.len(),
@@ -891,7 +929,9 @@ fn run(
                 ex.dt_macro,
                 built.elapsed().as_secs_f64()
             ));
-            Box::new(Lhmm::with_exchange(
+            }
+            Box::new(ranks::coupled(
+                ranks,
                 sph,
                 &mut dpd_points,
                 UnitsMapping::paper(case.alpha)?,
@@ -933,6 +973,7 @@ fn run(
     let mut t_end = sc.t_max;
     let mut steps = 0u64;
     let mut max_density_dev = 0.0f64;
+    let mut write_error = None;
     loop {
         let t = flow.sph().time();
         if t >= t_end - 1e-9 {
@@ -949,8 +990,10 @@ fn run(
                 let path = o
                     .out
                     .join(format!("history_{}_n{n}_failed.csv", model.tag()));
-                if let Err(e) = fs::write(&path, history_text(&history, &criterion)) {
-                    bar.println(&format!("warning: cannot write {}: {e}", path.display()));
+                if write {
+                    if let Err(e) = fs::write(&path, history_text(&history, &criterion)) {
+                        bar.println(&format!("warning: cannot write {}: {e}", path.display()));
+                    }
                 }
                 return Err(Failure::Step {
                     t,
@@ -1012,14 +1055,16 @@ fn run(
             if steady_at.is_none() && criterion.is_steady(&history) {
                 steady_at = Some(t);
                 t_end = t + sc.average_window;
-                bar.println(&format!(
-                    "{} Δh = 1/{}: steady at t = {t:.1} (δE, δF < {} over W = {} for {})",
-                    model.name(),
-                    fmt_inverse(n as f64 / L),
-                    sc.steady_tol,
-                    sc.steady_window,
-                    sc.steady_hold
-                ));
+                if write {
+                    bar.println(&format!(
+                        "{} Δh = 1/{}: steady at t = {t:.1} (δE, δF < {} over W = {} for {})",
+                        model.name(),
+                        fmt_inverse(n as f64 / L),
+                        sc.steady_tol,
+                        sc.steady_window,
+                        sc.steady_hold
+                    ));
+                }
             }
         }
         // A fixed step (exchange schedule) may pass a stop: served at the first t ≥ it.
@@ -1030,12 +1075,16 @@ fn run(
             snapshots.push(Profile::from_sums(t, &s, &c, c.clone()));
             if maps_here && (at - T_TRANSIENT).abs() < 1e-9 {
                 maps.push(fields(model, case, sph, true));
-                output::write_vtk(
-                    &o.out.join(format!("{}_n{n}_t{t:.1}.vtk", model.tag())),
-                    sph,
-                    &format!("periodic array of cylinders, {}, t = {t:.2}", model.name()),
-                )
-                .map_err(Failure::Output)?;
+                if write {
+                    // Reported after the run: the other ranks step on.
+                    if let Err(e) = output::write_vtk(
+                        &o.out.join(format!("{}_n{n}_t{t:.1}.vtk", model.tag())),
+                        sph,
+                        &format!("periodic array of cylinders, {}, t = {t:.2}", model.name()),
+                    ) {
+                        write_error.get_or_insert(e);
+                    }
+                }
             }
         }
         let frac = t / t_end;
@@ -1049,7 +1098,24 @@ fn run(
         };
         bar.message(format!("t = {t:.1} {state}"));
     }
+    // Every rank's split, gathered on rank 0 (collective on every rank of `ranks`).
+    let rank_times = match flow.times() {
+        Some((boxes, wait)) => {
+            let (boxes, wait) = (boxes.as_secs_f64(), wait.as_secs_f64());
+            let built = lhmm_info.map_or(0.0, |i| i.build_s);
+            let rest = start.elapsed().as_secs_f64() - built - boxes - wait;
+            match ranks {
+                Some(rk) => rk.gather([boxes, wait, rest]).unwrap_or_default(),
+                None => vec![[boxes, wait, rest]],
+            }
+        }
+        None => Vec::new(),
+    };
+    if let Some(e) = write_error {
+        return Err(Failure::Output(e));
+    }
     let sph = flow.sph();
+    let hash = ranks::state_hash(sph);
     let t_end = sph.time();
     {
         let (s, c) = bins.sample(sph);
@@ -1110,7 +1176,7 @@ fn run(
         mean: profile.centre(),
         err: window_estimate(&centre_blocks).1,
     };
-    if maps_here {
+    if maps_here && write {
         output::write_vtk(
             &o.out.join(format!("{}_n{n}_t{t_end:.1}.vtk", model.tag())),
             sph,
@@ -1146,6 +1212,8 @@ fn run(
             exchanges: flow.exchanges(),
             ..i
         }),
+        hash,
+        rank_times,
     })
 }
 
@@ -1397,8 +1465,13 @@ fn main() {
             Polymer::TableI16 => 10.0,
         }),
     };
-    let out = cli::output_dir(&args.out);
-    print_case(&case, &preset, &out, &models);
+    // Under `mpirun` every rank gets here with the same arguments; rank 0 prints.
+    let mut ranks = Ranks::init();
+    let root = ranks.is_root();
+    let out = ranks.output_dir(&args.out);
+    if root {
+        print_case(&case, &preset, &out, &models);
+    }
     let threads = args.threads.unwrap_or_else(cli::available_threads);
     let runs_at = |m: Model, n: usize| m != Model::Lhmm || preset.lhmm_n.contains(&n);
     // Maps, VTK and the time histories at the finest Δh at which every model runs.
@@ -1426,7 +1499,7 @@ fn main() {
             }
         }
     }
-    let bars = Bars::new();
+    let bars = if root { Bars::new() } else { Bars::hidden() };
     let progress: Vec<Progress> = jobs
         .iter()
         .map(|&(m, n)| {
@@ -1436,48 +1509,76 @@ fn main() {
             )
         })
         .collect();
-    let queue = Mutex::new((0..jobs.len()).collect::<VecDeque<usize>>());
+    // On K > 1 ranks the LHMM runs go in this (MPI's) thread on every rank, one after
+    // the other, the other jobs to rank 0's workers beside them.
+    let spread = ranks.size() > 1;
+    let in_main = |j: usize| spread && jobs[j].0 == Model::Lhmm;
+    let queue = Mutex::new(
+        (0..jobs.len())
+            .filter(|&j| !in_main(j) && root)
+            .collect::<VecDeque<usize>>(),
+    );
     let outcomes = Mutex::new(Vec::new());
+    let job = |j: usize, rk: Option<&Ranks>| {
+        let (m, n) = jobs[j];
+        let bar = &progress[j];
+        let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            run(m, n, n == map_n, &case, &options, bar, rk)
+        }))
+        .unwrap_or(Err(Failure::Setup(lhmm::Error::InvalidState {
+            reason: "the run's thread panicked",
+        })));
+        match &r {
+            Ok(_) | Err(_) if !root => {}
+            Ok(r) => {
+                bar.finish(match r.steady_at {
+                    Some(ts) => format!("t = {:.1}, steady at {ts:.1}", r.t_end),
+                    None => format!("t = {:.1}, NOT steady", r.t_end),
+                });
+                bar.println(&format!(
+                    "{} {}: U = {:.5e}, F = {:.5e}, F/(η⁰U) = {:.3}, u_gap = {:.4e}",
+                    r.model.name(),
+                    r.label(),
+                    r.u.mean,
+                    r.drag.mean,
+                    r.k.mean,
+                    r.u_gap.mean
+                ));
+                if let Some(h) = r.lhmm.map(|_| r.hash) {
+                    bar.println(&format!(
+                                "{} {}: state hash {h:016x} (every particle's x, v, τ_p at t_end; the same on any number of ranks); per rank boxes / exchange wait / SPH and sampling [s]: {}",
+                                r.model.name(),
+                                r.label(),
+                                r.rank_times
+                                    .iter()
+                                    .enumerate()
+                                    .map(|(k, t)| format!("rank {k} {:.2} / {:.2} / {:.2}", t[0], t[1], t[2]))
+                                    .collect::<Vec<_>>()
+                                    .join(", ")
+                            ));
+                }
+                // On disk at once: a stopped driver keeps the runs that ended.
+                if let Err(e) = write_run(&options.out, &case, options.preset.bins, r) {
+                    bar.println(&format!("warning: cannot write the run's files: {e}"));
+                }
+            }
+            Err(e) => bar.abandon(format!("FAILED: {e}")),
+        }
+        outcomes
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .push((j, r));
+    };
     std::thread::scope(|s| {
-        for _ in 0..threads.min(jobs.len()) {
+        for _ in 0..threads.min(queue.lock().map_or(0, |q| q.len())) {
             s.spawn(|| loop {
                 let next = queue.lock().unwrap_or_else(|e| e.into_inner()).pop_front();
                 let Some(j) = next else { break };
-                let (m, n) = jobs[j];
-                let bar = &progress[j];
-                let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                    run(m, n, n == map_n, &case, &options, bar)
-                }))
-                .unwrap_or(Err(Failure::Setup(lhmm::Error::InvalidState {
-                    reason: "the run's thread panicked",
-                })));
-                match &r {
-                    Ok(r) => {
-                        bar.finish(match r.steady_at {
-                            Some(ts) => format!("t = {:.1}, steady at {ts:.1}", r.t_end),
-                            None => format!("t = {:.1}, NOT steady", r.t_end),
-                        });
-                        bar.println(&format!(
-                            "{} {}: U = {:.5e}, F = {:.5e}, F/(η⁰U) = {:.3}, u_gap = {:.4e}",
-                            r.model.name(),
-                            r.label(),
-                            r.u.mean,
-                            r.drag.mean,
-                            r.k.mean,
-                            r.u_gap.mean
-                        ));
-                        // On disk at once: a stopped driver keeps the runs that ended.
-                        if let Err(e) = write_run(&options.out, &case, options.preset.bins, r) {
-                            bar.println(&format!("warning: cannot write the run's files: {e}"));
-                        }
-                    }
-                    Err(e) => bar.abandon(format!("FAILED: {e}")),
-                }
-                outcomes
-                    .lock()
-                    .unwrap_or_else(|e| e.into_inner())
-                    .push((j, r));
+                job(j, None);
             });
+        }
+        for j in (0..jobs.len()).filter(|&j| in_main(j)) {
+            job(j, Some(&ranks));
         }
     });
     let mut outcomes = outcomes.into_inner().unwrap_or_else(|e| e.into_inner());
@@ -1490,6 +1591,14 @@ fn main() {
             Ok(r) => results.push(r),
             Err(e) => failures.push(format!("{} at n = {n}: {e}", m.name())),
         }
+    }
+    if !root {
+        // Rank 0 reports (the same LHMM outcomes) and decides the common status.
+        ranks.exit(if failures.is_empty() {
+            0
+        } else {
+            cli::EXIT_FAILED
+        });
     }
     // Coarse to fine within each model, models in the order asked.
     results.sort_by_key(|r| (models.iter().position(|m| *m == r.model).unwrap_or(0), r.n));
@@ -1537,15 +1646,18 @@ fn main() {
         for f in &failures {
             eprintln!("error: {f}");
         }
-        cli::fail(
-            cli::EXIT_FAILED,
-            format!(
-                "{} problem(s) in {} run(s); all results that exist are written",
-                failures.len(),
-                jobs.len()
-            ),
+        eprintln!(
+            "error: {} problem(s) in {} run(s); all results that exist are written",
+            failures.len(),
+            jobs.len()
         );
     }
+    // Every rank exits with the same status: 1 if any rank saw a failure.
+    ranks.exit(if failures.is_empty() {
+        0
+    } else {
+        cli::EXIT_FAILED
+    });
 }
 
 fn print_case(case: &Case, preset: &Preset, out: &Path, models: &[Model]) {

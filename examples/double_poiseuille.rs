@@ -1413,7 +1413,11 @@ fn main() {
     );
     say!(
         "melt N = {CHAIN}: η₀ = {:.3}, η∞ = {:.3}, λ = {:.3}, a = {:.3}, n = {:.3} — {source}",
-        melt.eta0, melt.eta_inf, melt.lambda, melt.a, melt.n
+        melt.eta0,
+        melt.eta_inf,
+        melt.lambda,
+        melt.a,
+        melt.n
     );
     if ranks.size() > 1 {
         say!(
@@ -1520,7 +1524,11 @@ fn main() {
         }
     }
     // Every rank exits with the same status: 1 if any rank saw a failure.
-    ranks.exit(if failures.is_empty() { 0 } else { cli::EXIT_FAILED });
+    ranks.exit(if failures.is_empty() {
+        0
+    } else {
+        cli::EXIT_FAILED
+    });
 }
 
 /// Prints the `paper` preset's cost from a measured bead-step rate (a short timing of one

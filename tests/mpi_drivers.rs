@@ -148,9 +148,8 @@ fn bitwise(name: &str, exe: &Path, args: &[&str]) -> Result<String, String> {
                 if h != *rh {
                     return Err(format!("{label}: state hash {h:?}, one process {rh:?}"));
                 }
-                let names = |f: &[(String, Vec<u8>)]| {
-                    f.iter().map(|x| x.0.clone()).collect::<Vec<_>>()
-                };
+                let names =
+                    |f: &[(String, Vec<u8>)]| f.iter().map(|x| x.0.clone()).collect::<Vec<_>>();
                 if names(&f) != names(rf) {
                     return Err(format!(
                         "{label}: files {:?}, one process {:?}",

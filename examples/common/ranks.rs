@@ -326,7 +326,10 @@ pub fn state_hash(sph: &Sph<'_>) -> u64 {
     };
     for (i, (x, v)) in sph.positions().iter().zip(sph.velocities()).enumerate() {
         [x.x, x.y, v.x, v.y].into_iter().for_each(&mut feed);
-        sph.extra_stress(i).to_array().into_iter().for_each(&mut feed);
+        sph.extra_stress(i)
+            .to_array()
+            .into_iter()
+            .for_each(&mut feed);
     }
     hash
 }
