@@ -97,9 +97,12 @@ fn hashes(out: &Output) -> Vec<String> {
         .collect()
 }
 
-/// The files of `dir` (names and bytes), PNGs left out (their text holds wall times).
-fn files(dir: &Path) -> Vec<(String, Vec<u8>)> {
-    let mut v: Vec<(String, Vec<u8>)> = std::fs::read_dir(dir)
+/// A run's files: (name, bytes), by name.
+type Files = Vec<(String, Vec<u8>)>;
+
+/// The CSV and VTK files of `dir` (PNGs left out: their text holds wall times).
+fn files(dir: &Path) -> Files {
+    let mut v: Files = std::fs::read_dir(dir)
         .map(|d| {
             d.filter_map(Result::ok)
                 .map(|e| e.file_name().to_string_lossy().into_owned())
@@ -118,7 +121,7 @@ fn files(dir: &Path) -> Vec<(String, Vec<u8>)> {
 /// The reference run and the runs on 2 and 3 ranks: the same single hash line, the same
 /// files, exit status 0.
 fn bitwise(name: &str, exe: &Path, args: &[&str]) -> Result<String, String> {
-    let mut reference: Option<(Vec<String>, Vec<(String, Vec<u8>)>)> = None;
+    let mut reference: Option<(Vec<String>, Files)> = None;
     for ranks in [None, Some(2), Some(3)] {
         let label = ranks.map_or("one process".to_string(), |k| format!("mpirun -np {k}"));
         let dir = fresh_dir(&format!("{name}-{}", ranks.unwrap_or(0)));
