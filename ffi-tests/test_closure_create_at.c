@@ -1,5 +1,6 @@
-/* lhmm_closure_create_at: a host that splits its cells over processes creates, on each,
- * a handle for its own range of cells. Reference: a run is a pure function of its inputs
+/* lhmm_closure_create_at (and lhmm_closure_init_at, the same in caller memory): a host
+ * that splits its cells over processes creates, on each, a handle for its own range of
+ * cells. Reference: a run is a pure function of its inputs
  * and the per-point seeds split_seed(seed, point) (docs/design.md §3, §6), so handles of
  * points 0..2 and 2..4 give bitwise the stresses and the saved point states of one
  * handle of points 0..4 under the same gradients — independent boxes, not copies. */
@@ -22,11 +23,25 @@ static lhmm_closure_params micro(void) {
 
 int main(void) {
     const lhmm_closure_params p = micro();
-    lhmm_closure *all = NULL, *lo = NULL, *hi = NULL;
+    lhmm_closure *all = NULL, *lo = NULL, *hi = NULL, *hi_mem = NULL;
     CHECK_STATUS(lhmm_closure_create(&p, N, 11, &all), LHMM_STATUS_OK);
     CHECK_STATUS(lhmm_closure_create_at(&p, 0, HALF, 11, &lo), LHMM_STATUS_OK);
     CHECK_STATUS(lhmm_closure_create_at(&p, HALF, N - HALF, 11, &hi), LHMM_STATUS_OK);
-    double g[9 * N], s[6 * N], s_split[6 * N];
+    /* The upper half once more, in caller memory (lhmm_closure_init_at). */
+    size_t bytes = 0, align = 0;
+    CHECK_STATUS(lhmm_closure_bytes(&p, N - HALF, &bytes, &align), LHMM_STATUS_OK);
+    void *mem = aligned_alloc(align, (bytes + align - 1) / align * align);
+    CHECK(mem != NULL);
+    CHECK_STATUS(lhmm_closure_init_at(mem, bytes - 1, &p, HALF, N - HALF, 11, &hi_mem),
+                 LHMM_STATUS_BUFFER_TOO_SMALL);
+    CHECK(hi_mem == NULL);
+    CHECK_STATUS(lhmm_closure_init_at(mem, bytes, &p, SIZE_MAX, 2, 11, &hi_mem),
+                 LHMM_STATUS_CAPACITY);
+    CHECK(hi_mem == NULL);
+    CHECK_STATUS(lhmm_closure_init_at(mem, bytes, &p, HALF, N - HALF, 11, &hi_mem),
+                 LHMM_STATUS_OK);
+    CHECK((void *)hi_mem == mem);
+    double g[9 * N], s[6 * N], s_split[6 * N], s_mem[6 * N];
     memset(g, 0, sizeof g);
     for (int k = 0; k < N; k++) g[9 * k + 1] = 0.1 * (k + 1); /* point k: L_xy = 0.1 (k+1) */
     for (int call = 0; call < 3; call++) {
@@ -39,6 +54,10 @@ int main(void) {
                                           LHMM_GRADIENT_ROW_MAJOR, 0.2, s_split + 6 * HALF),
                      LHMM_STATUS_OK);
         CHECK(memcmp(s, s_split, sizeof s) == 0);
+        CHECK_STATUS(lhmm_closure_advance(hi_mem, 0, N - HALF, g + 9 * HALF,
+                                          LHMM_GRADIENT_ROW_MAJOR, 0.2, s_mem + 6 * HALF),
+                     LHMM_STATUS_OK);
+        CHECK(memcmp(s + 6 * HALF, s_mem + 6 * HALF, 6 * (N - HALF) * sizeof(double)) == 0);
     }
     /* Independent boxes: points 0 and 2 differ at the same gradient... */
     memset(g, 0, sizeof g);
@@ -69,5 +88,7 @@ int main(void) {
     lhmm_closure_destroy(all);
     lhmm_closure_destroy(lo);
     lhmm_closure_destroy(hi);
+    lhmm_closure_destroy(hi_mem);
+    free(mem);
     return finish("test_closure_create_at");
 }

@@ -672,6 +672,26 @@ lhmm_status lhmm_closure_init(void *mem,
                               struct lhmm_closure **out);
 
 /**
+ * As `lhmm_closure_init` (caller memory, never allocates), for the points
+ * `first .. first + n` of a larger batch, seeded as `lhmm_closure_create_at` seeds them:
+ * the handle's point `k` is point `first + k` of a batch seeded with `seed`. `first = 0`
+ * is `lhmm_closure_init`; the memory block is `lhmm_closure_bytes`' for `n` points.
+ *
+ * Statuses: as `lhmm_closure_init`, plus `CAPACITY` (`first + n` overflows).
+ *
+ * # Safety
+ * `mem` is NULL or valid for writes of `len` bytes; `params` is NULL or readable; `out`
+ * is NULL or writable.
+ */
+lhmm_status lhmm_closure_init_at(void *mem,
+                                 size_t len,
+                                 const struct lhmm_closure_params *params,
+                                 size_t first,
+                                 size_t n,
+                                 uint64_t seed,
+                                 struct lhmm_closure **out);
+
+/**
  * Ends a handle: frees it if `lhmm_closure_create` made it; for a caller-memory handle
  * the memory is left to the caller (and marked dead). NULL is a no-op.
  *

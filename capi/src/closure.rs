@@ -664,27 +664,74 @@ pub unsafe extern "C" fn lhmm_closure_init(
     seed: u64,
     out: *mut *mut lhmm_closure,
 ) -> lhmm_status {
-    guard("lhmm_closure_init", || {
-        non_null(mem, "mem")?;
-        non_null(out, "out")?;
-        // SAFETY: the contract of this function is that of `prepare`.
-        let (recipe, block) = unsafe { prepare(params, n)? };
-        if !(mem as usize).is_multiple_of(block.layout.align()) {
-            return Err(Failure::invalid(
-                "mem",
-                "not aligned to lhmm_closure_bytes' alignment",
-            ));
-        }
-        if len < block.layout.size() {
-            return Err(Failure::too_small(block.layout.size(), len));
-        }
-        // SAFETY: `mem` is aligned, valid for `block.layout.size()` ≤ `len` bytes and
-        // outlives the handle; `out` is writable.
-        let h = unsafe { place(recipe, mem.cast(), n, block, false, seed, 0)? };
-        // SAFETY: writable by the contract.
-        unsafe { out.write(h) };
-        Ok(())
+    // SAFETY: the contract of this function is that of `init`.
+    guard("lhmm_closure_init", || unsafe {
+        init(mem, len, params, 0, n, seed, out)
     })
+}
+
+/// As `lhmm_closure_init` (caller memory, never allocates), for the points
+/// `first .. first + n` of a larger batch, seeded as `lhmm_closure_create_at` seeds them:
+/// the handle's point `k` is point `first + k` of a batch seeded with `seed`. `first = 0`
+/// is `lhmm_closure_init`; the memory block is `lhmm_closure_bytes`' for `n` points.
+///
+/// Statuses: as `lhmm_closure_init`, plus `CAPACITY` (`first + n` overflows).
+///
+/// # Safety
+/// `mem` is NULL or valid for writes of `len` bytes; `params` is NULL or readable; `out`
+/// is NULL or writable.
+#[no_mangle]
+pub unsafe extern "C" fn lhmm_closure_init_at(
+    mem: *mut c_void,
+    len: usize,
+    params: *const lhmm_closure_params,
+    first: usize,
+    n: usize,
+    seed: u64,
+    out: *mut *mut lhmm_closure,
+) -> lhmm_status {
+    guard("lhmm_closure_init_at", || {
+        if first.checked_add(n).is_none() {
+            return Err(Failure::capacity("first", "first + n overflows"));
+        }
+        // SAFETY: the contract of this function is that of `init`.
+        unsafe { init(mem, len, params, first, n, seed, out) }
+    })
+}
+
+/// The body of `lhmm_closure_init_at` (`first + n` does not overflow).
+///
+/// # Safety
+/// `mem` is NULL or valid for writes of `len` bytes; `params` is NULL or readable; `out`
+/// is NULL or writable.
+unsafe fn init(
+    mem: *mut c_void,
+    len: usize,
+    params: *const lhmm_closure_params,
+    first: usize,
+    n: usize,
+    seed: u64,
+    out: *mut *mut lhmm_closure,
+) -> FfiResult {
+    non_null(mem, "mem")?;
+    non_null(out, "out")?;
+    // SAFETY: the contract of this function is that of `prepare`.
+    let (recipe, block) = unsafe { prepare(params, n)? };
+    if !(mem as usize).is_multiple_of(block.layout.align()) {
+        return Err(Failure::invalid(
+            "mem",
+            "not aligned to lhmm_closure_bytes' alignment",
+        ));
+    }
+    if len < block.layout.size() {
+        return Err(Failure::too_small(block.layout.size(), len));
+    }
+    // SAFETY: `mem` is aligned, valid for `block.layout.size()` ≤ `len` bytes and
+    // outlives the handle; `out` is writable.
+    let h = unsafe { place(recipe, mem.cast(), n, block, false, seed, first)? };
+    // SAFETY: writable by the contract.
+    unsafe { out.write(h) };
+    Ok(())
 }
 
 /// Ends a handle: frees it if `lhmm_closure_create` made it; for a caller-memory handle
