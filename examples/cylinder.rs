@@ -146,6 +146,8 @@ mod plot;
 mod progress;
 #[path = "common/richardson.rs"]
 mod richardson;
+#[path = "common/ranks.rs"]
+mod ranks;
 #[path = "common/steady.rs"]
 mod steady;
 
@@ -162,6 +164,7 @@ use glam::{DMat2, DVec2};
 use convergence::Extrapolation;
 use fluid::{SHIFTING, STENCIL, TABLE_I_N16};
 use lhmm::closure::{Ensemble, MicroDpd, OldroydB};
+use lhmm::coupling::distributed::RankPoint;
 use lhmm::coupling::{Lhmm, MaterialPoint, UnitsMapping};
 use lhmm::dpd::HeapStorage;
 use lhmm::rheology::CarreauYasuda;
@@ -176,6 +179,7 @@ use micro_melt::MicroBoxSpec;
 use particle_map::FieldMap;
 use plot::{Axis, Legend, Panel, Series, BLACK, PALETTE};
 use progress::{Bars, Progress};
+use ranks::{Ranks, Runner};
 use richardson::{richardson_propagated, Propagated};
 use steady::{window_estimate, window_estimate_correlated, History, SteadyCriterion};
 
@@ -560,6 +564,10 @@ trait Flow {
     fn exchanges(&self) -> u64 {
         0
     }
+    /// An LHMM run's time in its boxes and in the exchange collectives.
+    fn times(&self) -> Option<(std::time::Duration, std::time::Duration)> {
+        None
+    }
 }
 
 impl Flow for Sph<'_> {
@@ -571,6 +579,22 @@ impl Flow for Sph<'_> {
         let dt = self.stable_dt().min(t - self.time());
         self.advance(dt)?;
         Ok(dt)
+    }
+}
+
+impl<C: lhmm::closure::StressClosure + Send> Flow for Runner<'_, '_, '_, C> {
+    fn sph(&self) -> &Sph<'_> {
+        self.lhmm().sph()
+    }
+    fn step_to(&mut self, _t: f64) -> Result<f64, lhmm::Error> {
+        // Always on the exchange schedule (`ranks::coupled`).
+        self.step()
+    }
+    fn exchanges(&self) -> u64 {
+        self.lhmm().exchanges()
+    }
+    fn times(&self) -> Option<(std::time::Duration, std::time::Duration)> {
+        Some(Runner::times(self))
     }
 }
 
@@ -795,6 +819,11 @@ struct RunResult {
     wall_s: f64,
     /// The micro side of an LHMM run.
     lhmm: Option<LhmmInfo>,
+    /// `ranks::state_hash` of the final flow (every particle's x, v, τ_p).
+    hash: u64,
+    /// An LHMM run's time split of each rank, [s]: its boxes, waiting in the exchange
+    /// collectives, the rest of the run (the replicated SPH, the driver's sampling).
+    rank_times: Vec<[f64; 3]>,
 }
 
 /// The micro side of an LHMM run.
@@ -907,45 +936,50 @@ fn sph_params(
     Ok((p, cyl))
 }
 
-/// The LHMM flow of `sph` with the closures `points` on the exchange schedule `ex`,
-/// τ_p kernel-smoothed over the SPH neighbours if `smoothing`.
+/// The LHMM flow of `sph` with the closures `points` on the exchange schedule `ex` (on
+/// the ranks of `ranks`, `ranks::coupled`), τ_p kernel-smoothed over the SPH neighbours
+/// if `smoothing`.
 fn lhmm_flow<'a, C: lhmm::closure::StressClosure + Send + 'a>(
+    ranks: Option<&'a Ranks>,
     sph: Sph<'a>,
-    points: &'a mut [MaterialPoint<C>],
+    points: &'a mut [MaterialPoint<RankPoint<C>>],
     mapping: UnitsMapping,
     ex: lhmm::coupling::Exchange,
     smoothing: bool,
 ) -> Result<Box<dyn Flow + 'a>, lhmm::Error> {
-    let mut l = Lhmm::with_exchange(sph, points, mapping, ex)?;
-    l.set_stress_smoothing(smoothing);
-    Ok(Box::new(l))
+    let mut r = ranks::coupled(ranks, sph, points, mapping, ex)?;
+    r.lhmm_mut().set_stress_smoothing(smoothing);
+    Ok(Box::new(r))
 }
 
-/// The equilibrated micro boxes of the fluid particles, point k seeded `seed + k` (in
-/// parallel with the feature `parallel`).
-fn micro_points(
-    spec: &MicroBoxSpec,
-    melt: &micro_melt::Melt,
+/// The equilibrated closures `make(k)` of the `n` fluid particles (the micro boxes of
+/// point k seeded `seed + k`, or its ensemble): all here (in parallel with the feature
+/// `parallel`; a closure depends on its seed only, so any thread count gives the same
+/// bits), or with `ranks` of K > 1 each rank's own (`ranks::points`, collective).
+fn micro_points<C: Send>(
+    ranks: Option<&Ranks>,
     n: usize,
-) -> Result<Vec<MaterialPoint<MicroDpd<HeapStorage>>>, lhmm::Error> {
+    make: impl Fn(usize) -> Result<C, lhmm::Error> + Sync,
+) -> Result<Vec<MaterialPoint<RankPoint<C>>>, lhmm::Error> {
+    if let Some(r) = ranks.filter(|r| r.size() > 1) {
+        return ranks::points(Some(r), n, make);
+    }
+    let point = |k| make(k).map(|c| MaterialPoint::new(RankPoint::Local(c)));
     #[cfg(feature = "parallel")]
     {
         use rayon::prelude::*;
-        (0..n)
-            .into_par_iter()
-            .map(|k| spec.build_of(melt, k).map(MaterialPoint::new))
-            .collect()
+        (0..n).into_par_iter().map(point).collect()
     }
     #[cfg(not(feature = "parallel"))]
     {
-        (0..n)
-            .map(|k| spec.build_of(melt, k).map(MaterialPoint::new))
-            .collect()
+        (0..n).map(point).collect()
     }
 }
 
 /// Runs one model at `n` points per side from rest to steady state and through the
-/// averaging window; `maps_here`: record the field maps and VTK snapshots.
+/// averaging window; `maps_here`: record the field maps and VTK snapshots. With `ranks`
+/// (the LHMM under `mpirun`: called on every rank) its boxes are spread over the ranks
+/// and rank 0 alone prints and writes.
 fn run(
     model: Model,
     n: usize,
@@ -953,7 +987,9 @@ fn run(
     case: &Case,
     o: &Options,
     bar: &Progress,
+    ranks: Option<&Ranks>,
 ) -> Result<RunResult, Failure> {
+    let write = ranks.is_none_or(Ranks::is_root);
     bar.message("setting up");
     let start = Instant::now();
     let pr = &o.preset;
@@ -973,10 +1009,10 @@ fn run(
         sph.stable_dt()
     };
     let mut ob_points: Vec<MaterialPoint<OldroydB>> = Vec::new();
-    let mut dpd_points: Vec<MaterialPoint<MicroDpd<HeapStorage>>> = Vec::new();
-    let mut ens2: Vec<MaterialPoint<Ensemble<MicroDpd<HeapStorage>, 2>>> = Vec::new();
-    let mut ens4: Vec<MaterialPoint<Ensemble<MicroDpd<HeapStorage>, 4>>> = Vec::new();
-    let mut ens8: Vec<MaterialPoint<Ensemble<MicroDpd<HeapStorage>, 8>>> = Vec::new();
+    let mut dpd_points: Vec<MaterialPoint<RankPoint<MicroDpd<HeapStorage>>>> = Vec::new();
+    let mut ens2: Vec<MaterialPoint<RankPoint<Ensemble<MicroDpd<HeapStorage>, 2>>>> = Vec::new();
+    let mut ens4: Vec<MaterialPoint<RankPoint<Ensemble<MicroDpd<HeapStorage>, 4>>>> = Vec::new();
+    let mut ens8: Vec<MaterialPoint<RankPoint<Ensemble<MicroDpd<HeapStorage>, 8>>>> = Vec::new();
     // (filled below for the LHMM model only)
     let mut lhmm_info = None;
     let mut flow: Box<dyn Flow + '_> = match model {
@@ -1011,20 +1047,26 @@ fn run(
             let spec = pr.micro;
             let flow = match lv.boxes {
                 1 => {
-                    dpd_points.append(&mut micro_points(&spec, &micro, nf)?);
-                    lhmm_flow(sph, &mut dpd_points, mapping, ex, lv.smoothing)?
+                    dpd_points.append(&mut micro_points(ranks, nf, |k| spec.build_of(&micro, k))?);
+                    lhmm_flow(ranks, sph, &mut dpd_points, mapping, ex, lv.smoothing)?
                 }
                 2 => {
-                    ens2.append(&mut micro_ensemble::ensemble_points::<2>(&spec, &micro, nf)?);
-                    lhmm_flow(sph, &mut ens2, mapping, ex, lv.smoothing)?
+                    ens2.append(&mut micro_points(ranks, nf, |k| {
+                        micro_ensemble::ensemble_point::<2>(&spec, &micro, k).map(|p| p.closure)
+                    })?);
+                    lhmm_flow(ranks, sph, &mut ens2, mapping, ex, lv.smoothing)?
                 }
                 4 => {
-                    ens4.append(&mut micro_ensemble::ensemble_points::<4>(&spec, &micro, nf)?);
-                    lhmm_flow(sph, &mut ens4, mapping, ex, lv.smoothing)?
+                    ens4.append(&mut micro_points(ranks, nf, |k| {
+                        micro_ensemble::ensemble_point::<4>(&spec, &micro, k).map(|p| p.closure)
+                    })?);
+                    lhmm_flow(ranks, sph, &mut ens4, mapping, ex, lv.smoothing)?
                 }
                 8 => {
-                    ens8.append(&mut micro_ensemble::ensemble_points::<8>(&spec, &micro, nf)?);
-                    lhmm_flow(sph, &mut ens8, mapping, ex, lv.smoothing)?
+                    ens8.append(&mut micro_points(ranks, nf, |k| {
+                        micro_ensemble::ensemble_point::<8>(&spec, &micro, k).map(|p| p.closure)
+                    })?);
+                    lhmm_flow(ranks, sph, &mut ens8, mapping, ex, lv.smoothing)?
                 }
                 _ => {
                     return Err(Failure::Setup(lhmm::Error::InvalidParameter {
@@ -1043,7 +1085,8 @@ fn run(
                 exchanges: 0,
                 build_s: built.elapsed().as_secs_f64(),
             });
-            bar.println(&format!(
+            if write {
+                bar.println(&format!(
                 "LHMM Δh = 1/{}: {nf} points × {} boxes of {} beads ({}, {}){}, k' = {}, δt = {}, M̄ = {}, Δt_SPH = {:.4e}; built in {:.1} s",
                 fmt_inverse(n as f64 / L),
                 lv.boxes,
@@ -1057,6 +1100,7 @@ fn run(
                 ex.dt_macro,
                 built.elapsed().as_secs_f64()
             ));
+            }
             flow
         }
     };
@@ -1094,6 +1138,7 @@ fn run(
     let mut t_end = sc.t_max;
     let mut steps = 0u64;
     let mut max_density_dev = 0.0f64;
+    let mut write_error = None;
     loop {
         let t = flow.sph().time();
         if t >= t_end - 1e-9 {
@@ -1110,8 +1155,10 @@ fn run(
                 let path = o
                     .out
                     .join(format!("history_{}_n{n}_failed.csv", model.tag()));
-                if let Err(e) = fs::write(&path, history_text(&history, &criterion)) {
-                    bar.println(&format!("warning: cannot write {}: {e}", path.display()));
+                if write {
+                    if let Err(e) = fs::write(&path, history_text(&history, &criterion)) {
+                        bar.println(&format!("warning: cannot write {}: {e}", path.display()));
+                    }
                 }
                 return Err(Failure::Step {
                     t,
@@ -1173,14 +1220,16 @@ fn run(
             if steady_at.is_none() && criterion.is_steady(&history) {
                 steady_at = Some(t);
                 t_end = t + sc.average_window;
-                bar.println(&format!(
-                    "{} Δh = 1/{}: steady at t = {t:.1} (δE, δF < {} over W = {} for {})",
-                    model.name(),
-                    fmt_inverse(n as f64 / L),
-                    sc.steady_tol,
-                    sc.steady_window,
-                    sc.steady_hold
-                ));
+                if write {
+                    bar.println(&format!(
+                        "{} Δh = 1/{}: steady at t = {t:.1} (δE, δF < {} over W = {} for {})",
+                        model.name(),
+                        fmt_inverse(n as f64 / L),
+                        sc.steady_tol,
+                        sc.steady_window,
+                        sc.steady_hold
+                    ));
+                }
             }
         }
         // A fixed step (exchange schedule) may pass a stop: served at the first t ≥ it.
@@ -1191,12 +1240,16 @@ fn run(
             snapshots.push(Profile::from_sums(t, &s, &c, c.clone()));
             if maps_here && (at - T_TRANSIENT).abs() < 1e-9 {
                 maps.push(fields(model, case, sph, true));
-                output::write_vtk(
-                    &o.out.join(format!("{}_n{n}_t{t:.1}.vtk", model.tag())),
-                    sph,
-                    &format!("periodic array of cylinders, {}, t = {t:.2}", model.name()),
-                )
-                .map_err(Failure::Output)?;
+                if write {
+                    // Reported after the run: the other ranks step on.
+                    if let Err(e) = output::write_vtk(
+                        &o.out.join(format!("{}_n{n}_t{t:.1}.vtk", model.tag())),
+                        sph,
+                        &format!("periodic array of cylinders, {}, t = {t:.2}", model.name()),
+                    ) {
+                        write_error.get_or_insert(e);
+                    }
+                }
             }
         }
         let frac = t / t_end;
@@ -1210,7 +1263,24 @@ fn run(
         };
         bar.message(format!("t = {t:.1} {state}"));
     }
+    // Every rank's split, gathered on rank 0 (collective on every rank of `ranks`).
+    let rank_times = match flow.times() {
+        Some((boxes, wait)) => {
+            let (boxes, wait) = (boxes.as_secs_f64(), wait.as_secs_f64());
+            let built = lhmm_info.map_or(0.0, |i| i.build_s);
+            let rest = start.elapsed().as_secs_f64() - built - boxes - wait;
+            match ranks {
+                Some(rk) => rk.gather([boxes, wait, rest]).unwrap_or_default(),
+                None => vec![[boxes, wait, rest]],
+            }
+        }
+        None => Vec::new(),
+    };
+    if let Some(e) = write_error {
+        return Err(Failure::Output(e));
+    }
     let sph = flow.sph();
+    let hash = ranks::state_hash(sph);
     let t_end = sph.time();
     {
         let (s, c) = bins.sample(sph);
@@ -1271,7 +1341,7 @@ fn run(
         mean: profile.centre(),
         err: window_estimate(&centre_blocks).1,
     };
-    if maps_here {
+    if maps_here && write {
         output::write_vtk(
             &o.out.join(format!("{}_n{n}_t{t_end:.1}.vtk", model.tag())),
             sph,
@@ -1307,6 +1377,8 @@ fn run(
             exchanges: flow.exchanges(),
             ..i
         }),
+        hash,
+        rank_times,
     })
 }
 
@@ -1625,13 +1697,23 @@ fn main() {
             Polymer::TableI16 => 10.0,
         }),
     };
-    let out = cli::output_dir(&args.out);
-    print_case(&case, &preset, &out, &models);
+    // Under `mpirun` every rank gets here with the same arguments; rank 0 prints.
+    let mut ranks = Ranks::init();
+    let root = ranks.is_root();
+    let out = ranks.output_dir(&args.out);
+    if root {
+        print_case(&case, &preset, &out, &models);
+    }
     if args.plan {
-        match print_plan(&case, &preset, &models) {
-            Ok(()) => std::process::exit(0),
-            Err(e) => cli::fail(cli::EXIT_FAILED, format!("--plan: {e}")),
-        }
+        // Printing only: rank 0 plans, every rank exits with its status.
+        let status = match root.then(|| print_plan(&case, &preset, &models)) {
+            Some(Err(e)) => {
+                eprintln!("error: --plan: {e}");
+                cli::EXIT_FAILED
+            }
+            _ => 0,
+        };
+        ranks.exit(status);
     }
     let threads = args.threads.unwrap_or_else(cli::available_threads);
     let runs_at = |m: Model, n: usize| m != Model::Lhmm || preset.lhmm_n.contains(&n);
@@ -1660,7 +1742,7 @@ fn main() {
             }
         }
     }
-    let bars = Bars::new();
+    let bars = if root { Bars::new() } else { Bars::hidden() };
     let progress: Vec<Progress> = jobs
         .iter()
         .map(|&(m, n)| {
@@ -1670,48 +1752,76 @@ fn main() {
             )
         })
         .collect();
-    let queue = Mutex::new((0..jobs.len()).collect::<VecDeque<usize>>());
+    // On K > 1 ranks the LHMM runs go in this (MPI's) thread on every rank, one after
+    // the other, the other jobs to rank 0's workers beside them.
+    let spread = ranks.size() > 1;
+    let in_main = |j: usize| spread && jobs[j].0 == Model::Lhmm;
+    let queue = Mutex::new(
+        (0..jobs.len())
+            .filter(|&j| !in_main(j) && root)
+            .collect::<VecDeque<usize>>(),
+    );
     let outcomes = Mutex::new(Vec::new());
+    let job = |j: usize, rk: Option<&Ranks>| {
+        let (m, n) = jobs[j];
+        let bar = &progress[j];
+        let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            run(m, n, n == map_n, &case, &options, bar, rk)
+        }))
+        .unwrap_or(Err(Failure::Setup(lhmm::Error::InvalidState {
+            reason: "the run's thread panicked",
+        })));
+        match &r {
+            Ok(_) | Err(_) if !root => {}
+            Ok(r) => {
+                bar.finish(match r.steady_at {
+                    Some(ts) => format!("t = {:.1}, steady at {ts:.1}", r.t_end),
+                    None => format!("t = {:.1}, NOT steady", r.t_end),
+                });
+                bar.println(&format!(
+                    "{} {}: U = {:.5e}, F = {:.5e}, F/(η⁰U) = {:.3}, u_gap = {:.4e}",
+                    r.model.name(),
+                    r.label(),
+                    r.u.mean,
+                    r.drag.mean,
+                    r.k.mean,
+                    r.u_gap.mean
+                ));
+                if let Some(h) = r.lhmm.map(|_| r.hash) {
+                    bar.println(&format!(
+                                "{} {}: state hash {h:016x} (every particle's x, v, τ_p at t_end; the same on any number of ranks); per rank boxes / exchange wait / SPH and sampling [s]: {}",
+                                r.model.name(),
+                                r.label(),
+                                r.rank_times
+                                    .iter()
+                                    .enumerate()
+                                    .map(|(k, t)| format!("rank {k} {:.2} / {:.2} / {:.2}", t[0], t[1], t[2]))
+                                    .collect::<Vec<_>>()
+                                    .join(", ")
+                            ));
+                }
+                // On disk at once: a stopped driver keeps the runs that ended.
+                if let Err(e) = write_run(&options.out, &case, options.preset.bins, r) {
+                    bar.println(&format!("warning: cannot write the run's files: {e}"));
+                }
+            }
+            Err(e) => bar.abandon(format!("FAILED: {e}")),
+        }
+        outcomes
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .push((j, r));
+    };
     std::thread::scope(|s| {
-        for _ in 0..threads.min(jobs.len()) {
+        for _ in 0..threads.min(queue.lock().map_or(0, |q| q.len())) {
             s.spawn(|| loop {
                 let next = queue.lock().unwrap_or_else(|e| e.into_inner()).pop_front();
                 let Some(j) = next else { break };
-                let (m, n) = jobs[j];
-                let bar = &progress[j];
-                let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                    run(m, n, n == map_n, &case, &options, bar)
-                }))
-                .unwrap_or(Err(Failure::Setup(lhmm::Error::InvalidState {
-                    reason: "the run's thread panicked",
-                })));
-                match &r {
-                    Ok(r) => {
-                        bar.finish(match r.steady_at {
-                            Some(ts) => format!("t = {:.1}, steady at {ts:.1}", r.t_end),
-                            None => format!("t = {:.1}, NOT steady", r.t_end),
-                        });
-                        bar.println(&format!(
-                            "{} {}: U = {:.5e}, F = {:.5e}, F/(η⁰U) = {:.3}, u_gap = {:.4e}",
-                            r.model.name(),
-                            r.label(),
-                            r.u.mean,
-                            r.drag.mean,
-                            r.k.mean,
-                            r.u_gap.mean
-                        ));
-                        // On disk at once: a stopped driver keeps the runs that ended.
-                        if let Err(e) = write_run(&options.out, &case, options.preset.bins, r) {
-                            bar.println(&format!("warning: cannot write the run's files: {e}"));
-                        }
-                    }
-                    Err(e) => bar.abandon(format!("FAILED: {e}")),
-                }
-                outcomes
-                    .lock()
-                    .unwrap_or_else(|e| e.into_inner())
-                    .push((j, r));
+                job(j, None);
             });
+        }
+        for j in (0..jobs.len()).filter(|&j| in_main(j)) {
+            job(j, Some(&ranks));
         }
     });
     let mut outcomes = outcomes.into_inner().unwrap_or_else(|e| e.into_inner());
@@ -1724,6 +1834,14 @@ fn main() {
             Ok(r) => results.push(r),
             Err(e) => failures.push(format!("{} at n = {n}: {e}", m.name())),
         }
+    }
+    if !root {
+        // Rank 0 reports (the same LHMM outcomes) and decides the common status.
+        ranks.exit(if failures.is_empty() {
+            0
+        } else {
+            cli::EXIT_FAILED
+        });
     }
     // Coarse to fine within each model, models in the order asked.
     results.sort_by_key(|r| (models.iter().position(|m| *m == r.model).unwrap_or(0), r.n));
@@ -1771,15 +1889,18 @@ fn main() {
         for f in &failures {
             eprintln!("error: {f}");
         }
-        cli::fail(
-            cli::EXIT_FAILED,
-            format!(
-                "{} problem(s) in {} run(s); all results that exist are written",
-                failures.len(),
-                jobs.len()
-            ),
+        eprintln!(
+            "error: {} problem(s) in {} run(s); all results that exist are written",
+            failures.len(),
+            jobs.len()
         );
     }
+    // Every rank exits with the same status: 1 if any rank saw a failure.
+    ranks.exit(if failures.is_empty() {
+        0
+    } else {
+        cli::EXIT_FAILED
+    });
 }
 
 /// "5×5×3 r_c³" (3D) or "7.5×7.5 r_c²" (2D).
