@@ -180,9 +180,11 @@ fn wi_rates(lambda: f64, wi_lo: f64, wi_hi: f64, count: usize) -> Vec<f64> {
 }
 
 impl Preset {
-    fn of(name: PresetName, model: Model) -> Preset {
+    /// `lambda_ref`: (N, λ) pairs that replace the paper's λ(N) as the design λ of the
+    /// Weissenberg numbers of the 2D rates and start-ups (2D only).
+    fn of(name: PresetName, model: Model, lambda_ref: &[(usize, f64)]) -> Preset {
         match model {
-            Model::Paper2d => Preset::paper_2d(name),
+            Model::Paper2d => Preset::paper_2d(name, lambda_ref),
             Model::Standard3d => Preset::standard_3d(name),
         }
     }
@@ -226,7 +228,10 @@ impl Preset {
     /// equilibration, rates over Wi = λ_ref γ̇ ∈ [0.1, 50] (`smoke`, `demo`: [0.5, 50]),
     /// start-up ≥ λ_ref/2 and 3 strain units, production ≥ 20 strain units, both capped
     /// (the cap is what reduces the lowest rates' statistics), G(t) over ≥ 10 λ_ref.
-    fn paper_2d(name: PresetName) -> Preset {
+    /// A pair (N, λ) of `lambda_ref` replaces λ_ref of N for the rates and the start-up
+    /// (e.g. our measured terminal time instead of the paper's λ); the equilibration and
+    /// G(t) lengths keep the paper's λ (the longer, capped as above).
+    fn paper_2d(name: PresetName, lambda_ref: &[(usize, f64)]) -> Preset {
         let dt = DpdParams::PAPER_2D.dt;
         let z = match name {
             PresetName::Smoke => Sizes2d {
@@ -293,14 +298,18 @@ impl Preset {
             .iter()
             .map(|&(n, edge)| {
                 let lambda = paper_lambda(n);
+                let wi_lambda = lambda_ref
+                    .iter()
+                    .find(|(m, _)| *m == n)
+                    .map_or(lambda, |&(_, l)| l);
                 let (startup_cap, production_cap) = caps;
                 ChainRun {
                     n,
                     edge,
                     equilibration: ((2.0 * lambda / dt) as u64).min(relax_cap),
-                    rates: wi_rates(lambda, wi_lo, 50.0, count),
+                    rates: wi_rates(wi_lambda, wi_lo, 50.0, count),
                     shear: ShearProtocol {
-                        startup_time: (0.5 * lambda).min(startup_cap),
+                        startup_time: (0.5 * wi_lambda).min(startup_cap),
                         startup_strain: 3.0,
                         production_time: 0.0,
                         production_strain: 20.0,
@@ -431,7 +440,7 @@ impl Preset {
                 },
             ),
         };
-        let mut p = Preset::paper_2d(name);
+        let mut p = Preset::paper_2d(name, &[]);
         p.model = Model::Standard3d;
         p.shear_replicas = 1;
         p.chains = [8, 16, 32]
@@ -492,14 +501,43 @@ struct Args {
     /// in parallel; the results do not depend on it)
     #[arg(long, value_name = "N", value_parser = cli::count_usize, allow_negative_numbers = true, default_value_t = cli::available_threads())]
     threads: usize,
+    /// The design λ of the Weissenberg numbers of the 2D rates, per N, instead of the
+    /// paper's λ(N) (comma-separated N:λ pairs, e.g. 16:17.6 for our terminal time)
+    #[arg(long, value_name = "N:λ,..", value_delimiter = ',', value_parser = parse_lambda_ref)]
+    lambda_ref: Vec<(usize, f64)>,
     /// Output directory (created if missing)
     #[arg(long, value_name = "DIR", default_value = "out/rheometer")]
     out: PathBuf,
 }
 
+/// One `N:λ` pair of `--lambda-ref` (λ finite and positive).
+fn parse_lambda_ref(s: &str) -> Result<(usize, f64), String> {
+    let (n, l) = s
+        .split_once(':')
+        .ok_or_else(|| format!("`{s}`: expected N:λ, e.g. 16:17.6"))?;
+    let n: usize = n
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{s}`: N must be a positive integer"))?;
+    let l: f64 = l
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{s}`: λ must be a number"))?;
+    if n == 0 || !l.is_finite() || l <= 0.0 {
+        return Err(format!("`{s}`: need N ≥ 1 and a finite λ > 0"));
+    }
+    Ok((n, l))
+}
+
 fn main() {
     let args: Args = cli::parse();
-    let mut preset = Preset::of(args.preset, args.model);
+    if args.model != Model::Paper2d && !args.lambda_ref.is_empty() {
+        cli::fail(
+            cli::EXIT_USAGE,
+            "--lambda-ref applies to the paper-2d model only",
+        );
+    }
+    let mut preset = Preset::of(args.preset, args.model, &args.lambda_ref);
     if let Some(only) = &args.chains {
         if let Some(bad) = only
             .iter()
