@@ -182,9 +182,15 @@ fn wi_rates(lambda: f64, wi_lo: f64, wi_hi: f64, count: usize) -> Vec<f64> {
 impl Preset {
     /// `lambda_ref`: (N, λ) pairs that replace the paper's λ(N) as the design λ of the
     /// Weissenberg numbers of the 2D rates and start-ups (2D only).
-    fn of(name: PresetName, model: Model, lambda_ref: &[(usize, f64)]) -> Preset {
+    /// `rates`: the number of 2D rates per N instead of the preset's (2D only).
+    fn of(
+        name: PresetName,
+        model: Model,
+        lambda_ref: &[(usize, f64)],
+        rates: Option<usize>,
+    ) -> Preset {
         match model {
-            Model::Paper2d => Preset::paper_2d(name, lambda_ref),
+            Model::Paper2d => Preset::paper_2d(name, lambda_ref, rates),
             Model::Standard3d => Preset::standard_3d(name),
         }
     }
@@ -231,7 +237,8 @@ impl Preset {
     /// A pair (N, λ) of `lambda_ref` replaces λ_ref of N for the rates and the start-up
     /// (e.g. our measured terminal time instead of the paper's λ); the equilibration and
     /// G(t) lengths keep the paper's λ (the longer, capped as above).
-    fn paper_2d(name: PresetName, lambda_ref: &[(usize, f64)]) -> Preset {
+    /// `rates` replaces the preset's number of rates per N.
+    fn paper_2d(name: PresetName, lambda_ref: &[(usize, f64)], rates: Option<usize>) -> Preset {
         let dt = DpdParams::PAPER_2D.dt;
         let z = match name {
             PresetName::Smoke => Sizes2d {
@@ -285,7 +292,7 @@ impl Preset {
         };
         let (chains, count, wi_lo, replicas, relax_reps, relax_len, relax_cap, blocks) = (
             z.chains,
-            z.rates,
+            rates.unwrap_or(z.rates),
             z.wi_lo,
             z.replicas,
             z.relax_replicas,
@@ -440,7 +447,7 @@ impl Preset {
                 },
             ),
         };
-        let mut p = Preset::paper_2d(name, &[]);
+        let mut p = Preset::paper_2d(name, &[], None);
         p.model = Model::Standard3d;
         p.shear_replicas = 1;
         p.chains = [8, 16, 32]
@@ -505,6 +512,9 @@ struct Args {
     /// paper's λ(N) (comma-separated N:λ pairs, e.g. 16:17.6 for our terminal time)
     #[arg(long, value_name = "N:λ,..", value_delimiter = ',', value_parser = parse_lambda_ref)]
     lambda_ref: Vec<(usize, f64)>,
+    /// Number of 2D shear rates per N instead of the preset's (≥ 2)
+    #[arg(long, value_name = "K", value_parser = clap::value_parser!(u64).range(2..=64))]
+    rates: Option<u64>,
     /// Output directory (created if missing)
     #[arg(long, value_name = "DIR", default_value = "out/rheometer")]
     out: PathBuf,
@@ -531,13 +541,18 @@ fn parse_lambda_ref(s: &str) -> Result<(usize, f64), String> {
 
 fn main() {
     let args: Args = cli::parse();
-    if args.model != Model::Paper2d && !args.lambda_ref.is_empty() {
+    if args.model != Model::Paper2d && (!args.lambda_ref.is_empty() || args.rates.is_some()) {
         cli::fail(
             cli::EXIT_USAGE,
-            "--lambda-ref applies to the paper-2d model only",
+            "--lambda-ref and --rates apply to the paper-2d model only",
         );
     }
-    let mut preset = Preset::of(args.preset, args.model, &args.lambda_ref);
+    let mut preset = Preset::of(
+        args.preset,
+        args.model,
+        &args.lambda_ref,
+        args.rates.map(|k| k as usize),
+    );
     if let Some(only) = &args.chains {
         if let Some(bad) = only
             .iter()
