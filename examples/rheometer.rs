@@ -1251,17 +1251,29 @@ fn plot_viscosity(path: &Path, results: &[Result1]) -> std::io::Result<()> {
             BLACK,
             vec![(xmin, eta0), (xmax, eta0)],
         ));
-        let pts: Vec<(f64, f64, f64)> = r
+        let (fitted, flagged): (Vec<_>, Vec<_>) = r
             .sweep
             .iter()
-            .filter(|p| p.viscosity.mean > 0.0)
-            .map(|p| (p.shear_rate, p.viscosity.mean, p.viscosity.std_err))
-            .collect();
+            .zip(&r.flagged)
+            .filter(|(p, _)| p.viscosity.mean > 0.0)
+            .partition(|(_, &f)| !f);
+        let pts = |v: &[(&ShearPoint, &bool)]| -> Vec<(f64, f64, f64)> {
+            v.iter()
+                .map(|(p, _)| (p.shear_rate, p.viscosity.mean, p.viscosity.std_err))
+                .collect()
+        };
         panel.push(Series::with_error_bars(
             "DPD, Lees–Edwards (± std. error)",
             colour,
-            &pts,
+            &pts(&fitted),
         ));
+        if !flagged.is_empty() {
+            panel.push(Series::with_error_bars(
+                "|k_BT − 1| > 2 %: not fitted",
+                RGBColor(150, 150, 150),
+                &pts(&flagged),
+            ));
+        }
         panels.push(panel);
     }
     plot::save_sized(path, &panels, (520, 560))
