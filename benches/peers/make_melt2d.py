@@ -2,12 +2,14 @@
 number density 4 per r_c^2 in an L x L box, chains of N beads as 2D random walks of step
 0.5 (below R0 = 1.5), atom ids chain-consecutive (chain c holds ids c N + 1 .. c N + N), with image flags
 so that the chains are whole in unwrapped coordinates.
-Usage: python3 make_melt2d.py L N SEED OUT  (prints beads and chains)."""
+Usage: python3 make_melt2d.py L N SEED OUT [STEP]  (STEP: walk step, default 0.5; prints
+beads and chains)."""
 import math
 import random
 import sys
 
 L, N, seed, out = float(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3]), sys.argv[4]
+step = float(sys.argv[5]) if len(sys.argv) > 5 else 0.5
 nb = int(4.0 * L * L) // N * N
 nc = nb // N
 random.seed(seed)
@@ -17,7 +19,7 @@ for c in range(nc):
     for k in range(N):
         if k > 0:
             phi = random.random() * 2.0 * math.pi
-            x, y = x + 0.5 * math.cos(phi), y + 0.5 * math.sin(phi)
+            x, y = x + step * math.cos(phi), y + step * math.sin(phi)
         atoms.append((len(atoms) + 1, c + 1, 1, x % L, y % L, 0.0, math.floor(x / L), math.floor(y / L), 0))
         if k > 0:
             bonds.append((len(bonds) + 1, 1, len(atoms) - 1, len(atoms)))
