@@ -9,6 +9,7 @@
 //! cargo run --release --example rheometer -- paper     # N = 4, 8, 16, 32 (days on 2 cores)
 //! cargo run --release --example rheometer -- quick --chains 4,8 --threads 2 --out DIR
 //! cargo run --release --example rheometer -- quick --model standard-3d   # the 3D fluid
+//! cargo run --release --example rheometer -- quick --chains 16 --lambda-ref 16:50 --rates 12
 //! cargo run --release --example rheometer -- --help    # presets and flags
 //! ```
 //!
@@ -17,7 +18,8 @@
 //! R₀ = 1.5, no solvent, chains N = 4, 8, 16 (32 on `paper`); square boxes of side ≥ 2 R_ee
 //! of the chains (checked on the equilibrated melt and reported); for each N, shear
 //! rates log-spaced over Wi = λ_ref γ̇ ∈ [0.1, 50] with λ_ref the paper's λ(N), several
-//! independent replicas per rate. `standard-3d` is the standard 3D DPD fluid (ρ = 3,
+//! independent replicas per rate (`--lambda-ref N:λ` puts another λ, e.g. a measured terminal
+//! time, in Wi; `--rates K` sets the number of rates). `standard-3d` is the standard 3D DPD fluid (ρ = 3,
 //! Δt = 0.01, K = 30) with N = 8, 16, 32, as before the 2D engine existed.
 //!
 //! For each N: G(t) from equilibrium replicas (Green–Kubo, multiple-tau correlator,
