@@ -8,7 +8,7 @@
 #   2. the coupling-style small-box loop (small_boxes.py, four ~3 000-bead boxes, each
 #      advanced K=10 steps then its stress read back): LAMMPS through its Python library
 #      on 1 core; ours: dpd_step/small_boxes_4x2992_K10 (1 core) and ..._2threads;
-#   3. the 2D reference melt (in.melt2d, the paper's micro model: n=4, FENE K=50 R0=1.5,
+#   3. the 2D reference melt (in.melt2d_bench, the paper's micro model: n=4, FENE K=50 R0=1.5,
 #      N=16, dt=0.005, 80x80, 25 600 beads, dimension 2): LAMMPS on 1 core; ours:
 #      dpd_step/melt2d_25600_N16;
 #   4. ours only: the LHMM micro boxes (ABC; flow-following vs plain periodic, 3D and 2D).
@@ -33,10 +33,10 @@ fi
 
 work="$(mktemp -d)"
 trap 'rm -rf "$work"' EXIT
-cp "$here/in.melt" "$here/in.melt2d" "$here/make_melt.py" "$here/make_melt2d.py" \
+cp "$here/in.melt" "$here/in.melt2d_bench" "$here/make_melt.py" "$here/make_melt2d_bench.py" \
   "$here/small_boxes.py" "$work/"
 (cd "$work" && python3 make_melt.py 10 16 >/dev/null && mv melt.data melt_small.data \
-  && python3 make_melt.py 20 16 >/dev/null && python3 make_melt2d.py 80 16 >/dev/null)
+  && python3 make_melt.py 20 16 >/dev/null && python3 make_melt2d_bench.py 80 16 >/dev/null)
 
 # "Performance: ... 988.069 katom-step/s" or "... 1.365 Matom-step/s" -> atom-steps/s
 perf_rate() {
@@ -72,7 +72,7 @@ lmp_small1="$(echo "$out" | sed -nE 's/^K=10: .* ([0-9.]+) M bead-steps\/s.*/\1/
 
 echo "== LAMMPS 2D melt, 1 core ==" >&2
 out="$(cd "$work" && OMP_NUM_THREADS=1 LD_LIBRARY_PATH="$venv/lib" "${pin[@]}" \
-  "$venv/bin/lmp" -in in.melt2d -log none -nocite)"
+  "$venv/bin/lmp" -in in.melt2d_bench -log none -nocite)"
 echo "$out" | grep -E "Loop time|Performance" >&2
 lmp_melt2d="$(echo "$out" | perf_rate)"
 
