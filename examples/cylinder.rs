@@ -144,10 +144,10 @@ mod particle_map;
 mod plot;
 #[path = "common/progress.rs"]
 mod progress;
-#[path = "common/richardson.rs"]
-mod richardson;
 #[path = "common/ranks.rs"]
 mod ranks;
+#[path = "common/richardson.rs"]
+mod richardson;
 #[path = "common/steady.rs"]
 mod steady;
 

@@ -543,7 +543,8 @@ fn ensemble_points_extend_the_single_box_run() {
         c.save_state(&mut b).unwrap();
         b
     };
-    let mut point = micro_ensemble::ensemble_point::<2>(&spec, &micro_melt::STANDARD_3D_N8, 3).unwrap();
+    let mut point =
+        micro_ensemble::ensemble_point::<2>(&spec, &micro_melt::STANDARD_3D_N8, 3).unwrap();
     let single = spec.build(3).unwrap();
     let m: &[_; 2] = point.closure.members();
     assert_eq!(state(&m[0]), state(&single));
