@@ -450,7 +450,7 @@ enum Model {
     CarreauYasuda,
     /// one Oldroyd-B closure per fluid particle (η_p = αη₀, λ = --ob-lambda)
     OldroydB,
-    /// one DPD box of the N = 8 melt per fluid particle, on the paper's exchange schedule
+    /// one DPD box of the micro melt (--micro, --chain) per fluid particle, on the paper's exchange schedule
     Lhmm,
 }
 
@@ -460,7 +460,7 @@ impl Model {
             Model::Newtonian => "Newtonian (SPH-only)",
             Model::CarreauYasuda => "Carreau-Yasuda",
             Model::OldroydB => "Oldroyd-B closures",
-            Model::Lhmm => "LHMM (DPD N = 8 boxes)",
+            Model::Lhmm => "LHMM (DPD boxes)",
         }
     }
     fn tag(&self) -> &'static str {

@@ -321,7 +321,7 @@ enum Model {
     CarreauYasuda,
     /// one Oldroyd-B closure per particle (η_p = αη₀, the melt's λ; viscoelastic, not thinning)
     OldroydB,
-    /// one persistent DPD box of N = 8 FENE chains per particle (costly: `--features parallel`)
+    /// one persistent DPD box of the micro melt (--micro, --chain) per particle (costly: `--features parallel`)
     Lhmm,
     /// closure::SyntheticNoise per particle: the melt's η₀ (Newtonian) plus a per-exchange
     /// noise of --synthetic-std, on the LHMM schedule: what the noise alone does
@@ -334,7 +334,7 @@ impl Model {
             Model::Newtonian => "SPH-only (Newtonian)",
             Model::CarreauYasuda => "Carreau-Yasuda",
             Model::OldroydB => "Oldroyd-B closures",
-            Model::Lhmm => "LHMM (DPD N = 8 boxes)",
+            Model::Lhmm => "LHMM (DPD boxes)",
             Model::Synthetic => "synthetic η₀γ̇ + noise",
         }
     }
