@@ -9,8 +9,10 @@
 
 use lhmm::dpd::{DpdParams, FeneParams};
 use lhmm::rheology::rheometer::{
-    relaxation, replicate, sweep, Estimate, Melt, Progress, RelaxationProtocol, ShearProtocol,
+    relaxation, replicate, sweep, sweep_each, Estimate, Melt, Progress, RelaxationProtocol,
+    ShearPoint, ShearProtocol,
 };
+use lhmm::Error;
 
 /// N = 8 chains in a 5³ box at ρ = 3 (46 chains, 368 beads), standard DPD, FENE K = 30,
 /// R₀ = 1.5, equilibrated for 20 time units (the Rouse time of N = 8 is ≈ 3.5).
@@ -110,6 +112,74 @@ fn sweep_is_independent_of_the_thread_count_and_rejects_bad_rates() {
         ..protocol
     };
     assert!(sweep(&m, &[0.5], &bad, 1, &quiet).is_err());
+}
+
+/// Everything of a point but its wall-clock time, for bitwise comparisons.
+fn physics(p: &ShearPoint) -> [f64; 16] {
+    [
+        p.shear_rate,
+        p.sigma_xy.mean,
+        p.sigma_xy.std_err,
+        p.n1.mean,
+        p.n1.std_err,
+        p.n2.mean,
+        p.n2.std_err,
+        p.viscosity.mean,
+        p.viscosity.std_err,
+        p.psi1.mean,
+        p.psi1.std_err,
+        p.psi2.mean,
+        p.psi2.std_err,
+        p.temperature,
+        p.pressure,
+        (p.steps.0 + p.steps.1) as f64,
+    ]
+}
+
+#[test]
+fn a_failed_rate_keeps_the_other_rates_points() {
+    // γ̇ = 1000 in a 5³ box: an image crossing y = L_y gains Δv_x = γ̇ L_y = 5000, the
+    // FENE bond across it (R₀ = 1.5) is torn within the start-up. The other rates'
+    // points are those of a sweep without that rate, bitwise (each rate's replica is
+    // keyed on its index only), on 1 and 2 threads; the all-or-nothing `sweep` returns
+    // the failed rate's error.
+    let m = Melt {
+        equilibration_steps: 100,
+        ..melt()
+    };
+    let protocol = ShearProtocol {
+        startup_time: 0.5,
+        startup_strain: 0.0,
+        production_time: 1.0,
+        production_strain: 0.0,
+        max_phase_time: 10.0,
+        blocks: 4,
+        sample_every: 1,
+    };
+    let good = sweep(&m, &[0.5, 1.0], &protocol, 1, &quiet).unwrap();
+    for threads in [1, 2] {
+        let each = sweep_each(&m, &[0.5, 1.0, 1000.0], &protocol, threads, &quiet).unwrap();
+        assert_eq!(each.len(), 3);
+        for (k, g) in good.iter().enumerate() {
+            let p = each[k].as_ref().expect("the moderate rates run");
+            assert_eq!(physics(p), physics(g), "rate {k}, {threads} threads");
+        }
+        let e = each[2].expect_err("γ̇ = 1000 tears a bond");
+        eprintln!("γ̇ = 1000 on {threads} threads: {e}");
+        assert!(
+            matches!(e.root_cause(), Error::BondOverstretched { .. }),
+            "{e:?}"
+        );
+        let all = sweep(&m, &[0.5, 1.0, 1000.0], &protocol, threads, &quiet);
+        assert_eq!(all.unwrap_err(), e);
+    }
+    // Bad input is still refused before anything runs.
+    assert!(sweep_each(&m, &[0.5, 0.0], &protocol, 1, &quiet).is_err());
+    let bad = ShearProtocol {
+        sample_every: 0,
+        ..protocol
+    };
+    assert!(sweep_each(&m, &[0.5], &bad, 1, &quiet).is_err());
 }
 
 #[test]

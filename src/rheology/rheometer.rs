@@ -11,7 +11,9 @@
 //! η = σ_xy/γ̇, Ψ₁ = N₁/γ̇², Ψ₂ = N₂/γ̇²
 //!
 //! with standard errors from the spread of the block means. Rates are independent
-//! boxes: [`sweep`] runs them on threads with results independent of the thread count.
+//! boxes: [`sweep_each`] runs them on threads with results independent of the thread
+//! count and keeps each rate's outcome (a rate that fails does not cost the others);
+//! [`sweep`] is the all-or-nothing form.
 //! G(t) comes from the stress autocorrelation of equilibrium boxes
 //! ([`super::relaxation::StressAutocorrelation`]), averaged over independent replicas.
 
@@ -354,12 +356,13 @@ fn task_seed(seed: u64, k: usize) -> u64 {
 }
 
 /// Runs `jobs` independent tasks on up to `threads` threads (work shared through an
-/// atomic counter); results in task order, the first error returned.
-fn parallel_map<T: Send>(
+/// atomic counter); every task's outcome, in task order. A task is given to a thread by
+/// its index only, so the outcomes do not depend on the thread count.
+fn parallel_each<T: Send>(
     jobs: usize,
     threads: usize,
     f: &(dyn Fn(usize) -> Result<T, Error> + Sync),
-) -> Result<Vec<T>, Error> {
+) -> Vec<Result<T, Error>> {
     use std::sync::atomic::{AtomicUsize, Ordering};
     use std::sync::Mutex;
     let next = AtomicUsize::new(0);
@@ -387,16 +390,34 @@ fn parallel_map<T: Send>(
         .collect()
 }
 
-/// A steady-shear sweep: builds and equilibrates `melt` once, then for each rate
-/// shears an independent replica of it (its own noise seed) per [`shear_point`], on up
-/// to `threads` threads. The results do not depend on the thread count.
-pub fn sweep(
+/// [`parallel_each`], all or nothing: the outcomes, or the error of the first failed
+/// task in task order.
+fn parallel_map<T: Send>(
+    jobs: usize,
+    threads: usize,
+    f: &(dyn Fn(usize) -> Result<T, Error> + Sync),
+) -> Result<Vec<T>, Error> {
+    parallel_each(jobs, threads, f).into_iter().collect()
+}
+
+/// A steady-shear sweep that keeps each rate's outcome: validates `rates` and
+/// `protocol`, builds and equilibrates `melt` once, then for each rate γ̇_k shears an
+/// independent replica of it (noise seed `split_seed(melt.seed, k)`) per
+/// [`shear_point`], on up to `threads` threads.
+///
+/// The outer `Err` is bad input (a rate not finite and positive, a bad protocol) or a
+/// melt that cannot be built, returned before any rate runs. Otherwise element k is
+/// rate k's [`ShearPoint`] or the error that stopped it (e.g.
+/// [`Error::BondOverstretched`] at a rate too high for the FENE bonds); a failed rate
+/// does not stop or change the others. A rate's outcome depends only on the melt, the
+/// protocol, γ̇_k and its index k: not on the thread count, nor on the other rates.
+pub fn sweep_each(
     melt: &Melt,
     rates: &[f64],
     protocol: &ShearProtocol,
     threads: usize,
     progress: ProgressFn,
-) -> Result<Vec<ShearPoint>, Error> {
+) -> Result<Vec<Result<ShearPoint, Error>>, Error> {
     protocol.validate()?;
     for &r in rates {
         positive(r, "shear rate")?;
@@ -408,10 +429,24 @@ pub fn sweep(
         steps: melt.equilibration_steps,
     });
     let base = melt.build()?;
-    parallel_map(rates.len(), threads, &|k| {
+    Ok(parallel_each(rates.len(), threads, &|k| {
         let mut b = replicate(&base, task_seed(melt.seed, k))?;
         shear_point(&mut b, rates[k], protocol, k, progress)
-    })
+    }))
+}
+
+/// A steady-shear sweep, all or nothing: [`sweep_each`]'s points, or the error of its
+/// first failed rate (in rate order). The results do not depend on the thread count.
+pub fn sweep(
+    melt: &Melt,
+    rates: &[f64],
+    protocol: &ShearProtocol,
+    threads: usize,
+    progress: ProgressFn,
+) -> Result<Vec<ShearPoint>, Error> {
+    sweep_each(melt, rates, protocol, threads, progress)?
+        .into_iter()
+        .collect()
 }
 
 /// How G(t) is measured: `replicas` independent equilibrium boxes, each run for
