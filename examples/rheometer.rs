@@ -26,7 +26,11 @@
 //! Maxwell spectrum, G′, G″), then the Lees–Edwards sweep (independent boxes per rate and
 //! replica, in parallel on `--threads` threads; results independent of the thread
 //! count), then the weighted Carreau–Yasuda fit of η(γ̇) over the points whose k_BT stays
-//! within 2 % of 1 (the others are flagged in the output and left out). A parameter the
+//! within 2 % of 1 (the others are flagged in the output and left out). A rate whose run
+//! fails (e.g. a FENE bond reaching R₀ at the highest rates) costs only that rate: it is
+//! reported, written as a failed row of the sweep CSV, left out of the fit, marked on the
+//! plot and counted in Table I; a chain length all of whose rates fail makes the run exit
+//! with status 1 (its G(t) is still written). A parameter the
 //! data cannot resolve (its standard error above 100 × its value, or resting on a bound
 //! of the fit: η∞ = 0, a at 0.01 or 100, n at 10⁻⁶ or 1) is printed as unresolved and
 //! listed in `table1.csv`'s `unresolved` column. Both η₀ (CY) and η₀ (Green–Kubo) are
@@ -49,8 +53,8 @@ use clap::{Parser, ValueEnum};
 use lhmm::dpd::{DpdParams, FeneParams};
 use lhmm::rheology::carreau_yasuda::{fit, CyFit};
 use lhmm::rheology::rheometer::{
-    relaxation, sweep, Estimate, Melt, Phase, Progress as Report, Relaxation, RelaxationProtocol,
-    ShearPoint, ShearProtocol,
+    relaxation, sweep_each, Estimate, Melt, Phase, Progress as Report, Relaxation,
+    RelaxationProtocol, ShearPoint, ShearProtocol,
 };
 use lhmm::rheology::CarreauYasuda;
 use plot::{Axis, Band, Legend, Panel, RGBColor, Series, BLACK, PALETTE};
@@ -476,13 +480,30 @@ struct Result1 {
     /// √⟨R_ee²⟩ of the equilibrated melt.
     ree: f64,
     relax: Relaxation,
-    /// One point per rate, the replicas combined.
-    sweep: Vec<ShearPoint>,
-    /// Per rate: k_BT outside the tolerance (left out of the fit).
+    /// One outcome per rate: its point (the replicas combined) or why it failed.
+    sweep: Vec<Result<ShearPoint, RateFailure>>,
+    /// Per rate: k_BT outside the tolerance (left out of the fit); `false` for a failed
+    /// rate.
     flagged: Vec<bool>,
     cy: Option<CyFit>,
     cy_error: Option<String>,
     seconds: f64,
+}
+
+impl Result1 {
+    /// Rates whose run failed.
+    fn failed(&self) -> usize {
+        self.sweep.iter().filter(|p| p.is_err()).count()
+    }
+}
+
+/// A rate of a sweep that did not finish: `replicas` of its `of` replicas failed, the
+/// first (in replica order) with `error`.
+struct RateFailure {
+    shear_rate: f64,
+    error: lhmm::Error,
+    replicas: usize,
+    of: usize,
 }
 
 /// The virtual rheometer: steady-shear sweeps and G(t) of FENE melts.
@@ -493,8 +514,11 @@ struct Result1 {
              fits, Table I next to the paper's; CSV, PNG output",
     after_help = "DPD units throughout (r_c = m = k_BT = 1). paper-2d: n = 4, a = 25, \
                   γ = 4.5, Δt = 0.005, FENE H = 50, R₀ = 1.5. standard-3d: ρ = 3, a = 25, \
-                  γ = 4.5, Δt = 0.01, FENE K = 30, R₀ = 1.5. Exit status: 0 done, 1 a chain \
-                  length failed, 2 bad input."
+                  γ = 4.5, Δt = 0.01, FENE K = 30, R₀ = 1.5. A shear rate whose run fails (e.g. a \
+                  FENE bond reaching R₀) is reported, written as a failed row and left out \
+                  of the fit; the other rates go on. Exit status: 0 done (also with rates \
+                  flagged for k_BT or failed, listed as \"k of M rates failed\"), 1 a \
+                  chain length failed or all its rates failed, 2 bad input."
 )]
 struct Args {
     /// Run size
@@ -607,6 +631,13 @@ fn main() {
                 if let Err(e) = write_csv(&out, &r) {
                     cli::fail(cli::EXIT_FAILED, format!("cannot write the CSV files: {e}"));
                 }
+                if r.failed() == r.sweep.len() {
+                    failures.push(format!(
+                        "N = {}: all {} shear rates failed (its G(t) is written)",
+                        c.n,
+                        r.sweep.len()
+                    ));
+                }
                 results.push(r);
             }
             Err(e) => failures.push(format!("N = {}: {e}", c.n)),
@@ -629,6 +660,15 @@ fn main() {
             .and_then(|_| plot_relaxation(&out.join("relaxation.png"), &results));
         if let Err(e) = written {
             cli::fail(cli::EXIT_FAILED, format!("cannot write the results: {e}"));
+        }
+        for r in results.iter().filter(|r| r.failed() > 0) {
+            println!(
+                "N = {}: {} of {} rates failed (not fitted; failed rows in sweep_N{}.csv)",
+                r.n,
+                r.failed(),
+                r.sweep.len(),
+                r.n
+            );
         }
         println!(
             "total wall time {:.1} s; wrote {}/{{table1.txt, table1.csv, sweep_N*.csv, relaxation_N*.csv, moduli_N*.csv, maxwell_modes_N*.csv, viscosity.png, relaxation.png}}",
@@ -695,13 +735,34 @@ impl<'a> StageSteps<'a> {
     }
 }
 
-/// One point per rate from `replicas` independent points per rate (task order: rate
-/// index r·replicas + k): means of the replica means; standard errors the larger of the
+/// One outcome per rate from `replicas` independent outcomes per rate (task order: rate
+/// index r·replicas + k). A rate with a failed replica fails (averaging only the
+/// survivors would bias the point towards the replicas that stayed within the bonds'
+/// reach). Otherwise: means of the replica means; standard errors the larger of the
 /// combined block errors √(Σ s_k²)/R and the spread of the replica means.
-fn combine(points: &[ShearPoint], replicas: usize) -> Vec<ShearPoint> {
-    points
+fn combine(
+    outcomes: &[Result<ShearPoint, lhmm::Error>],
+    rates: &[f64],
+    replicas: usize,
+) -> Vec<Result<ShearPoint, RateFailure>> {
+    outcomes
         .chunks(replicas)
-        .map(|reps| {
+        .zip(rates)
+        .map(|(outcomes, &shear_rate)| {
+            let errors: Vec<lhmm::Error> = outcomes
+                .iter()
+                .filter_map(|o| o.as_ref().err())
+                .copied()
+                .collect();
+            if let Some(&error) = errors.first() {
+                return Err(RateFailure {
+                    shear_rate,
+                    error,
+                    replicas: errors.len(),
+                    of: outcomes.len(),
+                });
+            }
+            let reps: Vec<&ShearPoint> = outcomes.iter().filter_map(|o| o.as_ref().ok()).collect();
             let r = reps.len() as f64;
             let est = |f: &dyn Fn(&ShearPoint) -> Estimate| {
                 let means: Vec<f64> = reps.iter().map(|p| f(p).mean).collect();
@@ -717,8 +778,8 @@ fn combine(points: &[ShearPoint], replicas: usize) -> Vec<ShearPoint> {
                     std_err: blocks.max(spread.std_err),
                 }
             };
-            let mean = |f: &dyn Fn(&ShearPoint) -> f64| reps.iter().map(f).sum::<f64>() / r;
-            ShearPoint {
+            let mean = |f: &dyn Fn(&ShearPoint) -> f64| reps.iter().map(|p| f(p)).sum::<f64>() / r;
+            Ok(ShearPoint {
                 shear_rate: reps[0].shear_rate,
                 sigma_xy: est(&|p| p.sigma_xy),
                 n1: est(&|p| p.n1),
@@ -730,7 +791,7 @@ fn combine(points: &[ShearPoint], replicas: usize) -> Vec<ShearPoint> {
                 pressure: mean(&|p| p.pressure),
                 steps: reps[0].steps,
                 wall_seconds: reps.iter().map(|p| p.wall_seconds).sum(),
-            }
+            })
         })
         .collect()
 }
@@ -803,15 +864,30 @@ fn run_chain(
         .iter()
         .flat_map(|&r| std::iter::repeat_n(r, preset.shear_replicas))
         .collect();
-    let points = sweep(&melt, &tasks, &c.shear, threads, &|p| stage.report(p))?;
-    let sweep = combine(&points, preset.shear_replicas);
+    let outcomes = sweep_each(&melt, &tasks, &c.shear, threads, &|p| stage.report(p))?;
+    let sweep = combine(&outcomes, &c.rates, preset.shear_replicas);
     let kt = melt.params.kbt;
     let flagged: Vec<bool> = sweep
         .iter()
-        .map(|p| (p.temperature - kt).abs() > KT_TOLERANCE * kt)
+        .map(|p| {
+            p.as_ref()
+                .is_ok_and(|p| (p.temperature - kt).abs() > KT_TOLERANCE * kt)
+        })
         .collect();
     let mut lines = format!("N = {n}: sweep {:.1} s", t0.elapsed().as_secs_f64());
     for (p, &f) in sweep.iter().zip(&flagged) {
+        let p = match p {
+            Ok(p) => p,
+            Err(e) => {
+                write!(
+                    lines,
+                    "\n  rate {:8.5}  FAILED ({} of {} replicas): {} (not fitted)",
+                    e.shear_rate, e.replicas, e.of, e.error
+                )
+                .unwrap();
+                continue;
+            }
+        };
         write!(
             lines,
             "\n  rate {:8.5}  eta {:8.3} ± {:6.3}  Psi1 {:10.3} ± {:8.3}  T {:.3}{}",
@@ -829,13 +905,16 @@ fn run_chain(
         )
         .unwrap();
     }
+    let failed = sweep.iter().filter(|p| p.is_err()).count();
+    if failed > 0 {
+        write!(lines, "\nN = {n}: {failed} of {} rates failed", sweep.len()).unwrap();
+    }
     bars.println(&lines);
     // Weighted Carreau–Yasuda fit on the unflagged points with a positive viscosity.
     let pts: Vec<&ShearPoint> = sweep
         .iter()
         .zip(&flagged)
-        .filter(|(p, &f)| !f && p.viscosity.mean > 0.0)
-        .map(|(p, _)| p)
+        .filter_map(|(p, &f)| p.as_ref().ok().filter(|p| !f && p.viscosity.mean > 0.0))
         .collect();
     let rates: Vec<f64> = pts.iter().map(|p| p.shear_rate).collect();
     let eta: Vec<f64> = pts.iter().map(|p| p.viscosity.mean).collect();
@@ -927,13 +1006,13 @@ fn table_i(results: &[Result1], preset: &Preset) -> String {
     let mut s = String::new();
     writeln!(
         s,
-        "\nTable I, model {} (DPD units; Carreau-Yasuda fit of eta(gamma_dot) weighted by the errors, over the points with |kT - 1| <= 2 %)",
+        "\nTable I, model {} (DPD units; Carreau-Yasuda fit of eta(gamma_dot) weighted by the errors, over the points with |kT - 1| <= 2 %; failed rates left out)",
         preset.model.label()
     )
     .unwrap();
     writeln!(
         s,
-        "{:>3} {:>5} {:>5} {:>5} {:>17} {:>17} {:>19} {:>15} {:>15} {:>7} {:>16} {:>7} {:>8}",
+        "{:>3} {:>5} {:>5} {:>5} {:>17} {:>17} {:>19} {:>15} {:>15} {:>7} {:>16} {:>7} {:>7} {:>8}",
         "N",
         "beads",
         "edge",
@@ -946,6 +1025,7 @@ fn table_i(results: &[Result1], preset: &Preset) -> String {
         "chi2/df",
         "eta0 (Green-Kubo)",
         "flagged",
+        "failed",
         "time/s"
     )
     .unwrap();
@@ -959,11 +1039,12 @@ fn table_i(results: &[Result1], preset: &Preset) -> String {
             r.flagged.iter().filter(|&&f| f).count(),
             r.flagged.len()
         );
+        let failed = format!("{}/{}", r.failed(), r.sweep.len());
         match &r.cy {
             Some(f) => {
                 writeln!(
                     s,
-                    "{:>3} {:>5} {:>5} {:>5.2} {:>17} {:>17} {:>19} {:>15} {:>15} {:>7.2} {:>16} {:>7} {:>8.1}",
+                    "{:>3} {:>5} {:>5} {:>5.2} {:>17} {:>17} {:>19} {:>15} {:>15} {:>7.2} {:>16} {:>7} {:>7} {:>8.1}",
                     r.n,
                     r.beads,
                     r.edge,
@@ -976,6 +1057,7 @@ fn table_i(results: &[Result1], preset: &Preset) -> String {
                     f.reduced_chi2,
                     gk,
                     flagged,
+                    failed,
                     r.seconds
                 )
                 .unwrap();
@@ -983,7 +1065,7 @@ fn table_i(results: &[Result1], preset: &Preset) -> String {
             None => {
                 writeln!(
                     s,
-                    "{:>3} {:>5}  fit failed: {}  eta0 (Green-Kubo) {gk}  flagged {flagged}  {:.1} s",
+                    "{:>3} {:>5}  fit failed: {}  eta0 (Green-Kubo) {gk}  flagged {flagged}  failed {failed}  {:.1} s",
                     r.n,
                     r.beads,
                     r.cy_error.as_deref().unwrap_or("?"),
@@ -1071,11 +1153,28 @@ fn table_i(results: &[Result1], preset: &Preset) -> String {
 }
 
 fn write_csv(out: &Path, r: &Result1) -> std::io::Result<()> {
-    let mut s = String::from("shear_rate,eta,eta_err,sigma_xy,sigma_xy_err,n1,n1_err,n2,n2_err,psi1,psi1_err,psi2,psi2_err,temperature,pressure,startup_steps,production_steps,wall_seconds,kt_flagged\n");
+    // A failed rate: its rate, NaN for what it did not measure, `failed` = 1 and the
+    // error (quoted).
+    let mut s = String::from("shear_rate,eta,eta_err,sigma_xy,sigma_xy_err,n1,n1_err,n2,n2_err,psi1,psi1_err,psi2,psi2_err,temperature,pressure,startup_steps,production_steps,wall_seconds,kt_flagged,failed,error\n");
     for (p, &flag) in r.sweep.iter().zip(&r.flagged) {
+        let p = match p {
+            Ok(p) => p,
+            Err(e) => {
+                let error = format!("{} of {} replicas: {}", e.replicas, e.of, e.error);
+                writeln!(
+                    s,
+                    "{}{},0,1,\"{}\"",
+                    e.shear_rate,
+                    ",NaN".repeat(17),
+                    error.replace('"', "\"\"")
+                )
+                .unwrap();
+                continue;
+            }
+        };
         writeln!(
             s,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{:.2},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{:.2},{},0,",
             p.shear_rate,
             p.viscosity.mean,
             p.viscosity.std_err,
@@ -1125,7 +1224,7 @@ fn write_csv(out: &Path, r: &Result1) -> std::io::Result<()> {
 }
 
 fn write_table_csv(out: &Path, results: &[Result1], model: Model) -> std::io::Result<()> {
-    let mut s = String::from("N,eta0,eta0_err,eta_inf,eta_inf_err,lambda,lambda_err,a,a_err,n,n_err,reduced_chi2,r2,eta0_green_kubo,eta0_green_kubo_err,eta0_maxwell,crossover_omega,crossover_modulus,seconds,dimension,model,beads,edge,ree,kt_flagged,unresolved\n");
+    let mut s = String::from("N,eta0,eta0_err,eta_inf,eta_inf_err,lambda,lambda_err,a,a_err,n,n_err,reduced_chi2,r2,eta0_green_kubo,eta0_green_kubo_err,eta0_maxwell,crossover_omega,crossover_modulus,seconds,dimension,model,beads,edge,ree,kt_flagged,unresolved,failed_rates\n");
     for r in results {
         let unres = r.cy.as_ref().map_or("fit failed".to_string(), |f| {
             (0..5)
@@ -1141,7 +1240,7 @@ fn write_table_csv(out: &Path, results: &[Result1], model: Model) -> std::io::Re
         let c = r.relax.crossover;
         writeln!(
             s,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{:.1},{},{},{},{},{:.4},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{:.1},{},{},{},{},{:.4},{},{},{}",
             r.n,
             p[0],
             e[0],
@@ -1167,7 +1266,8 @@ fn write_table_csv(out: &Path, results: &[Result1], model: Model) -> std::io::Re
             r.edge,
             r.ree,
             r.flagged.iter().filter(|&&f| f).count(),
-            unres
+            unres,
+            r.failed()
         )
         .unwrap();
     }
@@ -1188,19 +1288,31 @@ fn moduli(r: &Relaxation) -> Vec<(f64, f64, f64)> {
 
 /// η(γ̇) with error bars and the fitted Carreau–Yasuda curves, one panel per N with the
 /// random (Wi = λγ̇ < 1), stretched (shear thinning) and oriented (η within 10 % of η∞
-/// above it) regions shaded, as the paper's Fig. 1(b).
+/// above it) regions shaded, as the paper's Fig. 1(b). A failed rate has no point: a
+/// cross at the foot of its panel marks it.
 fn plot_viscosity(path: &Path, results: &[Result1]) -> std::io::Result<()> {
     let (mut xmin, mut xmax, mut ymin, mut ymax) = (f64::INFINITY, 0.0_f64, f64::INFINITY, 0.0_f64);
     for r in results {
         for p in &r.sweep {
-            xmin = xmin.min(p.shear_rate);
-            xmax = xmax.max(p.shear_rate);
-            if p.viscosity.mean > 0.0 {
+            let rate = p.as_ref().map_or_else(|e| e.shear_rate, |p| p.shear_rate);
+            xmin = xmin.min(rate);
+            xmax = xmax.max(rate);
+            if let Some(p) = p.as_ref().ok().filter(|p| p.viscosity.mean > 0.0) {
                 ymin =
                     ymin.min((p.viscosity.mean - p.viscosity.std_err).max(0.5 * p.viscosity.mean));
                 ymax = ymax.max(p.viscosity.mean + p.viscosity.std_err);
             }
         }
+    }
+    if !(ymin.is_finite() && ymax > 0.0) {
+        // No rate measured a positive η: the range of the Green–Kubo η₀.
+        let eta0 = results
+            .iter()
+            .map(|r| r.relax.eta0_green_kubo.mean)
+            .filter(|&v| v > 0.0)
+            .fold(f64::NAN, f64::max);
+        let eta0 = if eta0.is_finite() { eta0 } else { 1.0 };
+        (ymin, ymax) = (0.1 * eta0, 10.0 * eta0);
     }
     let (xmin, xmax, ymin, ymax) = (xmin / 3.0, xmax * 3.0, ymin / 1.5, ymax * 1.5);
     let mut panels = Vec::new();
@@ -1257,6 +1369,7 @@ fn plot_viscosity(path: &Path, results: &[Result1]) -> std::io::Result<()> {
             .sweep
             .iter()
             .zip(&r.flagged)
+            .filter_map(|(p, f)| p.as_ref().ok().map(|p| (p, f)))
             .filter(|(p, _)| p.viscosity.mean > 0.0)
             .partition(|(_, &f)| !f);
         let pts = |v: &[(&ShearPoint, &bool)]| -> Vec<(f64, f64, f64)> {
@@ -1274,6 +1387,19 @@ fn plot_viscosity(path: &Path, results: &[Result1]) -> std::io::Result<()> {
                 "|k_BT − 1| > 2 %: not fitted",
                 RGBColor(150, 150, 150),
                 &pts(&flagged),
+            ));
+        }
+        let failed: Vec<(f64, f64)> = r
+            .sweep
+            .iter()
+            .filter_map(|p| p.as_ref().err())
+            .map(|e| (e.shear_rate, ymin * 1.3))
+            .collect();
+        if !failed.is_empty() {
+            panel.push(Series::crosses(
+                &format!("run failed ({}): no point", failed.len()),
+                RGBColor(200, 30, 30),
+                failed,
             ));
         }
         panels.push(panel);
