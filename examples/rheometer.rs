@@ -683,7 +683,7 @@ fn main() {
         cli::fail(
             cli::EXIT_FAILED,
             format!(
-                "{} of {} chain length(s) failed; the others' results are written",
+                "{} of {} chain length(s) failed; the results that ran are written",
                 failures.len(),
                 preset.chains.len()
             ),
@@ -1289,7 +1289,7 @@ fn moduli(r: &Relaxation) -> Vec<(f64, f64, f64)> {
 /// η(γ̇) with error bars and the fitted Carreau–Yasuda curves, one panel per N with the
 /// random (Wi = λγ̇ < 1), stretched (shear thinning) and oriented (η within 10 % of η∞
 /// above it) regions shaded, as the paper's Fig. 1(b). A failed rate has no point: a
-/// cross at the foot of its panel marks it.
+/// cross at the top of its panel marks it.
 fn plot_viscosity(path: &Path, results: &[Result1]) -> std::io::Result<()> {
     let (mut xmin, mut xmax, mut ymin, mut ymax) = (f64::INFINITY, 0.0_f64, f64::INFINITY, 0.0_f64);
     for r in results {
@@ -1393,7 +1393,7 @@ fn plot_viscosity(path: &Path, results: &[Result1]) -> std::io::Result<()> {
             .sweep
             .iter()
             .filter_map(|p| p.as_ref().err())
-            .map(|e| (e.shear_rate, ymin * 1.3))
+            .map(|e| (e.shear_rate, ymax / 1.3))
             .collect();
         if !failed.is_empty() {
             panel.push(Series::crosses(
