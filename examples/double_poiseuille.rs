@@ -1263,7 +1263,7 @@ struct Args {
     /// Polymer fraction β = αη₀/η⁰_tot replacing the case's; 0 < β < 1
     #[arg(long, value_name = "B", value_parser = fraction, allow_negative_numbers = true)]
     beta: Option<f64>,
-    /// SPH particles per side (default: the preset's); even, ≥ 8
+    /// SPH particles per side (default: the preset's); even, ≥ 10
     #[arg(long, value_name = "N", value_parser = resolution)]
     n: Option<usize>,
     /// k': DPD steps per LHMM exchange (δt = k'·Δt_DPD; the paper's 64); ≥ 1
@@ -1345,10 +1345,11 @@ fn ensemble_size(s: &str) -> Result<usize, String> {
 
 fn resolution(s: &str) -> Result<usize, String> {
     let n = cli::count_usize(s)?;
-    if n >= 8 && n % 2 == 0 {
+    // The periodic x direction (L = 4) must hold three kernel supports: n ≥ 10.
+    if n >= 10 && n % 2 == 0 {
         Ok(n)
     } else {
-        Err(format!("must be even and at least 8, got {s}"))
+        Err(format!("must be even and at least 10, got {s}"))
     }
 }
 
