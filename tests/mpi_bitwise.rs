@@ -29,8 +29,11 @@ use lhmm::sph::{BodyForce, Kernel, KernelKind, ParticleKind, Sph, SphParams, Sph
 use lhmm::tensor::{Mat3, SymMat3};
 use lhmm::Error;
 use mpi::traits::Communicator;
-use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::path::Path;
+
+#[path = "common/mpi_harness.rs"]
+mod mpi_harness;
+use mpi_harness::{fresh_dir, launcher, Tally};
 
 const STENCIL: usize = 48;
 const SEED: u64 = 0x5EED_0016;
@@ -447,14 +450,10 @@ fn worker(case: &str, dir: &Path) {
 /// Runs `mpirun -np ranks <this binary> worker case dir` under [`MPIRUN_LIMIT_S`].
 fn mpirun(ranks: usize, case: &str, dir: &Path) -> Result<(), String> {
     let exe = std::env::current_exe().map_err(|e| e.to_string())?;
-    let out = Command::new("timeout")
-        .arg(MPIRUN_LIMIT_S.to_string())
-        .args(["mpirun", "--oversubscribe", "-np", &ranks.to_string()])
+    let out = launcher(MPIRUN_LIMIT_S, Some(ranks))
         .arg(&exe)
         .args(["worker", case])
         .arg(dir)
-        .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
-        .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
         .output()
         .map_err(|e| format!("cannot run mpirun: {e}"))?;
     if !out.status.success() {
@@ -468,15 +467,6 @@ fn mpirun(ranks: usize, case: &str, dir: &Path) -> Result<(), String> {
     Ok(())
 }
 
-fn fresh_dir(name: &str) -> PathBuf {
-    let dir = Path::new(env!("CARGO_TARGET_TMPDIR"))
-        .join("mpi_bitwise")
-        .join(name);
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
 /// The files `what.0 .. what.<ranks-1>`, which must all be equal; their common text.
 fn same_on_every_rank(dir: &Path, what: &str, ranks: usize) -> Result<String, String> {
     let texts: Vec<String> = (0..ranks)
@@ -488,28 +478,8 @@ fn same_on_every_rank(dir: &Path, what: &str, ranks: usize) -> Result<String, St
     Ok(texts[0].clone())
 }
 
-struct Tally {
-    passed: usize,
-    failed: usize,
-}
-
-impl Tally {
-    fn check(&mut self, name: &str, r: Result<String, String>) {
-        match r {
-            Ok(note) => {
-                self.passed += 1;
-                println!("test {name} ... ok {note}");
-            }
-            Err(why) => {
-                self.failed += 1;
-                println!("test {name} ... FAILED\n{why}");
-            }
-        }
-    }
-}
-
 fn bitwise_case(case: &str, ranks: usize, want: &[u8]) -> Result<String, String> {
-    let dir = fresh_dir(&format!("{case}-{ranks}"));
+    let dir = fresh_dir("mpi_bitwise", &format!("{case}-{ranks}"));
     mpirun(ranks, case, &dir)?;
     let got = std::fs::read(dir.join("state")).map_err(|e| e.to_string())?;
     if got != want {
@@ -528,7 +498,7 @@ fn checkpoint_case(
     want: &(Vec<u8>, Vec<u8>, Vec<u8>, Vec<u8>),
 ) -> Result<String, String> {
     let (ckpt, snap, end, _) = want;
-    let dir = fresh_dir(&format!("ckpt-{save}-{restore}"));
+    let dir = fresh_dir("mpi_bitwise", &format!("ckpt-{save}-{restore}"));
     mpirun(save, "ckpt-save", &dir)?;
     let read = |f: &str| std::fs::read(dir.join(f)).map_err(|e| e.to_string());
     if read("ckpt")? != *ckpt {
@@ -566,7 +536,7 @@ fn checkpoint_case(
 }
 
 fn failure_case(case: &str, ranks: usize, point: usize, want: Error) -> Result<String, String> {
-    let dir = fresh_dir(&format!("{case}-{ranks}"));
+    let dir = fresh_dir("mpi_bitwise", &format!("{case}-{ranks}"));
     mpirun(ranks, case, &dir)?;
     let seen = same_on_every_rank(&dir, "failure", ranks)?;
     let (n, _) = case_size(case);
@@ -593,10 +563,7 @@ fn main() {
         println!("mpi_bitwise: test");
         return;
     }
-    let mut t = Tally {
-        passed: 0,
-        failed: 0,
-    };
+    let mut t = Tally::default();
     let ob = reference("oldroyd-b", oldroyd_b);
     let dpd = reference("micro-dpd", micro_dpd);
     // Every particle of the periodic box is fluid, so point k is particle k.
@@ -640,13 +607,5 @@ fn main() {
             );
         }
     }
-    println!(
-        "\ntest result: {}. {} passed; {} failed",
-        if t.failed == 0 { "ok" } else { "FAILED" },
-        t.passed,
-        t.failed
-    );
-    if t.failed > 0 {
-        std::process::exit(1);
-    }
+    t.finish();
 }

@@ -15,6 +15,10 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+#[path = "common/mpi_harness.rs"]
+mod mpi_harness;
+use mpi_harness::{fresh_dir, launcher, Tally};
+
 /// Each run must finish in this time (a hang fails the test instead of blocking CI).
 const LIMIT_S: u64 = 300;
 
@@ -64,28 +68,14 @@ fn build_examples() -> Result<PathBuf, String> {
 
 /// Runs `exe args --out dir` on `ranks` MPI ranks (`None`: as one process, no `mpirun`).
 fn launch(exe: &Path, ranks: Option<usize>, args: &[&str], dir: &Path) -> Result<Output, String> {
-    let mut cmd = Command::new("timeout");
-    cmd.arg(LIMIT_S.to_string());
-    if let Some(k) = ranks {
-        cmd.args(["mpirun", "--oversubscribe", "-np", &k.to_string()]);
-    }
-    cmd.arg(exe)
+    launcher(LIMIT_S, ranks)
+        .arg(exe)
         .args(args)
         .arg("--out")
         .arg(dir)
-        .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
-        .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
-        .env("RAYON_NUM_THREADS", "1");
-    cmd.output().map_err(|e| format!("cannot run: {e}"))
-}
-
-fn fresh_dir(name: &str) -> PathBuf {
-    let dir = Path::new(env!("CARGO_TARGET_TMPDIR"))
-        .join("mpi_drivers")
-        .join(name);
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap_or_else(|e| panic!("{}: {e}", dir.display()));
-    dir
+        .env("RAYON_NUM_THREADS", "1")
+        .output()
+        .map_err(|e| format!("cannot run: {e}"))
 }
 
 /// The run's `state hash` lines (rank 0 prints one per LHMM run).
@@ -124,7 +114,7 @@ fn bitwise(name: &str, exe: &Path, args: &[&str]) -> Result<String, String> {
     let mut reference: Option<(Vec<String>, Files)> = None;
     for ranks in [None, Some(2), Some(3)] {
         let label = ranks.map_or("one process".to_string(), |k| format!("mpirun -np {k}"));
-        let dir = fresh_dir(&format!("{name}-{}", ranks.unwrap_or(0)));
+        let dir = fresh_dir("mpi_drivers", &format!("{name}-{}", ranks.unwrap_or(0)));
         let out = launch(exe, ranks, args, &dir)?;
         if !out.status.success() {
             return Err(format!(
@@ -177,7 +167,7 @@ fn bitwise(name: &str, exe: &Path, args: &[&str]) -> Result<String, String> {
 /// An output directory that cannot be created: exit status 2 from every rank, the error
 /// printed once.
 fn bad_output(exe: &Path, args: &[&str]) -> Result<String, String> {
-    let blocker = fresh_dir("bad-output").join("a-file");
+    let blocker = fresh_dir("mpi_drivers", "bad-output").join("a-file");
     std::fs::write(&blocker, b"").map_err(|e| e.to_string())?;
     let dir = blocker.join("out");
     let out = launch(exe, Some(2), args, &dir)?;
@@ -195,36 +185,13 @@ fn bad_output(exe: &Path, args: &[&str]) -> Result<String, String> {
     Ok(String::new())
 }
 
-struct Tally {
-    passed: usize,
-    failed: usize,
-}
-
-impl Tally {
-    fn check(&mut self, name: &str, r: Result<String, String>) {
-        match r {
-            Ok(note) => {
-                self.passed += 1;
-                println!("test {name} ... ok {note}");
-            }
-            Err(why) => {
-                self.failed += 1;
-                println!("test {name} ... FAILED\n{why}");
-            }
-        }
-    }
-}
-
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     if args.iter().any(|a| a == "--list") {
         println!("mpi_drivers: test");
         return;
     }
-    let mut t = Tally {
-        passed: 0,
-        failed: 0,
-    };
+    let mut t = Tally::default();
     match build_examples() {
         Err(e) => t.check("build_examples", Err(e)),
         Ok(dir) => {
@@ -239,13 +206,5 @@ fn main() {
             );
         }
     }
-    println!(
-        "\ntest result: {}. {} passed; {} failed",
-        if t.failed == 0 { "ok" } else { "FAILED" },
-        t.passed,
-        t.failed
-    );
-    if t.failed > 0 {
-        std::process::exit(1);
-    }
+    t.finish();
 }
