@@ -5,7 +5,10 @@
 //! ```sh
 //! cargo run --release --example rheometer              # preset `demo`, the paper's 2D melt
 //! cargo run --release --example rheometer -- smoke     # seconds: the pipeline only
-//! cargo run --release --example rheometer -- quick     # N = 4, 8, 16, reduced statistics
+//! cargo run --release --example rheometer -- quick     # N = 4, 8, 16, 32, reduced statistics
+//! cargo run --release --example rheometer -- quick --chains 32 --lambda-ref 32:150 --rates 6
+//! cargo run --release --example rheometer -- quick --chains 4,8,16 --no-sweep  # G(t) only
+//! cargo run --release --example rheometer -- quick --chains 16 --from-g DIR    # re-analyse DIR
 //! cargo run --release --example rheometer -- paper     # N = 4, 8, 16, 32 (days on 2 cores)
 //! cargo run --release --example rheometer -- quick --chains 4,8 --threads 2 --out DIR
 //! cargo run --release --example rheometer -- quick --model standard-3d   # the 3D fluid
@@ -34,7 +37,13 @@
 //! data cannot resolve (its standard error above 100 × its value, or resting on a bound
 //! of the fit: η∞ = 0, a at 0.01 or 100, n at 10⁻⁶ or 1) is printed as unresolved and
 //! listed in `table1.csv`'s `unresolved` column. Both η₀ (CY) and η₀ (Green–Kubo) are
-//! reported. Measured results of `quick`: README.md, "The paper's 2D micro model".
+//! reported; the Green–Kubo η₀ is the running integral of G to its plateau plus the
+//! fitted spectrum's tail (`lhmm::rheology::green_kubo`), with the terminal time τ_w of
+//! the spectrum, both with jackknife errors, and the Rouse model of the same N and τ_w
+//! beside them. `--no-sweep` measures G(t) only; the independent estimates of G are
+//! written (`relaxation_estimates_N*.csv`) so that `--from-g DIR` re-analyses a finished
+//! run (its G(t) and sweeps) without running anything. Measured results: README.md,
+//! "The paper's 2D micro model", and docs/table1.md.
 
 #[path = "common/cli.rs"]
 mod cli;
@@ -56,7 +65,7 @@ use lhmm::rheology::rheometer::{
     relaxation, sweep_each, Estimate, Melt, Phase, Progress as Report, Relaxation,
     RelaxationProtocol, ShearPoint, ShearProtocol,
 };
-use lhmm::rheology::CarreauYasuda;
+use lhmm::rheology::{CarreauYasuda, MaxwellSpectrum};
 use plot::{Axis, Band, Legend, Panel, RGBColor, Series, BLACK, PALETTE};
 use progress::{Bars, Progress};
 
@@ -148,6 +157,9 @@ struct Sizes2d {
     relax_replicas: usize,
     relax_lambdas: f64,
     relax_cap: u64,
+    /// (N, cap) pairs that replace `relax_cap` for the G(t) length of N (not its
+    /// equilibration): the long chains, whose terminal time needs longer runs.
+    relax_cap_of: &'static [(usize, u64)],
     /// Blocks of the block averages.
     blocks: usize,
 }
@@ -160,6 +172,8 @@ struct Preset {
     /// Independent boxes per shear rate (their spread gives the error bars with the
     /// block errors).
     shear_replicas: usize,
+    /// Whether the shear sweeps run (`--no-sweep`: G(t) only).
+    sweep: bool,
 }
 
 /// The presets on the command line.
@@ -169,7 +183,8 @@ enum PresetName {
     Smoke,
     /// about a minute or two on 2 cores: 2D N = 4, 8 in 6² boxes, six rates, 2 replicas
     Demo,
-    /// reduced statistics: 2D N = 4, 8, 16, eight rates over Wi 0.1–50, 2 replicas
+    /// reduced statistics: 2D N = 4, 8, 16 (and 32, run it alone: --chains 32), eight
+    /// rates over Wi 0.1–50, 2 replicas
     Quick,
     /// the full set: 2D N = 4, 8, 16, 32, twelve rates over Wi 0.1–50, 4 replicas
     Paper,
@@ -202,11 +217,15 @@ impl Preset {
     }
 
     /// Steps of one chain run (all replicas and rates): the melt is built three times
-    /// (G(t), the sweep, the R_ee check), then the replicas' and the rates' runs.
+    /// (G(t), the sweep, the R_ee check; twice without the sweep), then the replicas'
+    /// and the rates' runs.
     fn steps(&self, c: &ChainRun) -> (u64, u64) {
         let dt = self.model.params().dt;
         let relax = c.equilibration
             + c.relax.replicas as u64 * (c.relax.decorrelation_steps + c.relax.steps);
+        if !self.sweep {
+            return (relax, c.equilibration);
+        }
         let shear = 2 * c.equilibration
             + self.shear_replicas as u64
                 * c.rates
@@ -239,7 +258,9 @@ impl Preset {
     /// The paper's 2D melt. Per N (λ_ref = the paper's λ): box side ≥ 2 R_ee, 2 λ_ref of
     /// equilibration, rates over Wi = λ_ref γ̇ ∈ [0.1, 50] (`smoke`, `demo`: [0.5, 50]),
     /// start-up ≥ λ_ref/2 and 3 strain units, production ≥ 20 strain units, both capped
-    /// (the cap is what reduces the lowest rates' statistics), G(t) over ≥ 10 λ_ref.
+    /// (the cap is what reduces the lowest rates' statistics), G(t) over ≥ 10 λ_ref, capped
+    /// (`quick`: 2·10⁵ steps = 1000 time units; N = 32 6·10⁵ = 3000, for its longer
+    /// terminal time).
     /// A pair (N, λ) of `lambda_ref` replaces λ_ref of N for the rates and the start-up
     /// (e.g. our measured terminal time instead of the paper's λ); the equilibration and
     /// G(t) lengths keep the paper's λ (the longer, capped as above).
@@ -257,6 +278,7 @@ impl Preset {
                 relax_replicas: 2,
                 relax_lambdas: 1.0,
                 relax_cap: 5000,
+                relax_cap_of: &[],
                 blocks: 5,
             },
             PresetName::Demo => Sizes2d {
@@ -269,10 +291,11 @@ impl Preset {
                 relax_replicas: 3,
                 relax_lambdas: 5.0,
                 relax_cap: 40_000,
+                relax_cap_of: &[],
                 blocks: 10,
             },
             PresetName::Quick => Sizes2d {
-                chains: &[(4, 8.0), (8, 8.0), (16, 10.0)],
+                chains: &[(4, 8.0), (8, 8.0), (16, 10.0), (32, 10.0)],
                 rates: 8,
                 wi_lo: 0.1,
                 replicas: 2,
@@ -281,6 +304,7 @@ impl Preset {
                 relax_replicas: 4,
                 relax_lambdas: 10.0,
                 relax_cap: 200_000,
+                relax_cap_of: &[(32, 600_000)],
                 blocks: 10,
             },
             PresetName::Paper => Sizes2d {
@@ -293,6 +317,7 @@ impl Preset {
                 relax_replicas: 8,
                 relax_lambdas: 20.0,
                 relax_cap: 6_000_000,
+                relax_cap_of: &[],
                 blocks: 25,
             },
         };
@@ -316,6 +341,11 @@ impl Preset {
                     .find(|(m, _)| *m == n)
                     .map_or(lambda, |&(_, l)| l);
                 let (startup_cap, production_cap) = caps;
+                let g_cap = z
+                    .relax_cap_of
+                    .iter()
+                    .find(|(m, _)| *m == n)
+                    .map_or(relax_cap, |&(_, c)| c);
                 ChainRun {
                     n,
                     edge,
@@ -334,7 +364,7 @@ impl Preset {
                     relax: RelaxationProtocol {
                         replicas: relax_reps,
                         decorrelation_steps: 1000,
-                        steps: ((relax_len * lambda / dt) as u64).min(relax_cap),
+                        steps: ((relax_len * lambda / dt) as u64).min(g_cap),
                         modes: 28,
                         tau_min: 0.002,
                         tau_max: 20.0 * lambda,
@@ -352,6 +382,7 @@ impl Preset {
             model: Model::Paper2d,
             chains: runs,
             shear_replicas: replicas,
+            sweep: true,
         }
     }
 
@@ -541,6 +572,13 @@ struct Args {
     /// Number of 2D shear rates per N instead of the preset's (≥ 2)
     #[arg(long, value_name = "K", value_parser = clap::value_parser!(u64).range(2..=64))]
     rates: Option<u64>,
+    /// G(t) only: no shear sweep (and no Carreau–Yasuda fit)
+    #[arg(long)]
+    no_sweep: bool,
+    /// Run nothing: re-analyse the G(t) estimates (relaxation_estimates_N*.csv) and the
+    /// sweeps (sweep_N*.csv, where present) that a run of the same preset wrote to DIR
+    #[arg(long, value_name = "DIR")]
+    from_g: Option<PathBuf>,
     /// Output directory (created if missing)
     #[arg(long, value_name = "DIR", default_value = "out/rheometer")]
     out: PathBuf,
@@ -596,6 +634,7 @@ fn main() {
         }
         preset.chains.retain(|c| only.contains(&c.n));
     }
+    preset.sweep = !args.no_sweep;
     let threads = args.threads;
     let out = cli::output_dir(&args.out);
     println!(
@@ -606,11 +645,31 @@ fn main() {
         threads,
         out.display()
     );
-    println!(
-        "cost: {:.3e} bead-steps (at 1 M bead-steps/s per core: {:.1} core-minutes)",
-        preset.bead_steps(),
-        preset.bead_steps() / 1e6 / 60.0
-    );
+    if let Some(dir) = &args.from_g {
+        println!(
+            "re-analysing the G(t) estimates and sweeps in {} (nothing is run)",
+            dir.display()
+        );
+    } else {
+        for c in &preset.chains {
+            let (a, b) = preset.steps(c);
+            println!(
+                "N = {}: {} beads, G(t) {} replicas × {} steps, {} rates × {} replicas: {:.3e} bead-steps",
+                c.n,
+                preset.beads(c),
+                c.relax.replicas,
+                c.relax.steps,
+                if preset.sweep { c.rates.len() } else { 0 },
+                preset.shear_replicas,
+                (a + b) as f64 * preset.beads(c) as f64
+            );
+        }
+        println!(
+            "cost: {:.3e} bead-steps (at 1 M bead-steps/s per core: {:.1} core-minutes)",
+            preset.bead_steps(),
+            preset.bead_steps() / 1e6 / 60.0
+        );
+    }
     let start = Instant::now();
     let total: u64 = preset
         .chains
@@ -626,12 +685,16 @@ fn main() {
     let mut failures = Vec::new();
     let mut done = 0;
     for c in &preset.chains {
-        match run_chain(&preset, c, threads, &bars, &bar) {
+        let outcome = match &args.from_g {
+            Some(dir) => read_chain(&preset, c, dir),
+            None => run_chain(&preset, c, threads, &bars, &bar).map_err(|e| e.to_string()),
+        };
+        match outcome {
             Ok(r) => {
                 if let Err(e) = write_csv(&out, &r) {
                     cli::fail(cli::EXIT_FAILED, format!("cannot write the CSV files: {e}"));
                 }
-                if r.failed() == r.sweep.len() {
+                if !r.sweep.is_empty() && r.failed() == r.sweep.len() {
                     failures.push(format!(
                         "N = {}: all {} shear rates failed (its G(t) is written)",
                         c.n,
@@ -656,7 +719,13 @@ fn main() {
         print!("{table}");
         let written = fs::write(out.join("table1.txt"), &table)
             .and_then(|_| write_table_csv(&out, &results, preset.model))
-            .and_then(|_| plot_viscosity(&out.join("viscosity.png"), &results))
+            .and_then(|_| {
+                if results.iter().any(|r| !r.sweep.is_empty()) {
+                    plot_viscosity(&out.join("viscosity.png"), &results)
+                } else {
+                    Ok(())
+                }
+            })
             .and_then(|_| plot_relaxation(&out.join("relaxation.png"), &results));
         if let Err(e) = written {
             cli::fail(cli::EXIT_FAILED, format!("cannot write the results: {e}"));
@@ -671,7 +740,7 @@ fn main() {
             );
         }
         println!(
-            "total wall time {:.1} s; wrote {}/{{table1.txt, table1.csv, sweep_N*.csv, relaxation_N*.csv, moduli_N*.csv, maxwell_modes_N*.csv, viscosity.png, relaxation.png}}",
+            "total wall time {:.1} s; wrote {}/{{table1.txt, table1.csv, sweep_N*.csv, relaxation_N*.csv, relaxation_estimates_N*.csv, moduli_N*.csv, maxwell_modes_N*.csv, viscosity.png, relaxation.png}}",
             start.elapsed().as_secs_f64(),
             out.display()
         );
@@ -840,17 +909,21 @@ fn run_chain(
     bar.message(format!("N = {n}: G(t)"));
     let stage = StageSteps::new(bar, melt.equilibration_steps);
     let relax = relaxation(&melt, &c.relax, threads, &|p| stage.report(p))?;
-    bars.println(&format!(
-        "N = {n}: eta0 (Green-Kubo) = {:.3} ± {:.3}, eta0 (Maxwell) = {:.3}, crossover {}, {:.1} s",
-        relax.eta0_green_kubo.mean,
-        relax.eta0_green_kubo.std_err,
-        relax.eta0_maxwell,
-        relax.crossover.map_or("none".into(), |c| format!(
-            "omega = {:.4}, G = {:.4}",
-            c.omega, c.modulus
-        )),
-        relax.wall_seconds
-    ));
+    bars.println(&format!("N = {n}: {}", relaxation_line(&relax)));
+    if !preset.sweep {
+        return Ok(Result1 {
+            n,
+            beads: preset.beads(c),
+            edge: c.edge,
+            ree,
+            relax,
+            sweep: Vec::new(),
+            flagged: Vec::new(),
+            cy: None,
+            cy_error: Some("no sweep (--no-sweep)".into()),
+            seconds: start.elapsed().as_secs_f64(),
+        });
+    }
     bars.println(&format!(
         "N = {n}: shear sweep over {} rates × {} replicas",
         c.rates.len(),
@@ -867,13 +940,7 @@ fn run_chain(
     let outcomes = sweep_each(&melt, &tasks, &c.shear, threads, &|p| stage.report(p))?;
     let sweep = combine(&outcomes, &c.rates, preset.shear_replicas);
     let kt = melt.params.kbt;
-    let flagged: Vec<bool> = sweep
-        .iter()
-        .map(|p| {
-            p.as_ref()
-                .is_ok_and(|p| (p.temperature - kt).abs() > KT_TOLERANCE * kt)
-        })
-        .collect();
+    let flagged = flag_hot(&sweep, kt);
     let mut lines = format!("N = {n}: sweep {:.1} s", t0.elapsed().as_secs_f64());
     for (p, &f) in sweep.iter().zip(&flagged) {
         let p = match p {
@@ -910,10 +977,42 @@ fn run_chain(
         write!(lines, "\nN = {n}: {failed} of {} rates failed", sweep.len()).unwrap();
     }
     bars.println(&lines);
-    // Weighted Carreau–Yasuda fit on the unflagged points with a positive viscosity.
+    let (cy, cy_error) = fit_sweep(&sweep, &flagged);
+    Ok(Result1 {
+        n,
+        beads: preset.beads(c),
+        edge: c.edge,
+        ree,
+        relax,
+        sweep,
+        flagged,
+        cy,
+        cy_error,
+        seconds: start.elapsed().as_secs_f64(),
+    })
+}
+
+/// Per rate: k_BT outside [`KT_TOLERANCE`] of `kt` (left out of the fit); `false` for a
+/// failed rate.
+fn flag_hot(sweep: &[Result<ShearPoint, RateFailure>], kt: f64) -> Vec<bool> {
+    sweep
+        .iter()
+        .map(|p| {
+            p.as_ref()
+                .is_ok_and(|p| (p.temperature - kt).abs() > KT_TOLERANCE * kt)
+        })
+        .collect()
+}
+
+/// The weighted Carreau–Yasuda fit on the unflagged points with a positive viscosity,
+/// or why it failed.
+fn fit_sweep(
+    sweep: &[Result<ShearPoint, RateFailure>],
+    flagged: &[bool],
+) -> (Option<CyFit>, Option<String>) {
     let pts: Vec<&ShearPoint> = sweep
         .iter()
-        .zip(&flagged)
+        .zip(flagged)
         .filter_map(|(p, &f)| p.as_ref().ok().filter(|p| !f && p.viscosity.mean > 0.0))
         .collect();
     let rates: Vec<f64> = pts.iter().map(|p| p.shear_rate).collect();
@@ -922,9 +1021,172 @@ fn run_chain(
         .iter()
         .map(|p| p.viscosity.std_err.max(1e-3 * p.viscosity.mean))
         .collect();
-    let (cy, cy_error) = match fit(&rates, &eta, Some(&sigma), None) {
+    match fit(&rates, &eta, Some(&sigma), None) {
         Ok(f) => (Some(f), None),
         Err(e) => (None, Some(e.to_string())),
+    }
+}
+
+/// One line on G(t): η₀ (Green–Kubo: data to t_c plus tail) and (Maxwell), τ_w, the
+/// crossover, the time.
+fn relaxation_line(r: &Relaxation) -> String {
+    format!(
+        "eta0 (Green-Kubo) = {:.3} ± {:.3} (data to t_c = {:.2}: {:.3}, tail {:.3}; lags to t_fit = {:.1}), eta0 (Maxwell) = {:.3}, tau_w = {:.3} ± {:.3}, crossover {}, {:.1} s",
+        r.eta0_green_kubo.mean,
+        r.eta0_green_kubo.std_err,
+        r.t_cut,
+        r.eta0_green_kubo.mean - r.tail,
+        r.tail,
+        r.t_fit,
+        r.eta0_maxwell,
+        r.terminal_time.mean,
+        r.terminal_time.std_err,
+        r.crossover.map_or("none".into(), |c| format!(
+            "omega = {:.4}, G = {:.4}",
+            c.omega, c.modulus
+        )),
+        r.wall_seconds
+    )
+}
+
+/// Column `name` of a CSV header, or a one-line error naming the file.
+fn column(header: &[&str], name: &str, path: &Path) -> Result<usize, String> {
+    header
+        .iter()
+        .position(|h| *h == name)
+        .ok_or_else(|| format!("{} has no column `{name}`", path.display()))
+}
+
+/// The chain run of `c` re-analysed from what a run of the same preset wrote to `dir`:
+/// its G(t) estimates (`relaxation_estimates_N*.csv`, required), its sweep
+/// (`sweep_N*.csv`, optional; failed rows are left out) and R_ee (`table1.csv`, else
+/// NaN). The sweep is refitted; nothing is run.
+fn read_chain(preset: &Preset, c: &ChainRun, dir: &Path) -> Result<Result1, String> {
+    let start = Instant::now();
+    let n = c.n;
+    let path = dir.join(format!("relaxation_estimates_N{n}.csv"));
+    let text = fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let mut t = Vec::new();
+    let mut rows: Vec<Vec<f64>> = Vec::new();
+    for (k, line) in text.lines().skip(1).filter(|l| !l.trim().is_empty()).enumerate() {
+        let v: Vec<f64> = line
+            .split(',')
+            .map(|x| x.trim().parse::<f64>())
+            .collect::<Result<_, _>>()
+            .map_err(|e| format!("{} line {}: {e}", path.display(), k + 2))?;
+        if rows.is_empty() {
+            rows = vec![Vec::new(); v.len().saturating_sub(1)];
+        }
+        if v.len() != rows.len() + 1 || rows.is_empty() {
+            return Err(format!(
+                "{} line {}: expected t and {} estimates",
+                path.display(),
+                k + 2,
+                rows.len()
+            ));
+        }
+        t.push(v[0]);
+        for (r, x) in rows.iter_mut().zip(&v[1..]) {
+            r.push(*x);
+        }
+    }
+    let dt = preset.model.params().dt;
+    let relax = Relaxation::from_estimates(t, rows, c.relax.t_fit(dt), &c.relax, f64::NAN, 0.0)
+        .map_err(|e| format!("{}: {e}", path.display()))?;
+    println!("N = {n}: {}", relaxation_line(&relax));
+    let mut sweep = Vec::new();
+    let path = dir.join(format!("sweep_N{n}.csv"));
+    if let Ok(text) = fs::read_to_string(&path) {
+        let mut lines = text.lines().filter(|l| !l.trim().is_empty());
+        let header: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
+        let names = [
+            "shear_rate",
+            "eta",
+            "eta_err",
+            "sigma_xy",
+            "sigma_xy_err",
+            "n1",
+            "n1_err",
+            "n2",
+            "n2_err",
+            "psi1",
+            "psi1_err",
+            "psi2",
+            "psi2_err",
+            "temperature",
+            "pressure",
+            "startup_steps",
+            "production_steps",
+            "wall_seconds",
+        ];
+        let cols: Vec<usize> = names
+            .iter()
+            .map(|name| column(&header, name, &path))
+            .collect::<Result<_, _>>()?;
+        let failed = header.iter().position(|h| *h == "failed");
+        let mut skipped = 0;
+        for line in lines {
+            let f: Vec<&str> = line.split(',').collect();
+            if failed.is_some_and(|i| f.get(i).map(|x| x.trim()) == Some("1")) {
+                skipped += 1;
+                continue;
+            }
+            let v: Vec<f64> = cols
+                .iter()
+                .map(|&i| f.get(i).and_then(|x| x.trim().parse::<f64>().ok()))
+                .collect::<Option<_>>()
+                .ok_or_else(|| format!("{}: a row without a number", path.display()))?;
+            let e = |k: usize| Estimate {
+                mean: v[k],
+                std_err: v[k + 1],
+            };
+            sweep.push(Ok(ShearPoint {
+                shear_rate: v[0],
+                viscosity: e(1),
+                sigma_xy: e(3),
+                n1: e(5),
+                n2: e(7),
+                psi1: e(9),
+                psi2: e(11),
+                temperature: v[13],
+                pressure: v[14],
+                steps: (v[15] as u64, v[16] as u64),
+                wall_seconds: v[17],
+            }));
+        }
+        println!(
+            "N = {n}: {} rates read from {}{}",
+            sweep.len(),
+            path.display(),
+            if skipped > 0 {
+                format!(" ({skipped} failed rows left out)")
+            } else {
+                String::new()
+            }
+        );
+    }
+    let ree = fs::read_to_string(dir.join("table1.csv"))
+        .ok()
+        .and_then(|text| {
+            let mut lines = text.lines();
+            let header: Vec<&str> = lines.next()?.split(',').collect();
+            let (cn, cr) = (
+                header.iter().position(|h| *h == "N")?,
+                header.iter().position(|h| *h == "ree")?,
+            );
+            lines.find_map(|l| {
+                let f: Vec<&str> = l.split(',').collect();
+                (f.get(cn)?.trim().parse::<usize>().ok()? == n)
+                    .then(|| f.get(cr)?.trim().parse::<f64>().ok())
+                    .flatten()
+            })
+        })
+        .unwrap_or(f64::NAN);
+    let flagged = flag_hot(&sweep, preset.model.params().kbt);
+    let (cy, cy_error) = if sweep.is_empty() {
+        (None, Some("no sweep read back".to_string()))
+    } else {
+        fit_sweep(&sweep, &flagged)
     };
     Ok(Result1 {
         n,
@@ -1126,30 +1388,73 @@ fn table_i(results: &[Result1], preset: &Preset) -> String {
         }
         None => writeln!(s, "eta0 (Green-Kubo): no exponent").unwrap(),
     }
-    // Terminal time of the Maxwell spectrum, τ_w = Σ g τ² / Σ g τ.
-    let tw: Vec<f64> = results
+    // Terminal time of the Maxwell spectrum, τ_w = Σ g τ² / Σ g τ, jackknife errors.
+    let tw: Vec<f64> = results.iter().map(|r| r.relax.terminal_time.mean).collect();
+    let tw_err: Vec<f64> = results
         .iter()
-        .map(|r| {
-            let (a, b) = r
-                .relax
-                .spectrum
-                .iter()
-                .fold((0.0, 0.0), |(a, b), (t, g)| (a + g * t * t, b + g * t));
-            a / b
-        })
+        .map(|r| r.relax.terminal_time.std_err)
         .collect();
-    match power_law(&nn, &tw, &tw.iter().map(|v| 0.1 * v).collect::<Vec<_>>()) {
-        Some((x, _)) => writeln!(
+    match power_law(&nn, &tw, &tw_err) {
+        Some((x, e)) => writeln!(
             s,
-            "tau_w (Maxwell, sum g tau^2 / sum g tau) ~ N^{x:.2}   (Rouse: N^2); tau_w = {:?}",
-            tw.iter()
-                .map(|v| (v * 1000.0).round() / 1000.0)
+            "tau_w (Maxwell, sum g tau^2 / sum g tau) ~ N^{x:.2} ± {e:.2}   (Rouse: N^2); tau_w = {}",
+            results
+                .iter()
+                .map(|r| format!(
+                    "{:.3} ± {:.3}",
+                    r.relax.terminal_time.mean, r.relax.terminal_time.std_err
+                ))
                 .collect::<Vec<_>>()
+                .join(", ")
         )
         .unwrap(),
         None => writeln!(s, "tau_w: no exponent").unwrap(),
     }
+    writeln!(
+        s,
+        "\nG(t) per N: Green-Kubo eta0 (data to the plateau onset t_c + the spectrum's tail), and the Rouse model of the same N with the measured tau_w (nu kT = rho kT / N, tau_p = tau_1 sin^2(pi/2N) / sin^2(p pi/2N)):"
+    )
+    .unwrap();
+    for r in results {
+        let x = &r.relax;
+        let rouse = rouse_of(preset.model, r.n, x.terminal_time.mean);
+        let cross = |c: Option<lhmm::rheology::relaxation::Crossover>| {
+            c.map_or("none".to_string(), |c| format!("{:.4}", c.omega))
+        };
+        let w = 1.0 / x.terminal_time.mean;
+        writeln!(
+            s,
+            "N = {:>2}: eta0 {:.3} ± {:.3} (t_c {:.2}, tail {:.3}, t_fit {:.1}), tau_w {:.3} ± {:.3}, crossover {}, G'/G'' at 1/tau_w {:.3}; Rouse: eta0 {}, crossover {}, G'/G'' at 1/tau_w {}",
+            r.n,
+            x.eta0_green_kubo.mean,
+            x.eta0_green_kubo.std_err,
+            x.t_cut,
+            x.tail,
+            x.t_fit,
+            x.terminal_time.mean,
+            x.terminal_time.std_err,
+            cross(x.crossover),
+            x.spectrum.storage_modulus(w) / x.spectrum.loss_modulus(w),
+            rouse.map_or("n/a".into(), |m| format!("{:.3}", m.zero_shear_viscosity())),
+            rouse.map_or("n/a".into(), |m| cross(m.crossover())),
+            rouse.map_or("n/a".into(), |m| format!(
+                "{:.3}",
+                m.storage_modulus(w) / m.loss_modulus(w)
+            )),
+        )
+        .unwrap();
+    }
     s
+}
+
+/// The Rouse spectrum ([`MaxwellSpectrum::rouse`]) of chains of N beads of `model`'s
+/// melt (ν k_BT = ρ k_BT/N) whose terminal time Σgτ²/Σgτ is `tau_w`; `None` where N − 1
+/// exceeds the spectrum's modes or τ_w is not positive.
+fn rouse_of(model: Model, n: usize, tau_w: f64) -> Option<MaxwellSpectrum> {
+    let p = model.params();
+    let unit = MaxwellSpectrum::rouse(n, p.density * p.kbt / n as f64, 1.0).ok()?;
+    let scale = tau_w / lhmm::rheology::green_kubo::terminal_time(&unit);
+    MaxwellSpectrum::rouse(n, p.density * p.kbt / n as f64, scale).ok()
 }
 
 fn write_csv(out: &Path, r: &Result1) -> std::io::Result<()> {
@@ -1197,7 +1502,23 @@ fn write_csv(out: &Path, r: &Result1) -> std::io::Result<()> {
         )
         .unwrap();
     }
-    fs::write(out.join(format!("sweep_N{}.csv", r.n)), s)?;
+    if !r.sweep.is_empty() {
+        fs::write(out.join(format!("sweep_N{}.csv", r.n)), s)?;
+    }
+    // The independent estimates of G (Relaxation::estimates), for `--from-g`.
+    let mut s = String::from("t");
+    for j in 0..r.relax.estimates.len() {
+        write!(s, ",G{j}").unwrap();
+    }
+    s.push('\n');
+    for (i, t) in r.relax.t.iter().enumerate() {
+        write!(s, "{t}").unwrap();
+        for e in &r.relax.estimates {
+            write!(s, ",{}", e[i]).unwrap();
+        }
+        s.push('\n');
+    }
+    fs::write(out.join(format!("relaxation_estimates_N{}.csv", r.n)), s)?;
     let mut s = String::from("t,G,G_err,G_maxwell\n");
     for i in 0..r.relax.t.len() {
         writeln!(
@@ -1224,7 +1545,7 @@ fn write_csv(out: &Path, r: &Result1) -> std::io::Result<()> {
 }
 
 fn write_table_csv(out: &Path, results: &[Result1], model: Model) -> std::io::Result<()> {
-    let mut s = String::from("N,eta0,eta0_err,eta_inf,eta_inf_err,lambda,lambda_err,a,a_err,n,n_err,reduced_chi2,r2,eta0_green_kubo,eta0_green_kubo_err,eta0_maxwell,crossover_omega,crossover_modulus,seconds,dimension,model,beads,edge,ree,kt_flagged,unresolved,failed_rates\n");
+    let mut s = String::from("N,eta0,eta0_err,eta_inf,eta_inf_err,lambda,lambda_err,a,a_err,n,n_err,reduced_chi2,r2,eta0_green_kubo,eta0_green_kubo_err,eta0_maxwell,crossover_omega,crossover_modulus,seconds,dimension,model,beads,edge,ree,kt_flagged,unresolved,failed_rates,t_cut,t_fit,gk_tail,tau_w,tau_w_err\n");
     for r in results {
         let unres = r.cy.as_ref().map_or("fit failed".to_string(), |f| {
             (0..5)
@@ -1240,7 +1561,7 @@ fn write_table_csv(out: &Path, results: &[Result1], model: Model) -> std::io::Re
         let c = r.relax.crossover;
         writeln!(
             s,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{:.1},{},{},{},{},{:.4},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{:.1},{},{},{},{},{:.4},{},{},{},{},{},{},{},{}",
             r.n,
             p[0],
             e[0],
@@ -1267,7 +1588,12 @@ fn write_table_csv(out: &Path, results: &[Result1], model: Model) -> std::io::Re
             r.ree,
             r.flagged.iter().filter(|&&f| f).count(),
             unres,
-            r.failed()
+            r.failed(),
+            r.relax.t_cut,
+            r.relax.t_fit,
+            r.relax.tail,
+            r.relax.terminal_time.mean,
+            r.relax.terminal_time.std_err
         )
         .unwrap();
     }
@@ -1422,7 +1748,7 @@ fn plot_relaxation(path: &Path, results: &[Result1]) -> std::io::Result<()> {
     let (mut tmax, mut gmax, mut gmin) = (0.0_f64, 0.0_f64, f64::INFINITY);
     for r in results {
         for i in 1..r.relax.t.len() {
-            if r.relax.g[i] > 0.0 && r.relax.t[i] <= 4.0 * r.relax.t_cut.max(1.0) {
+            if r.relax.g[i] > 0.0 && r.relax.t[i] <= r.relax.t_fit {
                 tmax = tmax.max(r.relax.t[i]);
                 gmax = gmax.max(r.relax.g[i]);
                 gmin = gmin.min(r.relax.g[i]);
@@ -1441,7 +1767,10 @@ fn plot_relaxation(path: &Path, results: &[Result1]) -> std::io::Result<()> {
             .map(|i| (r.relax.t[i], r.relax.g[i], r.relax.g_err[i]))
             .collect();
         relax.push(Series::with_error_bars(
-            &format!("N = {} (t_cut = {:.1})", r.n, r.relax.t_cut),
+            &format!(
+                "N = {} (plateau t_c = {:.1}, fit to {:.0})",
+                r.n, r.relax.t_cut, r.relax.t_fit
+            ),
             c,
             &pts,
         ));

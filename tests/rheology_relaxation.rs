@@ -277,3 +277,40 @@ fn single_maxwell_mode_crosses_over_at_omega_tau_one() {
     assert!(green_kubo_viscosity(&[0.0, 0.0], &[1.0, 1.0]).is_err());
     assert!(MaxwellSpectrum::fit(&[0.0, 1.0], &[1.0, f64::NAN], None, 1.0, 2.0, 2).is_err());
 }
+
+#[test]
+fn rouse_spectrum_has_the_continuous_chain_limits() {
+    // Reference: the continuous Rouse chain (Doi & Edwards 1986, §4.1), τ_p = τ₁/p²:
+    // η₀ = νk_BT τ₁ Σ 1/p² → νk_BT τ₁ π²/6 and τ_w = Σ τ_p²/Σ τ_p → τ₁ (π⁴/90)/(π²/6)
+    // = τ₁ π²/15. The discrete chain's τ_p = τ₁ sin²(π/2N)/sin²(pπ/2N) differs by
+    // O(p²/N²) per mode and the sums by a few per cent at N = 32 (the sum over the N − 1
+    // modes, not to ∞: Σ_(p ≥ 32) 1/p² = 0.031 of π²/6 = 1.645).
+    let (nu_kt, tau1) = (0.125, 40.0);
+    let s = MaxwellSpectrum::rouse(32, nu_kt, tau1).unwrap();
+    assert_eq!(s.modes, 31);
+    assert!((s.tau[0] - tau1).abs() < 1e-12 && s.tau[30] < s.tau[29]);
+    let eta0 = s.zero_shear_viscosity();
+    let want = nu_kt * tau1 * std::f64::consts::PI.powi(2) / 6.0;
+    eprintln!("Rouse N = 32: eta0 {eta0:.4} vs continuous {want:.4}");
+    assert!((eta0 / want - 1.0).abs() < 0.03);
+    let tw = s.iter().map(|(t, g)| g * t * t).sum::<f64>() / eta0;
+    let want_tw = tau1 * std::f64::consts::PI.powi(2) / 15.0;
+    assert!((tw / want_tw - 1.0).abs() < 0.01, "{tw} vs {want_tw}");
+    // Equal-strength modes: G″ > G′ from the terminal zone through the Rouse zone; the
+    // first crossover lies at the fastest modes (ω τ_(N−1) of order one), not near 1/τ₁.
+    let c = s.crossover().unwrap();
+    eprintln!(
+        "Rouse N = 32: crossover omega {:.4}, omega tau_31 = {:.3}, omega tau_1 = {:.1}",
+        c.omega,
+        c.omega * s.tau[30],
+        c.omega * tau1
+    );
+    assert!((0.1..10.0).contains(&(c.omega * s.tau[30])));
+    assert!(c.omega * tau1 > 100.0);
+    // One mode (N = 2): the Maxwell model, crossover at ωτ = 1.
+    let two = MaxwellSpectrum::rouse(2, 1.0, 5.0).unwrap();
+    assert!((two.crossover().unwrap().omega * 5.0 - 1.0).abs() < 1e-9);
+    assert!(MaxwellSpectrum::rouse(1, 1.0, 1.0).is_err());
+    assert!(MaxwellSpectrum::rouse(34, 1.0, 1.0).is_err());
+    assert!(MaxwellSpectrum::rouse(8, 0.0, 1.0).is_err());
+}

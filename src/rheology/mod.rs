@@ -5,6 +5,9 @@
 //! - [`correlator`] — a fixed-memory multiple-tau time correlator;
 //! - [`relaxation`] — G(t) from the equilibrium stress autocorrelation, a discrete
 //!   Maxwell spectrum fitted to it (NNLS), G′(ω), G″(ω), crossover and η₀ = ∫G dt;
+//! - [`green_kubo`] (feature `std`) — η₀ = ∫G dt from independent estimates of G(t): the
+//!   running integral to its plateau judged against the estimates' spread, the fitted
+//!   spectrum's tail beyond, a jackknife standard error;
 //! - [`rheometer`] (feature `std`) — the virtual rheometer: Lees–Edwards shear sweeps of
 //!   a FENE melt and its equilibrium G(t).
 
@@ -14,6 +17,8 @@
 pub mod carreau_yasuda;
 pub mod correlator;
 mod dense;
+#[cfg(feature = "std")]
+pub mod green_kubo;
 pub mod relaxation;
 #[cfg(feature = "std")]
 pub mod rheometer;

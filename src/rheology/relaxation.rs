@@ -357,6 +357,41 @@ impl MaxwellSpectrum {
         })
     }
 
+    /// The Rouse spectrum of a chain of N ≥ 2 beads: N − 1 modes of equal strength
+    /// `modulus` (νk_BT, ν the number of chains per unit volume) with the stress
+    /// relaxation times of the discrete Rouse chain
+    ///
+    /// τ_p = τ₁ sin²(π/2N) / sin²(pπ/2N), p = 1 … N − 1,
+    ///
+    /// τ₁ = `tau1` the longest (Rouse, J. Chem. Phys. 21, 1272 (1953); the eigenvalues
+    /// 4 sin²(pπ/2N) of the discrete chain: Doi & Edwards, *The Theory of Polymer
+    /// Dynamics* (1986), §4.1). Errors: N < 2 or N − 1 > [`MAX_MODES`], τ₁ or the
+    /// modulus not finite and positive.
+    pub fn rouse(chain_length: usize, modulus: f64, tau1: f64) -> Result<Self, Error> {
+        if chain_length < 2 || chain_length - 1 > MAX_MODES {
+            return Err(Error::Capacity {
+                what: "Maxwell modes",
+                capacity: MAX_MODES,
+                requested: chain_length.saturating_sub(1),
+            });
+        }
+        positive(modulus, "modulus")?;
+        positive(tau1, "tau1")?;
+        let mut s = MaxwellSpectrum {
+            tau: [0.0; MAX_MODES],
+            g: [0.0; MAX_MODES],
+            modes: chain_length - 1,
+        };
+        let n = chain_length as f64;
+        let s1 = libm::sin(core::f64::consts::PI / (2.0 * n));
+        for k in 0..s.modes {
+            let sp = libm::sin((k + 1) as f64 * core::f64::consts::PI / (2.0 * n));
+            s.tau[k] = tau1 * s1 * s1 / (sp * sp);
+            s.g[k] = modulus;
+        }
+        Ok(s)
+    }
+
     /// The active modes as (τ_k, g_k).
     pub fn iter(&self) -> impl Iterator<Item = (f64, f64)> + '_ {
         (0..self.modes).map(move |k| (self.tau[k], self.g[k]))

@@ -15,11 +15,13 @@
 //! count and keeps each rate's outcome (a rate that fails does not cost the others);
 //! [`sweep`] is the all-or-nothing form.
 //! G(t) comes from the stress autocorrelation of equilibrium boxes
-//! ([`super::relaxation::StressAutocorrelation`]), averaged over independent replicas.
+//! ([`super::relaxation::StressAutocorrelation`]) of independent replicas, η₀ and the
+//! spectrum from their estimates of G by [`super::green_kubo::green_kubo`].
 
 use std::time::Instant;
 use std::vec::Vec;
 
+use super::green_kubo::{green_kubo, SpectrumGrid};
 use super::relaxation::{Crossover, MaxwellSpectrum, StressAutocorrelation};
 use crate::dpd::{
     build_melt, temperature, Boundary, BoundaryKind, DpdBox, DpdParams, FeneParams, HeapStorage,
@@ -451,9 +453,10 @@ pub fn sweep(
 
 /// How G(t) is measured: `replicas` independent equilibrium boxes, each run for
 /// `steps` steps after `decorrelation_steps`, the stress sampled every step into a
-/// multiple-tau correlator; a Maxwell spectrum of `modes` log-spaced times over
-/// [`tau_min`, `tau_max`] is fitted to the replica-averaged G(t) up to its
-/// noise-dominated tail ([`Relaxation::t_cut`]).
+/// multiple-tau correlator; η₀ and a Maxwell spectrum of `modes` log-spaced times over
+/// [`tau_min`, min(`tau_max`, t_fit)] follow from the replicas' estimates of G by
+/// [`super::green_kubo::green_kubo`] on the lags up to t_fit = [`USABLE_LAG_FRACTION`]
+/// × the sampled time.
 ///
 /// [`tau_min`]: RelaxationProtocol::tau_min
 /// [`tau_max`]: RelaxationProtocol::tau_max
@@ -469,9 +472,21 @@ pub struct RelaxationProtocol {
     pub modes: usize,
     /// Shortest Maxwell relaxation time.
     pub tau_min: f64,
-    /// Longest Maxwell relaxation time.
+    /// Longest Maxwell relaxation time (the data span t_fit caps it too).
     pub tau_max: f64,
 }
+
+impl RelaxationProtocol {
+    /// The longest lag the analysis uses: t_fit = [`USABLE_LAG_FRACTION`] × steps × `dt`.
+    pub fn t_fit(&self, dt: f64) -> f64 {
+        USABLE_LAG_FRACTION * self.steps as f64 * dt
+    }
+}
+
+/// The fraction of a replica's sampled time T up to which the lags of G(t) are used: at
+/// lag t the correlator averages over T − t of the run, and beyond T/5 fewer than five
+/// windows of the lag's length fit in it.
+pub const USABLE_LAG_FRACTION: f64 = 0.2;
 
 /// Levels and points per level of the G(t) correlator: lags up to 15·2²³ samples.
 const LEVELS: usize = 24;
@@ -482,33 +497,95 @@ const POINTS: usize = 16;
 pub struct Relaxation {
     /// Times t_i (from 0).
     pub t: Vec<f64>,
-    /// G(t_i), the replica mean.
+    /// G(t_i), the mean of the estimates.
     pub g: Vec<f64>,
-    /// Standard error of G(t_i): the spread of the single-component estimates
-    /// ([`StressAutocorrelation::channel_points`]) over all replicas, divided by
-    /// √(5 × replicas) (five independent shear components per replica; two in 2D).
+    /// Standard error of G(t_i): the spread of the estimates over √K.
     pub g_err: Vec<f64>,
-    /// The fitted Maxwell spectrum.
+    /// The K independent estimates of G (`estimates[j][i]` at t_i): in 2D the two
+    /// independent shear components of each replica (σ_xy and N_xy/2,
+    /// [`StressAutocorrelation::channel_points`]), in 3D each replica's five-component
+    /// G (they are not five independent rows: N_xz = N_xy + N_yz).
+    pub estimates: Vec<Vec<f64>>,
+    /// The Maxwell spectrum fitted to G on [0, t_fit].
     pub spectrum: MaxwellSpectrum,
     /// η₀ = Σ g_k τ_k of the spectrum.
     pub eta0_maxwell: f64,
-    /// η₀ = ∫ G dt: the trapezoid over the data up to `t_cut`, the spectrum's tail
-    /// beyond, with the standard error of the replica spread of the data part.
+    /// η₀ = ∫ G dt ([`super::green_kubo::green_kubo`]): the data to the plateau onset
+    /// `t_cut`, the spectrum's tail beyond, with the jackknife standard error.
     pub eta0_green_kubo: Estimate,
-    /// Where the data end for the integral (and the longest Maxwell time): the first t
-    /// at which G falls below twice its standard error (the noise-dominated tail), or
-    /// the last point.
+    /// The plateau onset t_c: the first lag from which the running integral stays flat
+    /// within its noise up to `t_fit`; the data integral ends here.
     pub t_cut: f64,
+    /// The last lag used (the plateau test and the spectrum's fit).
+    pub t_fit: f64,
+    /// The spectrum's part of η₀: Σ g_k τ_k e^(−t_c/τ_k).
+    pub tail: f64,
+    /// The terminal time τ_w = Σ g τ² / Σ g τ of the spectrum, with its jackknife error.
+    pub terminal_time: Estimate,
     /// Lowest-frequency G′ = G″ crossover of the spectrum.
     pub crossover: Option<Crossover>,
-    /// Mean temperature of the replicas.
+    /// Mean temperature of the replicas (NaN when the estimates were read back).
     pub temperature: f64,
     /// Wall-clock seconds (all replicas).
     pub wall_seconds: f64,
 }
 
+impl Relaxation {
+    /// The analysis of K ≥ 2 independent estimates of G on the lags `t` (the rows of
+    /// [`Relaxation::estimates`]): their mean and standard error per lag, η₀, the
+    /// spectrum and the terminal time by [`super::green_kubo::green_kubo`] on the lags
+    /// up to `t_fit` with the grid of `protocol`, and the crossover of the spectrum.
+    /// `temperature` and `wall_seconds` are stored as given.
+    pub fn from_estimates(
+        t: Vec<f64>,
+        estimates: Vec<Vec<f64>>,
+        t_fit: f64,
+        protocol: &RelaxationProtocol,
+        temperature: f64,
+        wall_seconds: f64,
+    ) -> Result<Relaxation, Error> {
+        let gk = green_kubo(
+            &t,
+            &estimates,
+            t_fit,
+            &SpectrumGrid {
+                tau_min: protocol.tau_min,
+                tau_max: protocol.tau_max,
+                modes: protocol.modes,
+            },
+        )?;
+        let mut g = Vec::with_capacity(t.len());
+        let mut g_err = Vec::with_capacity(t.len());
+        let mut column = Vec::with_capacity(estimates.len());
+        for i in 0..t.len() {
+            column.clear();
+            column.extend(estimates.iter().map(|r| r[i]));
+            let e = Estimate::from_blocks(&column);
+            g.push(e.mean);
+            g_err.push(e.std_err);
+        }
+        Ok(Relaxation {
+            t,
+            g,
+            g_err,
+            estimates,
+            eta0_maxwell: gk.spectrum.zero_shear_viscosity(),
+            eta0_green_kubo: gk.eta0,
+            t_cut: gk.t_cut,
+            t_fit: gk.t_fit,
+            tail: gk.tail,
+            terminal_time: gk.terminal_time,
+            crossover: gk.spectrum.crossover(),
+            spectrum: gk.spectrum,
+            temperature,
+            wall_seconds,
+        })
+    }
+}
+
 /// Equilibrium G(t) of `melt` from the stress autocorrelation of `replicas` independent
-/// boxes (run on up to `threads` threads), the Maxwell spectrum, η₀ and the crossover.
+/// boxes (run on up to `threads` threads), analysed by [`Relaxation::from_estimates`]
+/// with t_fit = [`RelaxationProtocol::t_fit`].
 pub fn relaxation(
     melt: &Melt,
     protocol: &RelaxationProtocol,
@@ -531,6 +608,7 @@ pub fn relaxation(
     let base = melt.build()?;
     let dt = base.params().dt;
     let kt = base.params().kbt;
+    let planar = base.boundary().is_2d();
     let runs = parallel_map(protocol.replicas, threads, &|k| {
         let mut b = replicate(&base, task_seed(melt.seed ^ 0x6A09_E667, k))?;
         run_reporting(
@@ -541,12 +619,11 @@ pub fn relaxation(
             progress,
             |_, _| {},
         )?;
-        let mut acf = Box::new(if b.boundary().is_2d() {
+        let mut acf = Box::new(if planar {
             StressAutocorrelation::<LEVELS, POINTS>::new_2d(b.volume(), kt, dt)?
         } else {
             StressAutocorrelation::<LEVELS, POINTS>::new(b.volume(), kt, dt)?
         });
-        let shear = acf.shear_channels();
         let mut temp = 0.0;
         let mut err = None;
         run_reporting(
@@ -565,82 +642,34 @@ pub fn relaxation(
         if let Some(e) = err {
             return Err(e);
         }
-        let points: Vec<(f64, f64)> = acf.points().collect();
-        let channels: Vec<Vec<f64>> = acf
-            .channel_points()
-            .map(|(_, c)| shear.iter().map(|&i| c[i]).collect())
-            .collect();
-        Ok((points, channels, temp / protocol.steps as f64))
+        // The replica's independent estimates of G: in 2D its two shear channels, in 3D
+        // its five-component G ([`Relaxation::estimates`]).
+        let rows: Vec<Vec<f64>> = if planar {
+            let channels: Vec<[f64; 6]> = acf.channel_points().map(|(_, c)| c).collect();
+            acf.shear_channels()
+                .iter()
+                .map(|&c| channels.iter().map(|v| v[c]).collect())
+                .collect()
+        } else {
+            vec![acf.points().map(|(_, g)| g).collect()]
+        };
+        let t: Vec<f64> = acf.points().map(|(t, _)| t).collect();
+        Ok((t, rows, temp / protocol.steps as f64))
     })?;
-    let independent = if base.boundary().is_2d() { 2.0 } else { 5.0 };
-    // Replica mean and standard error on the common lags.
-    let m = runs.iter().map(|(p, _, _)| p.len()).min().unwrap_or(0);
-    let r = runs.len() as f64;
-    let mut t = Vec::with_capacity(m);
-    let mut g = Vec::with_capacity(m);
-    let mut g_err = Vec::with_capacity(m);
-    for i in 0..m {
-        t.push(runs[0].0[i].0);
-        let vals: Vec<f64> = runs.iter().map(|(p, _, _)| p[i].1).collect();
-        g.push(Estimate::from_blocks(&vals).mean);
-        // Error from the spread of the single-component estimates (6R in 3D, of which
-        // 5R are independent: five independent shear components per replica; 2R in 2D).
-        let single: Vec<f64> = runs.iter().flat_map(|(_, c, _)| c[i].clone()).collect();
-        let e = Estimate::from_blocks(&single);
-        g_err.push(e.std_err * libm::sqrt(single.len() as f64 / (independent * r)));
-    }
-    let temperature = runs.iter().map(|(_, _, t)| t).sum::<f64>() / r;
-    // Maxwell fit weighted by the replica errors, with a 1 % relative floor.
-    let sigma: Vec<f64> = g
+    // The common lags of the replicas.
+    let m = runs.iter().map(|(t, _, _)| t.len()).min().unwrap_or(0);
+    let t = runs[0].0[..m].to_vec();
+    let estimates: Vec<Vec<f64>> = runs
         .iter()
-        .zip(&g_err)
-        .map(|(&gi, &ei)| {
-            libm::sqrt(ei * ei + (0.01 * gi) * (0.01 * gi)).max(1e-12 * g[0].abs().max(1e-300))
-        })
+        .flat_map(|(_, rows, _)| rows.iter().map(|r| r[..m].to_vec()))
         .collect();
-    // The noise-dominated tail: from the first t at which G falls below twice its
-    // standard error. Modes longer than that
-    // are not resolved by the data: the spectrum's times are capped at t_cut, and it is
-    // fitted to the data up to 4 t_cut (weighted by their errors).
-    let cut = (1..m).find(|&i| g[i] < 2.0 * g_err[i]).unwrap_or(m - 1);
-    let tau_max = protocol.tau_max.min(t[cut]).max(protocol.tau_min * 1.0001);
-    let last = t.iter().rposition(|&x| x <= 4.0 * t[cut]).unwrap_or(cut);
-    let fit = MaxwellSpectrum::fit(
-        &t[..=last],
-        &g[..=last],
-        Some(&sigma[..=last]),
-        protocol.tau_min,
-        tau_max,
-        protocol.modes,
-    )?;
-    let spectrum = fit.spectrum;
-    let t_cut = t[cut];
-    let per_replica: Vec<f64> = runs
-        .iter()
-        .map(|(p, _, _)| {
-            (1..=cut)
-                .map(|i| 0.5 * (p[i].1 + p[i - 1].1) * (p[i].0 - p[i - 1].0))
-                .sum::<f64>()
-        })
-        .collect();
-    let tail: f64 = spectrum
-        .iter()
-        .map(|(tau, gk)| gk * tau * libm::exp(-t_cut / tau))
-        .sum();
-    let data = Estimate::from_blocks(&per_replica);
-    Ok(Relaxation {
+    let temperature = runs.iter().map(|(_, _, t)| t).sum::<f64>() / runs.len() as f64;
+    Relaxation::from_estimates(
         t,
-        g,
-        g_err,
-        eta0_maxwell: spectrum.zero_shear_viscosity(),
-        eta0_green_kubo: Estimate {
-            mean: data.mean + tail,
-            std_err: data.std_err,
-        },
-        t_cut,
-        crossover: spectrum.crossover(),
-        spectrum,
+        estimates,
+        protocol.t_fit(dt),
+        protocol,
         temperature,
-        wall_seconds: start.elapsed().as_secs_f64(),
-    })
+        start.elapsed().as_secs_f64(),
+    )
 }
