@@ -18,7 +18,7 @@
 //!
 //! Models: `paper-2d` (default) is the paper's micro model (docs/design.md §9, its
 //! Table 1): 2D DPD melt, n = 4, a = 25, γ = 4.5, k_BT = 1, Δt = 0.005, FENE H = 50,
-//! R₀ = 1.5, no solvent, chains N = 4, 8, 16 (32 on `paper`); square boxes of side ≥ 2 R_ee
+//! R₀ = 1.5, no solvent, chains N = 4, 8, 16 and 32; square boxes of side ≥ 2 R_ee
 //! of the chains (checked on the equilibrated melt and reported); for each N, shear
 //! rates log-spaced over Wi = λ_ref γ̇ ∈ [0.1, 50] with λ_ref the paper's λ(N), several
 //! independent replicas per rate (`--lambda-ref N:λ` puts another λ, e.g. a measured terminal
@@ -93,7 +93,7 @@ const KT_TOLERANCE: f64 = 0.02;
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 enum Model {
     /// the paper's 2D melt (docs/design.md §9): n = 4, a = 25, γ = 4.5, Δt = 0.005, FENE
-    /// H = 50, R₀ = 1.5; N = 4, 8, 16 (32 on `paper`)
+    /// H = 50, R₀ = 1.5; N = 4, 8, 16, 32
     #[value(name = "paper-2d")]
     Paper2d,
     /// the standard 3D DPD fluid: ρ = 3, a = 25, γ = 4.5, Δt = 0.01, FENE K = 30, R₀ = 1.5;
