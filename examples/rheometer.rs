@@ -174,6 +174,8 @@ struct Preset {
     shear_replicas: usize,
     /// Whether the shear sweeps run (`--no-sweep`: G(t) only).
     sweep: bool,
+    /// Base seed of the melts (`--seed`): N's melt has seed `seed + N`.
+    seed: u64,
 }
 
 /// The presets on the command line.
@@ -259,8 +261,8 @@ impl Preset {
     /// equilibration, rates over Wi = λ_ref γ̇ ∈ [0.1, 50] (`smoke`, `demo`: [0.5, 50]),
     /// start-up ≥ λ_ref/2 and 3 strain units, production ≥ 20 strain units, both capped
     /// (the cap is what reduces the lowest rates' statistics), G(t) over ≥ 10 λ_ref, capped
-    /// (`quick`: 2·10⁵ steps = 1000 time units; N = 32 6·10⁵ = 3000, for its longer
-    /// terminal time).
+    /// (`quick`: 2·10⁵ steps = 1000 time units; N = 16, 32 6·10⁵ = 3000, for their
+    /// longer terminal times).
     /// A pair (N, λ) of `lambda_ref` replaces λ_ref of N for the rates and the start-up
     /// (e.g. our measured terminal time instead of the paper's λ); the equilibration and
     /// G(t) lengths keep the paper's λ (the longer, capped as above).
@@ -304,7 +306,7 @@ impl Preset {
                 relax_replicas: 4,
                 relax_lambdas: 10.0,
                 relax_cap: 200_000,
-                relax_cap_of: &[(32, 600_000)],
+                relax_cap_of: &[(16, 600_000), (32, 600_000)],
                 blocks: 10,
             },
             PresetName::Paper => Sizes2d {
@@ -383,6 +385,7 @@ impl Preset {
             chains: runs,
             shear_replicas: replicas,
             sweep: true,
+            seed: 1000,
         }
     }
 
@@ -575,6 +578,10 @@ struct Args {
     /// G(t) only: no shear sweep (and no Carreau–Yasuda fit)
     #[arg(long)]
     no_sweep: bool,
+    /// Base seed: the melt of chain length N is built with seed SEED + N (its G(t)
+    /// replicas and shear rates are keyed on it); another base gives independent runs
+    #[arg(long, value_name = "SEED", default_value_t = 1000)]
+    seed: u64,
     /// Run nothing: re-analyse the G(t) estimates (relaxation_estimates_N*.csv) and the
     /// sweeps (sweep_N*.csv, where present) that a run of the same preset wrote to DIR
     #[arg(long, value_name = "DIR")]
@@ -635,6 +642,7 @@ fn main() {
         preset.chains.retain(|c| only.contains(&c.n));
     }
     preset.sweep = !args.no_sweep;
+    preset.seed = args.seed;
     let threads = args.threads;
     let out = cli::output_dir(&args.out);
     println!(
@@ -882,7 +890,7 @@ fn run_chain(
         chain_length: n,
         lengths: [c.edge; 3],
         dimension: model.dimension(),
-        seed: 1000 + n as u64,
+        seed: preset.seed + n as u64,
         equilibration_steps: c.equilibration,
     };
     let ree = {
@@ -1027,16 +1035,15 @@ fn fit_sweep(
     }
 }
 
-/// One line on G(t): η₀ (Green–Kubo: data to t_c plus tail) and (Maxwell), τ_w, the
+/// One line on G(t): η₀ (Green–Kubo, to 2 × the plateau onset) and (Maxwell), τ_w, the
 /// crossover, the time.
 fn relaxation_line(r: &Relaxation) -> String {
     format!(
-        "eta0 (Green-Kubo) = {:.3} ± {:.3} (data to t_c = {:.2}: {:.3}, tail {:.3}; lags to t_fit = {:.1}), eta0 (Maxwell) = {:.3}, tau_w = {:.3} ± {:.3}, crossover {}, {:.1} s",
+        "eta0 (Green-Kubo) = {:.3} ± {:.3} (plateau from t_p = {:.2}, integral to t_cut = {:.2}; test to t_fit = {:.1}), eta0 (Maxwell) = {:.3}, tau_w = {:.3} ± {:.3}, crossover {}, {:.1} s",
         r.eta0_green_kubo.mean,
         r.eta0_green_kubo.std_err,
+        r.t_plateau,
         r.t_cut,
-        r.eta0_green_kubo.mean - r.tail,
-        r.tail,
         r.t_fit,
         r.eta0_maxwell,
         r.terminal_time.mean,
@@ -1412,7 +1419,7 @@ fn table_i(results: &[Result1], preset: &Preset) -> String {
     }
     writeln!(
         s,
-        "\nG(t) per N: Green-Kubo eta0 (data to the plateau onset t_c + the spectrum's tail), and the Rouse model of the same N with the measured tau_w (nu kT = rho kT / N, tau_p = tau_1 sin^2(pi/2N) / sin^2(p pi/2N)):"
+        "\nG(t) per N: Green-Kubo eta0 (the running integral to t_cut = 2 t_p, t_p its plateau onset), and the Rouse model of the same N with the measured tau_w (nu kT = rho kT / N, tau_p = tau_1 sin^2(pi/2N) / sin^2(p pi/2N)):"
     )
     .unwrap();
     for r in results {
@@ -1424,12 +1431,12 @@ fn table_i(results: &[Result1], preset: &Preset) -> String {
         let w = 1.0 / x.terminal_time.mean;
         writeln!(
             s,
-            "N = {:>2}: eta0 {:.3} ± {:.3} (t_c {:.2}, tail {:.3}, t_fit {:.1}), tau_w {:.3} ± {:.3}, crossover {}, G'/G'' at 1/tau_w {:.3}; Rouse: eta0 {}, crossover {}, G'/G'' at 1/tau_w {}",
+            "N = {:>2}: eta0 {:.3} ± {:.3} (t_p {:.2}, t_cut {:.2}, t_fit {:.1}), tau_w {:.3} ± {:.3}, crossover {}, G'/G'' at 1/tau_w {:.3}; Rouse: eta0 {}, crossover {}, G'/G'' at 1/tau_w {}",
             r.n,
             x.eta0_green_kubo.mean,
             x.eta0_green_kubo.std_err,
+            x.t_plateau,
             x.t_cut,
-            x.tail,
             x.t_fit,
             x.terminal_time.mean,
             x.terminal_time.std_err,
@@ -1545,7 +1552,7 @@ fn write_csv(out: &Path, r: &Result1) -> std::io::Result<()> {
 }
 
 fn write_table_csv(out: &Path, results: &[Result1], model: Model) -> std::io::Result<()> {
-    let mut s = String::from("N,eta0,eta0_err,eta_inf,eta_inf_err,lambda,lambda_err,a,a_err,n,n_err,reduced_chi2,r2,eta0_green_kubo,eta0_green_kubo_err,eta0_maxwell,crossover_omega,crossover_modulus,seconds,dimension,model,beads,edge,ree,kt_flagged,unresolved,failed_rates,t_cut,t_fit,gk_tail,tau_w,tau_w_err\n");
+    let mut s = String::from("N,eta0,eta0_err,eta_inf,eta_inf_err,lambda,lambda_err,a,a_err,n,n_err,reduced_chi2,r2,eta0_green_kubo,eta0_green_kubo_err,eta0_maxwell,crossover_omega,crossover_modulus,seconds,dimension,model,beads,edge,ree,kt_flagged,unresolved,failed_rates,t_plateau,t_cut,t_fit,tau_w,tau_w_err\n");
     for r in results {
         let unres = r.cy.as_ref().map_or("fit failed".to_string(), |f| {
             (0..5)
@@ -1589,9 +1596,9 @@ fn write_table_csv(out: &Path, results: &[Result1], model: Model) -> std::io::Re
             r.flagged.iter().filter(|&&f| f).count(),
             unres,
             r.failed(),
+            r.relax.t_plateau,
             r.relax.t_cut,
             r.relax.t_fit,
-            r.relax.tail,
             r.relax.terminal_time.mean,
             r.relax.terminal_time.std_err
         )
@@ -1748,7 +1755,7 @@ fn plot_relaxation(path: &Path, results: &[Result1]) -> std::io::Result<()> {
     let (mut tmax, mut gmax, mut gmin) = (0.0_f64, 0.0_f64, f64::INFINITY);
     for r in results {
         for i in 1..r.relax.t.len() {
-            if r.relax.g[i] > 0.0 && r.relax.t[i] <= r.relax.t_fit {
+            if r.relax.g[i] > 0.0 && r.relax.t[i] <= r.relax.t_fit.max(2.0 * r.relax.t_cut) {
                 tmax = tmax.max(r.relax.t[i]);
                 gmax = gmax.max(r.relax.g[i]);
                 gmin = gmin.min(r.relax.g[i]);
@@ -1768,8 +1775,8 @@ fn plot_relaxation(path: &Path, results: &[Result1]) -> std::io::Result<()> {
             .collect();
         relax.push(Series::with_error_bars(
             &format!(
-                "N = {} (plateau t_c = {:.1}, fit to {:.0})",
-                r.n, r.relax.t_cut, r.relax.t_fit
+                "N = {} (plateau from {:.1}, integral to {:.1})",
+                r.n, r.relax.t_plateau, r.relax.t_cut
             ),
             c,
             &pts,

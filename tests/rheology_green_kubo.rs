@@ -10,26 +10,27 @@
 //! length (Zwanzig & Ailawadi, Phys. Rev. 182, 280 (1969)), not added by hand.
 //!
 //! The spectrum is built like the 2D N = 16 melt's measured G(t) (docs/table1.md): a
-//! bead-scale mode (G(0) ≈ 67), most of the rest of the modulus gone by t ≈ 10, and a
-//! weak slow mode (g = 0.35 at τ = 50: 20 % of the modulus left at t = 1) carrying 69 %
-//! of η₀; 4 replicas × 1000 time units give the measured noise of G (≈ 0.07 per lag).
+//! bead-scale mode (G(0) ≈ 87), most of the rest of the modulus gone by t ≈ 10, and a
+//! weak slow mode (g = 0.2 at τ = 50: 12 % of the modulus left at t = 1) carrying 55 %
+//! of η₀; 4 replicas × 1000 time units give the measured noise of G (≈ 0.09 per lag,
+//! ≈ √(∫G² dt / (8 × 1000))).
 
 use lhmm::rheology::green_kubo::{green_kubo, terminal_time, SpectrumGrid};
 use lhmm::rheology::relaxation::{MaxwellSpectrum, StressAutocorrelation};
 use lhmm::rng::CounterRng;
 use lhmm::SymMat3;
 
-/// (τ_k, g_k) of the N = 16-like spectrum: η₀ = 1.2 + 1.5 + 2.25 + 3 + 17.5 = 25.45.
+/// (τ_k, g_k) of the N = 16-like spectrum: η₀ = 1.6 + 1.5 + 2.25 + 3 + 10 = 18.35.
 const SLOW_TAIL: [(f64, f64); 5] = [
-    (0.02, 60.0),
+    (0.02, 80.0),
     (0.3, 5.0),
     (1.5, 1.5),
     (5.0, 0.6),
-    (50.0, 0.35),
+    (50.0, 0.2),
 ];
 
-/// The same without the slow mode (an N = 8-like G(t)): η₀ = 7.95.
-const FAST_ONLY: [(f64, f64); 4] = [(0.02, 60.0), (0.3, 5.0), (1.5, 1.5), (5.0, 0.6)];
+/// The same without the slow mode (an N = 8-like G(t)): η₀ = 8.35.
+const FAST_ONLY: [(f64, f64); 4] = [(0.02, 80.0), (0.3, 5.0), (1.5, 1.5), (5.0, 0.6)];
 
 /// Sampling interval and run length per replica (time units), replicas per set.
 const DT: f64 = 0.01;
@@ -164,7 +165,7 @@ fn trial(modes: &[(f64, f64)], sets: usize, seed: u64) -> Trial {
         let gk = green_kubo(&t, &rows, RUN / 5.0, &GRID).unwrap();
         out.eta.push(gk.eta0.mean);
         out.se.push(gk.eta0.std_err);
-        out.t_cut.push(gk.t_cut);
+        out.t_cut.push(gk.t_plateau);
         out.tau_w.push((gk.terminal_time.mean, gk.terminal_time.std_err));
         out.old.push(first_dip_rule(&t, &rows));
     }
@@ -182,8 +183,9 @@ fn sd(v: &[f64]) -> f64 {
 
 /// Checks that the estimates of `tr` are unbiased for `truth` within their scatter and
 /// that their standard errors are calibrated: the mean over the sets within 3 standard
-/// errors of that mean, the RMS of z = (η̂ − η₀)/SE between 0.6 and 1.6 (1 for exact
-/// errors; a jackknife over 8 estimates scatters), every |z| < 4.
+/// errors of that mean, the RMS of z = (η̂ − η₀)/SE between 0.6 and 1.6 (1.18 for a t
+/// with the 7 degrees of freedom of a jackknife over K = 8 estimates), every |z| < 5
+/// (P(|t₇| > 5) = 0.16 % per set).
 fn assert_calibrated(tr: &Trial, truth: f64, what: &str) {
     let z: Vec<f64> = tr
         .eta
@@ -202,22 +204,22 @@ fn assert_calibrated(tr: &Trial, truth: f64, what: &str) {
     );
     assert!((m - truth).abs() < 3.0 * sem, "{what}: biased: {m} vs {truth}");
     assert!((0.6..1.6).contains(&rms), "{what}: RMS z = {rms}");
-    assert!(z.iter().all(|x| x.abs() < 4.0), "{what}: z = {z:?}");
+    assert!(z.iter().all(|x| x.abs() < 5.0), "{what}: z = {z:?}");
 }
 
 #[test]
 fn a_weak_slow_mode_is_recovered_and_the_first_dip_rule_drops_it() {
     let truth: f64 = SLOW_TAIL.iter().map(|(tau, g)| tau * g).sum();
-    assert!((truth - 25.45).abs() < 1e-12);
+    assert!((truth - 18.35).abs() < 1e-12);
     let tr = trial(&SLOW_TAIL, 12, 16);
     assert_calibrated(&tr, truth, "slow tail");
-    // The old rule stops where the slow mode (69 % of η₀) is still unresolved point by
+    // The old rule stops where the slow mode (55 % of η₀) is still unresolved point by
     // point: on average it keeps less than 3/4 of η₀, far outside its own scatter.
     let (old, old_sem) = (mean(&tr.old), sd(&tr.old) / (tr.old.len() as f64).sqrt());
     eprintln!("first-dip rule: {old:.3} ± {old_sem:.3} of {truth:.3}");
     assert!(old < 0.75 * truth, "old rule {old}");
     assert!(truth - old > 5.0 * old_sem);
-    // The terminal time of the fitted spectrum: Σgτ²/Σgτ = 893.85/25.45 = 35.12 exactly;
+    // The terminal time of the fitted spectrum: Σgτ²/Σgτ = 518.86/18.35 = 28.28 exactly;
     // its jackknife error is calibrated too (RMS z within 0.5–2).
     let tw_true = SLOW_TAIL.iter().map(|(tau, g)| g * tau * tau).sum::<f64>() / truth;
     let z: Vec<f64> = tr.tau_w.iter().map(|(m, s)| (m - tw_true) / s).collect();
@@ -235,9 +237,9 @@ fn a_weak_slow_mode_is_recovered_and_the_first_dip_rule_drops_it() {
 #[test]
 fn without_a_slow_mode_the_tail_adds_no_bias() {
     // The noise beyond the fast modes must not be turned into a spurious positive tail
-    // (the spectrum's g_k ≥ 0 could only add): η₀ = 7.95 recovered within the scatter.
+    // (a spectrum's g_k ≥ 0 could only add): η₀ = 8.35 recovered within the scatter.
     let truth: f64 = FAST_ONLY.iter().map(|(tau, g)| tau * g).sum();
-    assert!((truth - 7.95).abs() < 1e-12);
+    assert!((truth - 8.35).abs() < 1e-12);
     let tr = trial(&FAST_ONLY, 12, 8);
     assert_calibrated(&tr, truth, "fast only");
 }
@@ -264,4 +266,27 @@ fn bad_input_is_refused() {
     // τ_w of one mode is its time.
     let one = MaxwellSpectrum::new(&[3.0], &[2.0]).unwrap();
     assert!((terminal_time(&one) - 3.0).abs() < 1e-15);
+}
+
+#[test]
+#[ignore]
+fn explore() {
+    for (name, modes, seed) in [("slow", &SLOW_TAIL[..], 16u64), ("fast", &FAST_ONLY[..], 8)] {
+        let eta: f64 = modes.iter().map(|(tau, g)| tau * g).sum();
+        let truth: f64 = modes.iter().map(|(tau, g)| g * tau * tau).sum::<f64>() / eta;
+        let (mut fit, mut data, mut longest) = (Vec::new(), Vec::new(), Vec::new());
+        for s in 0..12 {
+            let (t, rows) = set(modes, lhmm::rng::split_seed(seed, 1000 + s as u64));
+            let gk = green_kubo(&t, &rows, RUN / 5.0, &GRID).unwrap();
+            let k = rows.len() as f64;
+            let e = gk.cut;
+            let g: Vec<f64> = (0..t.len()).map(|i| rows.iter().map(|r| r[i]).sum::<f64>() / k).collect();
+            let (mut a, mut b) = (0.0, 0.0);
+            for i in 1..=e { let h = t[i] - t[i-1]; a += 0.5 * h * (t[i]*g[i] + t[i-1]*g[i-1]); b += 0.5*h*(g[i]+g[i-1]); }
+            fit.push(gk.terminal_time.mean);
+            data.push(a / b);
+            longest.push(gk.spectrum.iter().filter(|x| x.1 > 0.0).map(|x| x.0).fold(0.0, f64::max));
+        }
+        eprintln!("{name}: tau_w {truth:.2}: fit {:.2} ± {:.2}, data {:.2} ± {:.2}, longest mode {:.1} ± {:.1}", mean(&fit), sd(&fit)/12f64.sqrt(), mean(&data), sd(&data)/12f64.sqrt(), mean(&longest), sd(&longest)/12f64.sqrt());
+    }
 }

@@ -1,35 +1,44 @@
 //! The Green–Kubo zero-shear viscosity η₀ = ∫₀^∞ G dt from independent estimates of
-//! G(t), with its tail (feature `std`).
+//! G(t), integrated to where their running integral levels off (feature `std`).
 //!
 //! Input: K ≥ 2 independent estimates G_j(t_i) on common lags 0 = t₀ < t₁ < … ≤ t_fit
 //! (independent replicas of a box, or independent shear components of them), their
 //! mean Ḡ and running integrals η_j(t) = ∫₀^t G_j dt (trapezoid). The estimator:
 //!
-//! 1. **Plateau onset t_c** — the first lag from which the running integral of Ḡ stays
+//! 1. **Plateau onset t_p** — the first lag from which the running integral of Ḡ stays
 //!    flat within its own noise *over the whole rest of the data*:
-//!    |η̄(t_b) − η̄(t_c)| ≤ z · s(t_c, t_b) for every t_b ∈ (t_c, t_fit], z = [`PLATEAU_Z`],
-//!    where s(t_c, t_b) = sd_j[η_j(t_b) − η_j(t_c)]/√K is the standard error of the
+//!    |η̄(t_b) − η̄(t_p)| ≤ z · s(t_p, t_b) for every t_b ∈ (t_p, t_fit], z = [`PLATEAU_Z`],
+//!    where s(t_p, t_b) = sd_j[η_j(t_b) − η_j(t_p)]/√K is the standard error of the
 //!    increment from the spread of the K estimates. A weak slow mode that no single
 //!    point resolves (G below twice its error point by point) still makes the increment
-//!    over a long window significant, so it moves t_c out; one noisy point does not
+//!    over a long window significant, so it moves t_p out; one noisy point does not
 //!    end the integral.
-//! 2. **Tail** — a discrete Maxwell spectrum G(t) = Σ g_k e^(−t/τ_k), g_k ≥ 0
+//! 2. **End of the integral** t_cut = [`PLATEAU_EXTENSION`] × t_p: one octave into the
+//!    plateau, so that what the test could not resolve at t_p has decayed.
+//!    η₀ = ∫₀^t_cut Ḡ dt, the data alone: a tail fitted beyond the data (g_k ≥ 0) turns
+//!    the noise of the plateau into a positive bias (measured on synthetic G(t) of known
+//!    η₀, `tests/rheology_green_kubo.rs`, where the estimator is unbiased within its
+//!    scatter with and without a weak slow mode).
+//! 3. **Spectrum** — a discrete Maxwell spectrum G(t) = Σ g_k e^(−t/τ_k), g_k ≥ 0
 //!    ([`MaxwellSpectrum::fit`], NNLS weighted by the point errors with a 1 % relative
-//!    floor), fitted to Ḡ over all of [0, t_fit], its times τ_k log-spaced up to
-//!    min(τ_max, t_fit) (the longest time the data span can show; not capped at t_c).
-//! 3. η₀ = ∫₀^t_c Ḡ dt + Σ_k g_k τ_k e^(−t_c/τ_k): the data up to the plateau, the
-//!    spectrum's integral beyond it (the part of the tail that lies within the noise,
-//!    whose slope the fit takes from all the data).
-//! 4. **Standard error** by the delete-one jackknife over the K estimates (Quenouille
-//!    1956; Efron & Tibshirani, *An Introduction to the Bootstrap* (1993), ch. 11): each
-//!    estimate left out in turn, the spectrum refitted, t_c kept;
-//!    SE² = (K−1)/K Σ_j (η₀^(−j) − η̄₀^(−·))². The same jackknife gives the error of the
-//!    terminal time τ_w = Σ g_k τ_k² / Σ g_k τ_k of the spectrum.
+//!    floor), fitted to Ḡ on [0, t_cut] with times up to min(τ_max, t_cut); its terminal
+//!    time τ_w = Σ g_k τ_k² / Σ g_k τ_k.
+//! 4. **Standard errors** by the delete-one jackknife over the K estimates (Quenouille
+//!    1956; Efron & Tibshirani, *An Introduction to the Bootstrap* (1993), ch. 11): the
+//!    estimate at the same t_cut redone with each estimate left out (the spectrum
+//!    refitted); SE² = (K−1)/K Σ_j (x^(−j) − x̄^(−·))², for η₀ and τ_w. For η₀ the rise
+//!    of the running integral over the plateau octave, η̄(t_cut) − η̄(t_p), is added in
+//!    quadrature: t_p is chosen from the same data (a fluctuation can hide a rise and
+//!    end the test early), which the jackknife at a fixed t_cut does not see, and the
+//!    rise is what such an early end leaves out. (Redoing the plateau test inside the
+//!    jackknife makes the statistic jump with t_p: the delete-one jackknife is not
+//!    consistent for such non-smooth statistics.) On synthetic G(t) of known η₀ the
+//!    z-scores (η̂ − η₀)/SE have an RMS of 1.1–1.4 (1.18 for an exact t with 7 degrees
+//!    of freedom, K = 8), `tests/rheology_green_kubo.rs`.
 //!
 //! It is the idea of the time-decomposition method (Zhang, Otani & Maginn, J. Chem.
-//! Theory Comput. 11, 3537 (2015): the running integral of many independent estimates,
-//! judged against their spread, with a fitted form for the part the noise hides), with
-//! a Maxwell spectrum in place of their double exponential.
+//! Theory Comput. 11, 3537 (2015)): the running integral of many independent estimates,
+//! judged against their spread, rather than a cut at one noisy point of G.
 
 use std::vec::Vec;
 
@@ -56,36 +65,28 @@ pub struct SpectrumGrid {
 /// The Green–Kubo estimate and its parts (module docs).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct GreenKubo {
-    /// η₀ = ∫₀^t_c Ḡ dt + the spectrum's tail beyond t_c, with its jackknife standard error.
+    /// η₀ = ∫₀^t_cut Ḡ dt, with its standard error (jackknife ⊕ the rise over the
+    /// plateau octave).
     pub eta0: Estimate,
-    /// The plateau onset t_c: where the data integral ends.
+    /// The plateau onset t_p: the first lag from which the running integral stays flat
+    /// within its noise up to `t_fit`.
+    pub t_plateau: f64,
+    /// Where the integral ends: the last lag ≤ [`PLATEAU_EXTENSION`] × t_p.
     pub t_cut: f64,
-    /// Index of t_c in the lags.
+    /// Index of `t_cut` in the lags.
     pub cut: usize,
-    /// The last lag used (≤ the requested t_fit): the end of the plateau test and of the
-    /// spectrum's fit.
+    /// The last lag of the plateau test (≤ the requested t_fit).
     pub t_fit: f64,
-    /// ∫₀^t_c Ḡ dt (trapezoid).
-    pub data: f64,
-    /// Σ_k g_k τ_k e^(−t_c/τ_k), the tail beyond t_c.
-    pub tail: f64,
-    /// The Maxwell spectrum fitted to Ḡ on [0, t_fit].
+    /// The Maxwell spectrum fitted to Ḡ on [0, t_cut].
     pub spectrum: MaxwellSpectrum,
     /// Its terminal time τ_w = Σ g τ² / Σ g τ, with its jackknife standard error.
     pub terminal_time: Estimate,
 }
 
-/// ∫ G dt over the first `n` points, trapezoid.
-fn trapezoid(t: &[f64], g: &[f64], n: usize) -> f64 {
-    (1..n)
-        .map(|i| 0.5 * (g[i] + g[i - 1]) * (t[i] - t[i - 1]))
-        .sum()
-}
-
-/// Σ_k g_k τ_k e^(−t/τ_k): the integral of the spectrum from t to ∞.
-fn spectrum_tail(s: &MaxwellSpectrum, t: f64) -> f64 {
-    s.iter().map(|(tau, g)| g * tau * libm::exp(-t / tau)).sum()
-}
+/// How far past the plateau onset the integral runs: t_cut = 2 t_p, one octave of
+/// plateau, so that what the test at t_p could not resolve (at most z standard errors of
+/// the increment, from modes of times ≲ t_p) has decayed by e² or more.
+pub const PLATEAU_EXTENSION: f64 = 2.0;
 
 /// τ_w = Σ g τ² / Σ g τ (0 for an empty spectrum).
 pub fn terminal_time(s: &MaxwellSpectrum) -> f64 {
@@ -106,8 +107,34 @@ fn jackknife(values: &[f64]) -> f64 {
     libm::sqrt((k - 1.0) / k * values.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>())
 }
 
+/// Mean and standard deviation (K − 1 normalised) of the values.
+fn mean_sd(v: &[f64]) -> (f64, f64) {
+    let k = v.len() as f64;
+    let mean = v.iter().sum::<f64>() / k;
+    let var = v.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / (k - 1.0);
+    (mean, libm::sqrt(var))
+}
+
+/// The plateau onset (module docs, step 1) of the running integrals `running`: the
+/// first index c ≥ 1 with |η̄(t_b) − η̄(t_c)| ≤ z s(t_c, t_b) for every later b, else
+/// the last index.
+fn plateau_onset(running: &[Vec<f64>]) -> usize {
+    let m = running[0].len();
+    let mut d = Vec::with_capacity(running.len());
+    let flat_after = |c: usize, d: &mut Vec<f64>| {
+        (c + 1..m).all(|b| {
+            d.clear();
+            d.extend(running.iter().map(|r| r[b] - r[c]));
+            let (rise, sd) = mean_sd(d);
+            rise.abs() <= PLATEAU_Z * sd / libm::sqrt(d.len() as f64)
+        })
+    };
+    (1..m).find(|&c| flat_after(c, &mut d)).unwrap_or(m - 1)
+}
+
 /// η₀ from `rows`, K ≥ 2 independent estimates of G on the lags `t` (each row at least
-/// as long as `t`), using the lags up to `t_fit` (module docs for what is computed).
+/// as long as `t`), using the lags up to `t_fit`, and the spectrum on `grid` (module
+/// docs for what is computed).
 ///
 /// Errors: fewer than two rows, fewer than three lags up to `t_fit`, rows shorter than
 /// `t`, lags not starting at t₀ ≥ 0 and increasing, non-finite values, a bad grid.
@@ -155,18 +182,7 @@ pub fn green_kubo(
         }
     }
     let t = &t[..m];
-    let kf = k as f64;
-    let sqrt_k = libm::sqrt(kf);
-    let column = |i: usize| rows.iter().map(move |r| r[i]);
-    let g: Vec<f64> = (0..m).map(|i| column(i).sum::<f64>() / kf).collect();
-    let sd = |v: &mut dyn Iterator<Item = f64>| {
-        let v: Vec<f64> = v.collect();
-        let mean = v.iter().sum::<f64>() / kf;
-        libm::sqrt(v.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / (kf - 1.0))
-    };
-    let g_err: Vec<f64> = (0..m).map(|i| sd(&mut column(i)) / sqrt_k).collect();
-
-    // 1. The plateau onset: running integrals per estimate and of the mean.
+    // Running integrals η_j(t_i) of each estimate (trapezoid).
     let running: Vec<Vec<f64>> = rows
         .iter()
         .map(|r| {
@@ -180,61 +196,74 @@ pub fn green_kubo(
             out
         })
         .collect();
-    let running_mean: Vec<f64> = (0..m)
-        .map(|i| running.iter().map(|r| r[i]).sum::<f64>() / kf)
-        .collect();
-    let flat_after = |c: usize| {
-        (c + 1..m).all(|b| {
-            let rise = running_mean[b] - running_mean[c];
-            let se = sd(&mut running.iter().map(|r| r[b] - r[c])) / sqrt_k;
-            rise.abs() <= PLATEAU_Z * se
-        })
-    };
-    let cut = (1..m).find(|&c| flat_after(c)).unwrap_or(m - 1);
-    let t_cut = t[cut];
-
-    // 2. The spectrum over all the data, times up to the data span.
-    let scale = g[0].abs().max(1e-300);
-    let sigma: Vec<f64> = g
+    let p = plateau_onset(&running);
+    let e = (t
         .iter()
-        .zip(&g_err)
-        .map(|(&gi, &ei)| libm::sqrt(ei * ei + (0.01 * gi) * (0.01 * gi)).max(1e-12 * scale))
-        .collect();
-    let tau_max = grid.tau_max.min(t[m - 1]).max(grid.tau_min * 1.0001);
-    let fit = |gm: &[f64]| {
-        MaxwellSpectrum::fit(t, gm, Some(&sigma), grid.tau_min, tau_max, grid.modes)
-            .map(|f| f.spectrum)
+        .take_while(|&&x| x <= PLATEAU_EXTENSION * t[p])
+        .count()
+        - 1)
+    .max(p);
+    // The estimate from all rows but `skip`: (η₀, τ_w, spectrum), the end e kept.
+    let estimate = |skip: Option<usize>| -> Result<(f64, f64, MaxwellSpectrum), Error> {
+        let used: Vec<&Vec<f64>> = rows
+            .iter()
+            .enumerate()
+            .filter(|&(j, _)| Some(j) != skip)
+            .map(|(_, r)| r)
+            .collect();
+        let eta = running
+            .iter()
+            .enumerate()
+            .filter(|&(j, _)| Some(j) != skip)
+            .map(|(_, r)| r[e])
+            .sum::<f64>()
+            / used.len() as f64;
+        // The spectrum on [0, t_cut], weighted by the point errors (1 % relative floor).
+        let mut g = Vec::with_capacity(e + 1);
+        let mut sigma = Vec::with_capacity(e + 1);
+        let mut column = Vec::with_capacity(used.len());
+        for i in 0..=e {
+            column.clear();
+            column.extend(used.iter().map(|r| r[i]));
+            let (mean, sd) = mean_sd(&column);
+            g.push(mean);
+            sigma.push(libm::sqrt(sd * sd / used.len() as f64 + (0.01 * mean) * (0.01 * mean)));
+        }
+        let floor = 1e-12 * g[0].abs().max(1e-300);
+        for s in sigma.iter_mut() {
+            *s = s.max(floor);
+        }
+        let tau_max = grid.tau_max.min(t[e]).max(grid.tau_min * 1.0001);
+        let spectrum =
+            MaxwellSpectrum::fit(&t[..=e], &g, Some(&sigma), grid.tau_min, tau_max, grid.modes)?
+                .spectrum;
+        Ok((eta, terminal_time(&spectrum), spectrum))
     };
-    let spectrum = fit(&g)?;
-    let data = trapezoid(t, &g, cut + 1);
-    let tail = spectrum_tail(&spectrum, t_cut);
-
-    // 4. Jackknife over the estimates (t_c kept).
+    let (eta, tw, spectrum) = estimate(None)?;
+    // The delete-one jackknife at the same t_cut.
     let mut eta_j = Vec::with_capacity(k);
     let mut tw_j = Vec::with_capacity(k);
-    let mut gm = vec![0.0; m];
-    for r in rows {
-        for i in 0..m {
-            gm[i] = (kf * g[i] - r[i]) / (kf - 1.0);
-        }
-        let s = fit(&gm)?;
-        eta_j.push(trapezoid(t, &gm, cut + 1) + spectrum_tail(&s, t_cut));
-        tw_j.push(terminal_time(&s));
+    for j in 0..k {
+        let (a, b, _) = estimate(Some(j))?;
+        eta_j.push(a);
+        tw_j.push(b);
     }
+    // What the cut may still miss: the rise over the plateau octave, η̄(t_cut) − η̄(t_p).
+    let rise = eta - running.iter().map(|r| r[p]).sum::<f64>() / k as f64;
+    let statistical = jackknife(&eta_j);
     Ok(GreenKubo {
         eta0: Estimate {
-            mean: data + tail,
-            std_err: jackknife(&eta_j),
+            mean: eta,
+            std_err: libm::sqrt(statistical * statistical + rise * rise),
         },
-        t_cut,
-        cut,
+        t_plateau: t[p],
+        t_cut: t[e],
+        cut: e,
         t_fit: t[m - 1],
-        data,
-        tail,
+        spectrum,
         terminal_time: Estimate {
-            mean: terminal_time(&spectrum),
+            mean: tw,
             std_err: jackknife(&tw_j),
         },
-        spectrum,
     })
 }

@@ -454,7 +454,7 @@ pub fn sweep(
 /// How G(t) is measured: `replicas` independent equilibrium boxes, each run for
 /// `steps` steps after `decorrelation_steps`, the stress sampled every step into a
 /// multiple-tau correlator; η₀ and a Maxwell spectrum of `modes` log-spaced times over
-/// [`tau_min`, min(`tau_max`, t_fit)] follow from the replicas' estimates of G by
+/// [`tau_min`, min(`tau_max`, t_cut)] follow from the replicas' estimates of G by
 /// [`super::green_kubo::green_kubo`] on the lags up to t_fit = [`USABLE_LAG_FRACTION`]
 /// × the sampled time.
 ///
@@ -472,7 +472,7 @@ pub struct RelaxationProtocol {
     pub modes: usize,
     /// Shortest Maxwell relaxation time.
     pub tau_min: f64,
-    /// Longest Maxwell relaxation time (the data span t_fit caps it too).
+    /// Longest Maxwell relaxation time (the end of the integral, t_cut, caps it too).
     pub tau_max: f64,
 }
 
@@ -506,20 +506,21 @@ pub struct Relaxation {
     /// [`StressAutocorrelation::channel_points`]), in 3D each replica's five-component
     /// G (they are not five independent rows: N_xz = N_xy + N_yz).
     pub estimates: Vec<Vec<f64>>,
-    /// The Maxwell spectrum fitted to G on [0, t_fit].
+    /// The Maxwell spectrum fitted to G on [0, t_cut].
     pub spectrum: MaxwellSpectrum,
     /// η₀ = Σ g_k τ_k of the spectrum.
     pub eta0_maxwell: f64,
-    /// η₀ = ∫ G dt ([`super::green_kubo::green_kubo`]): the data to the plateau onset
-    /// `t_cut`, the spectrum's tail beyond, with the jackknife standard error.
+    /// η₀ = ∫₀^t_cut G dt ([`super::green_kubo::green_kubo`]), with its jackknife
+    /// standard error.
     pub eta0_green_kubo: Estimate,
-    /// The plateau onset t_c: the first lag from which the running integral stays flat
-    /// within its noise up to `t_fit`; the data integral ends here.
+    /// The plateau onset t_p: the first lag from which the running integral stays flat
+    /// within its noise up to `t_fit`.
+    pub t_plateau: f64,
+    /// Where the integral (and the spectrum's fit) ends:
+    /// [`super::green_kubo::PLATEAU_EXTENSION`] × t_p.
     pub t_cut: f64,
-    /// The last lag used (the plateau test and the spectrum's fit).
+    /// The last lag of the plateau test.
     pub t_fit: f64,
-    /// The spectrum's part of η₀: Σ g_k τ_k e^(−t_c/τ_k).
-    pub tail: f64,
     /// The terminal time τ_w = Σ g τ² / Σ g τ of the spectrum, with its jackknife error.
     pub terminal_time: Estimate,
     /// Lowest-frequency G′ = G″ crossover of the spectrum.
@@ -532,9 +533,10 @@ pub struct Relaxation {
 
 impl Relaxation {
     /// The analysis of K ≥ 2 independent estimates of G on the lags `t` (the rows of
-    /// [`Relaxation::estimates`]): their mean and standard error per lag, η₀, the
-    /// spectrum and the terminal time by [`super::green_kubo::green_kubo`] on the lags
-    /// up to `t_fit` with the grid of `protocol`, and the crossover of the spectrum.
+    /// [`Relaxation::estimates`]): their mean and standard error per lag; η₀, the
+    /// spectrum and the terminal time by [`super::green_kubo::green_kubo`] (the plateau
+    /// test on the lags up to `t_fit`, the spectrum on the grid of `protocol`); the
+    /// crossover of the spectrum.
     /// `temperature` and `wall_seconds` are stored as given.
     pub fn from_estimates(
         t: Vec<f64>,
@@ -571,9 +573,9 @@ impl Relaxation {
             estimates,
             eta0_maxwell: gk.spectrum.zero_shear_viscosity(),
             eta0_green_kubo: gk.eta0,
+            t_plateau: gk.t_plateau,
             t_cut: gk.t_cut,
             t_fit: gk.t_fit,
-            tail: gk.tail,
             terminal_time: gk.terminal_time,
             crossover: gk.spectrum.crossover(),
             spectrum: gk.spectrum,
