@@ -1075,7 +1075,12 @@ fn read_chain(preset: &Preset, c: &ChainRun, dir: &Path) -> Result<Result1, Stri
     let text = fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))?;
     let mut t = Vec::new();
     let mut rows: Vec<Vec<f64>> = Vec::new();
-    for (k, line) in text.lines().skip(1).filter(|l| !l.trim().is_empty()).enumerate() {
+    for (k, line) in text
+        .lines()
+        .skip(1)
+        .filter(|l| !l.trim().is_empty())
+        .enumerate()
+    {
         let v: Vec<f64> = line
             .split(',')
             .map(|x| x.trim().parse::<f64>())

@@ -296,8 +296,18 @@ fn rouse_spectrum_has_the_continuous_chain_limits() {
     let tw = s.iter().map(|(t, g)| g * t * t).sum::<f64>() / eta0;
     let want_tw = tau1 * std::f64::consts::PI.powi(2) / 15.0;
     assert!((tw / want_tw - 1.0).abs() < 0.01, "{tw} vs {want_tw}");
-    // Equal-strength modes: G″ > G′ from the terminal zone through the Rouse zone; the
-    // first crossover lies at the fastest modes (ω τ_(N−1) of order one), not near 1/τ₁.
+    // Equal-strength modes have no terminal crossover: G″ > G′ at and beyond ω = 1/τ₁
+    // (where one Maxwell mode would cross), G′ → G″ only in the Rouse zone, where the
+    // continuous chain has G′ = G″ ∝ ω^½ asymptotically; the discrete chain's first
+    // crossover lies inside that zone, 1/τ₁ ≪ ω_c < 1/τ_(N−1).
+    for w in [1.0, 3.0, 10.0] {
+        let w = w / tau1;
+        assert!(
+            s.loss_modulus(w) > s.storage_modulus(w),
+            "omega tau_1 = {}",
+            w * tau1
+        );
+    }
     let c = s.crossover().unwrap();
     eprintln!(
         "Rouse N = 32: crossover omega {:.4}, omega tau_31 = {:.3}, omega tau_1 = {:.1}",
@@ -305,8 +315,7 @@ fn rouse_spectrum_has_the_continuous_chain_limits() {
         c.omega * s.tau[30],
         c.omega * tau1
     );
-    assert!((0.1..10.0).contains(&(c.omega * s.tau[30])));
-    assert!(c.omega * tau1 > 100.0);
+    assert!(c.omega * tau1 > 10.0 && c.omega * s.tau[30] < 1.0);
     // One mode (N = 2): the Maxwell model, crossover at ωτ = 1.
     let two = MaxwellSpectrum::rouse(2, 1.0, 5.0).unwrap();
     assert!((two.crossover().unwrap().omega * 5.0 - 1.0).abs() < 1e-9);

@@ -90,9 +90,9 @@ pub const PLATEAU_EXTENSION: f64 = 2.0;
 
 /// τ_w = Σ g τ² / Σ g τ (0 for an empty spectrum).
 pub fn terminal_time(s: &MaxwellSpectrum) -> f64 {
-    let (a, b) = s
-        .iter()
-        .fold((0.0, 0.0), |(a, b), (tau, g)| (a + g * tau * tau, b + g * tau));
+    let (a, b) = s.iter().fold((0.0, 0.0), |(a, b), (tau, g)| {
+        (a + g * tau * tau, b + g * tau)
+    });
     if b > 0.0 {
         a / b
     } else {
@@ -227,16 +227,24 @@ pub fn green_kubo(
             column.extend(used.iter().map(|r| r[i]));
             let (mean, sd) = mean_sd(&column);
             g.push(mean);
-            sigma.push(libm::sqrt(sd * sd / used.len() as f64 + (0.01 * mean) * (0.01 * mean)));
+            sigma.push(libm::sqrt(
+                sd * sd / used.len() as f64 + (0.01 * mean) * (0.01 * mean),
+            ));
         }
         let floor = 1e-12 * g[0].abs().max(1e-300);
         for s in sigma.iter_mut() {
             *s = s.max(floor);
         }
         let tau_max = grid.tau_max.min(t[e]).max(grid.tau_min * 1.0001);
-        let spectrum =
-            MaxwellSpectrum::fit(&t[..=e], &g, Some(&sigma), grid.tau_min, tau_max, grid.modes)?
-                .spectrum;
+        let spectrum = MaxwellSpectrum::fit(
+            &t[..=e],
+            &g,
+            Some(&sigma),
+            grid.tau_min,
+            tau_max,
+            grid.modes,
+        )?
+        .spectrum;
         Ok((eta, terminal_time(&spectrum), spectrum))
     };
     let (eta, tw, spectrum) = estimate(None)?;
