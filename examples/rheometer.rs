@@ -1624,9 +1624,10 @@ fn moduli(r: &Relaxation) -> Vec<(f64, f64, f64)> {
         .collect()
 }
 
-/// η(γ̇) with error bars and the fitted Carreau–Yasuda curves, one panel per N with the
-/// random (Wi = λγ̇ < 1), stretched (shear thinning) and oriented (η within 10 % of η∞
-/// above it) regions shaded, as the paper's Fig. 1(b). A failed rate has no point: a
+/// η(γ̇) with error bars and the fitted Carreau–Yasuda curves (where the fit resolves
+/// every parameter), one panel per N with the random (Wi = λγ̇ < 1), stretched (shear
+/// thinning) and oriented (η within 10 % of η∞ above it) regions shaded, as the paper's
+/// Fig. 1(b). A failed rate has no point: a
 /// cross at the top of its panel marks it.
 fn plot_viscosity(path: &Path, results: &[Result1]) -> std::io::Result<()> {
     let (mut xmin, mut xmax, mut ymin, mut ymax) = (f64::INFINITY, 0.0_f64, f64::INFINITY, 0.0_f64);
@@ -1666,7 +1667,8 @@ fn plot_viscosity(path: &Path, results: &[Result1]) -> std::io::Result<()> {
                 .range(ymin, ymax),
         )
         .legend(Legend::LowerLeft);
-        if let Some(f) = &r.cy {
+        // The fitted law and its regions only where the fit resolves every parameter.
+        if let Some(f) = r.cy.as_ref().filter(|f| (0..5).all(|k| !unresolved(f, k))) {
             let cy = f.params;
             let x1 = (1.0 / cy.lambda).clamp(xmin, xmax);
             let x2 = oriented_rate(&cy).clamp(x1, xmax);

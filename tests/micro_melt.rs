@@ -36,8 +36,16 @@ fn the_two_models_are_the_designs_melts() {
     assert!(MicroModel::parse("paper").is_err());
     assert!(Melt::new(p3, 16).is_err());
     assert!(Melt::new(p2, 12).is_err());
-    // N = 16 in 2D has no measured set: the table row is needed.
-    assert!(Melt::new(p2, 16).unwrap().measured().is_err());
+    // N = 16 in 2D: the Green–Kubo set of docs/table1.md, Newtonian at η₀.
+    let m16 = Melt::new(p2, 16).unwrap().measured().unwrap();
+    assert_eq!((m16.eta0, m16.lambda), ((27.81, 3.52), 54.5));
+    assert_eq!(m16.law().viscosity(0.1).unwrap(), 27.81);
+    // A melt the drivers do not offer has no set: the table row is needed.
+    let none = Melt {
+        model: p3,
+        chain: 16,
+    };
+    assert!(none.measured().unwrap_err().contains("--cy-params"));
     let m = Melt::new(p2, 8).unwrap().measured().unwrap();
     assert_eq!((m.eta0, m.lambda), ((11.58, 0.24), 4.4));
     // No resolved thinning: the law is Newtonian at η₀.

@@ -169,7 +169,12 @@ impl Melt {
     ///   time Σgτ²/Σgτ of the Maxwell spectrum) of `rheometer quick --chains 4,8`
     ///   (README.md, "The paper's 2D micro model"); its Carreau–Yasuda fit resolves only
     ///   η₀ (11.9), so no law;
-    /// - paper-2d, N = 16: not measured here.
+    /// - paper-2d, N = 16: η₀ = 27.81 ± 3.52 (Green–Kubo: the running integral of G to
+    ///   twice its plateau onset, `lhmm::rheology::green_kubo`) and λ = τ_w = 54.5 (the
+    ///   terminal time of the Maxwell spectrum fitted to G(t)) of three runs
+    ///   `rheometer quick --chains 16 --no-sweep --seed 1000|2000|3000` (12 replicas ×
+    ///   3000 time units, docs/table1.md); its Carreau–Yasuda fit (run B of
+    ///   docs/table1.md) resolves no parameter, so no law.
     pub fn measured(&self) -> Result<Measured, String> {
         match (self.model, self.chain) {
             (MicroModel::Standard3d, 8) => Ok(Measured {
@@ -183,6 +188,12 @@ impl Melt {
                 lambda: 4.4,
                 cy: None,
                 source: "measured: the 2D N = 8 melt, `rheometer quick --chains 4,8` (Green–Kubo η₀ 11.58 ± 0.24, λ = τ_w 4.4; no CY law resolved: Newtonian at η₀)",
+            }),
+            (MicroModel::Paper2d, 16) => Ok(Measured {
+                eta0: (27.81, 3.52),
+                lambda: 54.5,
+                cy: None,
+                source: "measured: the 2D N = 16 melt, `rheometer quick --chains 16 --no-sweep --seed 1000|2000|3000` (12 replicas × 3000 t.u.; Green–Kubo η₀ 27.81 ± 3.52 to twice the plateau onset, λ = τ_w 54.5; no CY law resolved: Newtonian at η₀)",
             }),
             _ => Err(format!(
                 "no measured set for the {} melt: give --cy-params (the table1.csv of `rheometer -- quick --model {} --chains {}`)",
