@@ -50,13 +50,13 @@ use crate::error::{finite, positive, Error};
 /// is still rising: the plateau test of step 1 of the module docs.
 pub const PLATEAU_Z: f64 = 2.0;
 
-/// The Maxwell-spectrum grid of the tail: `modes` times log-spaced from `tau_min` to
-/// min(`tau_max`, t_fit).
+/// The grid of the Maxwell spectrum: `modes` times log-spaced from `tau_min` to
+/// min(`tau_max`, t_cut).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SpectrumGrid {
     /// Shortest relaxation time.
     pub tau_min: f64,
-    /// Longest relaxation time (capped at the data span t_fit).
+    /// Longest relaxation time (capped at t_cut, the end of the data the fit uses).
     pub tau_max: f64,
     /// Number of modes (≤ [`super::relaxation::MAX_MODES`]).
     pub modes: usize,
@@ -85,7 +85,7 @@ pub struct GreenKubo {
 
 /// How far past the plateau onset the integral runs: t_cut = 2 t_p, one octave of
 /// plateau, so that what the test at t_p could not resolve (at most z standard errors of
-/// the increment, from modes of times ≲ t_p) has decayed by e² or more.
+/// the increment) has decayed by a factor e^(−t_p/τ) ≤ 1/e for every mode τ ≤ t_p.
 pub const PLATEAU_EXTENSION: f64 = 2.0;
 
 /// τ_w = Σ g τ² / Σ g τ (0 for an empty spectrum).
