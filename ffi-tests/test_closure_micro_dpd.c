@@ -187,6 +187,7 @@ int main(void) {
     CHECK_STATUS(lhmm_micro_dpd_params_default(&d), LHMM_STATUS_OK);
     CHECK(d.melt.density == 3.0 && d.melt.chain_length == 8 && d.melt.lengths[0] == 8.0);
     CHECK(d.micro_box == LHMM_MICRO_BOX_FLOW && d.flow_box.min_width == 3.5);
+    CHECK(d.flow_box.sample_stride == 10);
     CHECK(d.abc.buffered[0] && d.abc.buffered[1] && !d.abc.buffered[2]);
     CHECK(d.epsilon == 1.0 && d.lambda_micro == 1.0 && d.lambda_macro == 1.0);
     CHECK_STATUS(lhmm_micro_dpd_params_default(NULL), LHMM_STATUS_NULL_ARGUMENT);
@@ -236,6 +237,10 @@ int main(void) {
                         "3 r_c"));
     q = pf, q.micro_dpd.flow_box.min_width = NAN;
     CHECK_STATUS(lhmm_closure_create(&q, N, 1, &c), LHMM_STATUS_NON_FINITE);
+    q = pf, q.micro_dpd.flow_box.sample_stride = 0; /* a sample every step is 1 */
+    CHECK_STATUS(lhmm_closure_create(&q, N, 1, &c), LHMM_STATUS_INVALID_ARGUMENT);
+    CHECK(last_error_is("lhmm_closure_create: params->micro_dpd: invalid parameter `sample_stride`",
+                        "at least 1"));
     q = pf, q.micro_dpd.micro_box = 0;
     CHECK_STATUS(lhmm_closure_create(&q, N, 1, &c), LHMM_STATUS_INVALID_ARGUMENT);
     CHECK(last_error_is("lhmm_closure_create: argument `params->micro_dpd.micro_box`: ",

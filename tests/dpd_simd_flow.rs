@@ -3,7 +3,8 @@
 //! default micro box), in 3D and 2D: image velocities from the image gradient L' on every
 //! face, a Lees–Edwards-type offset, the lattice following the flow with the frame
 //! re-aligned every step, the streaming acceleration, and the whole-box stress sampled
-//! every step. The gradient L = [[0.1, 0.6], [−0.3, −0.1]] mixes shear, extension and
+//! every step and at the default stride (`FlowBoxParams::sample_stride`: the virial
+//! accumulated on the sampled steps only). The gradient L = [[0.1, 0.6], [−0.3, −0.1]] mixes shear, extension and
 //! rotation; its box-frame form changes every step. Reference: the portable build
 //! (`set_pair_loop_simd_level(0)`); on a CPU without AVX2/AVX-512 the higher levels fall
 //! back to it and the test still holds. Its own test binary: the level is process-wide.
@@ -33,10 +34,15 @@ fn melt(dim: usize) -> DpdBox<HeapStorage> {
 }
 
 /// Every bit of the state by bead id (position, velocity), the lattice, and the
-/// averaged lab-frame stress of `steps` steps of the flow box at SIMD `level`.
-fn run_flow(level: u8, dim: usize, steps: u64) -> Vec<u64> {
+/// averaged lab-frame stress of `steps` steps of the flow box at SIMD `level`, sampled
+/// every `stride` steps.
+fn run_flow(level: u8, dim: usize, steps: u64, stride: u32) -> Vec<u64> {
     set_pair_loop_simd_level(level);
-    let mut fb = FlowBox::new(melt(dim), FlowBoxParams::DEFAULT).unwrap();
+    let p = FlowBoxParams {
+        sample_stride: stride,
+        ..FlowBoxParams::DEFAULT
+    };
+    let mut fb = FlowBox::new(melt(dim), p).unwrap();
     fb.set_gradient(&mat3_from_rows([
         [0.1, 0.6, 0.0],
         [-0.3, -0.1, 0.0],
@@ -58,18 +64,18 @@ fn run_flow(level: u8, dim: usize, steps: u64) -> Vec<u64> {
 
 #[test]
 fn every_build_gives_the_same_bits_on_the_flow_box() {
-    for dim in [3, 2] {
-        let reference = run_flow(0, dim, 120);
+    for (dim, stride) in [(3, 1), (3, FlowBoxParams::DEFAULT.sample_stride), (2, 1), (2, FlowBoxParams::DEFAULT.sample_stride)] {
+        let reference = run_flow(0, dim, 120, stride);
         // A real trajectory: the state moved and the lattice deformed.
         assert_ne!(
             reference,
-            run_flow(0, dim, 1),
+            run_flow(0, dim, 1, stride),
             "{dim}D: 120 steps changed nothing"
         );
         for level in [1, 2] {
             assert!(
-                run_flow(level, dim, 120) == reference,
-                "{dim}D, level {level}: the flow box's state or stress differs"
+                run_flow(level, dim, 120, stride) == reference,
+                "{dim}D, stride {stride}, level {level}: the flow box's state or stress differs"
             );
         }
     }

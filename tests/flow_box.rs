@@ -145,13 +145,18 @@ fn flow_blocks(
     block_steps: u64,
 ) -> Vec<(FlowAverages, f64)> {
     fb.run(WARM_STEPS, &mut FlowAverages::default()).unwrap();
+    // Runs of one sampling stride: the stress sampled as the box samples it by default,
+    // the density after each run.
+    let k = u64::from(fb.params().sample_stride);
+    assert_eq!(block_steps % k, 0);
+    let runs = block_steps / k;
     (0..blocks)
         .map(|_| {
             let mut a = FlowAverages::default();
             let mut ratio = 0.0;
-            for _ in 0..block_steps {
-                fb.step(&mut a).unwrap();
-                ratio += central_density_ratio(fb) / block_steps as f64;
+            for _ in 0..runs {
+                fb.run(k, &mut a).unwrap();
+                ratio += central_density_ratio(fb) / runs as f64;
             }
             (a, ratio)
         })
@@ -561,6 +566,12 @@ fn bad_input_is_an_error_and_changes_nothing() {
         fb.restore_state(&corrupt),
         Err(Error::InvalidState { .. })
     ));
+    let mut corrupt = before.clone();
+    corrupt[24..32].copy_from_slice(&0u64.to_le_bytes()); // sample_stride 0
+    assert!(matches!(
+        fb.restore_state(&corrupt),
+        Err(Error::InvalidState { .. })
+    ));
     let mut dpd_state = vec![0u8; fb.dpd().state_bytes()];
     fb.dpd().save_state(&mut dpd_state).unwrap();
     assert!(matches!(
@@ -595,18 +606,112 @@ fn bad_input_is_an_error_and_changes_nothing() {
         FlowBox::new(small, FlowBoxParams::DEFAULT).is_err(),
         "area < 2 min_width²"
     );
-    let p = FlowBoxParams { min_width: 3.0 };
-    assert!(FlowBox::new(fluid([8.0, 8.0, 3.0], 2), p).is_err());
-    let p = FlowBoxParams {
-        min_width: f64::NAN,
-    };
-    assert!(FlowBox::new(fluid([8.0, 8.0, 3.0], 2), p).is_err());
+    for p in [
+        FlowBoxParams {
+            min_width: 3.0,
+            ..FlowBoxParams::DEFAULT
+        },
+        FlowBoxParams {
+            min_width: f64::NAN,
+            ..FlowBoxParams::DEFAULT
+        },
+        FlowBoxParams {
+            sample_stride: 0,
+            ..FlowBoxParams::DEFAULT
+        },
+    ] {
+        assert!(FlowBox::new(fluid([8.0, 8.0, 3.0], 2), p).is_err(), "{p:?}");
+    }
     assert!(FlowBox::with_orientation(
         fluid([8.0, 8.0, 3.0], 2),
         FlowBoxParams::DEFAULT,
         f64::INFINITY
     )
     .is_err());
+}
+
+/// The averages of the steps of a stride-`k` run of `n` steps picked from the averages
+/// of each step (`per_step`, in order): the last and every k-th before it.
+fn picked(per_step: &[FlowAverages], k: usize) -> FlowAverages {
+    let n = per_step.len();
+    let mut all = FlowAverages::default();
+    for (s, a) in per_step.iter().enumerate() {
+        if (n - 1 - s) % k == 0 {
+            all.merge(a);
+        }
+    }
+    all
+}
+
+#[test]
+fn the_sampling_stride_changes_what_is_averaged_not_the_trajectory() {
+    // The N = 8 melt under a mixed gradient (general path: image gradient, frame
+    // rotation, streaming acceleration, bonds) and under simple shear (the Lees–Edwards
+    // path). A box sampling every step, one step at a time, against boxes of strides 4
+    // and the default running the same steps as two runs: every bit of the trajectory
+    // is the same, and each run's averages are those of its last step and every k-th
+    // before it (stress and temperature bitwise; the gradient fit to round-off, its sums
+    // are grouped otherwise). Reference: the definition of the stride (module docs).
+    let default = FlowBoxParams::DEFAULT.sample_stride as usize;
+    let gradients = [
+        [[0.1, 0.6, 0.0], [-0.3, -0.1, 0.0], [0.0; 3]],
+        [[0.0, 0.5, 0.0], [0.0; 3], [0.0; 3]],
+    ];
+    for l in gradients {
+        let l = mat3_from_rows(l);
+        let every = FlowBoxParams {
+            sample_stride: 1,
+            ..FlowBoxParams::DEFAULT
+        };
+        let mut one = FlowBox::new(melt(), every).unwrap();
+        one.set_gradient(&l).unwrap();
+        let runs = [37usize, 26];
+        let mut per_step: Vec<Vec<FlowAverages>> = Vec::new();
+        let mut states = Vec::new();
+        for n in runs {
+            let run: Vec<FlowAverages> = (0..n)
+                .map(|_| {
+                    let mut a = FlowAverages::default();
+                    one.step(&mut a).unwrap();
+                    a
+                })
+                .collect();
+            per_step.push(run);
+            states.push((state_bits(one.dpd()), *one.dpd().virial()));
+        }
+        for k in [4, default] {
+            let p = FlowBoxParams {
+                sample_stride: k as u32,
+                ..FlowBoxParams::DEFAULT
+            };
+            let mut fb = FlowBox::new(melt(), p).unwrap();
+            fb.set_gradient(&l).unwrap();
+            for (r, &n) in runs.iter().enumerate() {
+                let mut a = FlowAverages::default();
+                fb.run(n as u64, &mut a).unwrap();
+                assert!(
+                    state_bits(fb.dpd()) == states[r].0,
+                    "stride {k}, run {r}: the trajectory differs"
+                );
+                // The last step is sampled: the box's virial is that step's.
+                assert_eq!(*fb.dpd().virial(), states[r].1);
+                let want = picked(&per_step[r], k);
+                assert_eq!(a.samples(), n.div_ceil(k) as u64);
+                assert_eq!(a.samples(), want.samples());
+                assert_eq!(a.stress().to_array(), want.stress().to_array());
+                assert_eq!(a.temperature().to_bits(), want.temperature().to_bits());
+                let (g, gw) = (
+                    rows(&a.measured_gradient().unwrap()),
+                    rows(&want.measured_gradient().unwrap()),
+                );
+                for i in 0..3 {
+                    for j in 0..3 {
+                        assert!((g[i][j] - gw[i][j]).abs() < 1e-12, "{g:?} vs {gw:?}");
+                    }
+                }
+            }
+        }
+    }
 }
 
 #[test]

@@ -126,6 +126,11 @@ pub struct lhmm_flow_box_params {
     /// units, > 3 r_c; default 3.5). The melt's x and y edges must be at least this, and
     /// their product at least 2 min_width².
     pub min_width: f64,
+    /// Steps between two samples of the box's stress and measured gradient (≥ 1; default
+    /// 10): each advance samples its last DPD step and every `sample_stride`-th before it,
+    /// and the returned stress is the mean of those samples. The trajectory does not
+    /// depend on it; 1 samples every step.
+    pub sample_stride: u32,
 }
 
 /// Micro-DPD closure parameters: the melt of each box, the micro box that imposes the
@@ -175,7 +180,8 @@ pub struct lhmm_closure_params {
 
 /// Fills `*out` with usable micro-DPD parameters: the default melt (standard DPD fluid,
 /// FENE chains of 8 beads) in an 8 × 8 × 3 box equilibrated for 500 steps, in the
-/// flow-following box (`LHMM_MICRO_BOX_FLOW`, min_width 3.5), the default ABC parameters
+/// flow-following box (`LHMM_MICRO_BOX_FLOW`, min_width 3.5, a stress sample every 10
+/// steps), the default ABC parameters
 /// filled in too for a caller who switches to `LHMM_MICRO_BOX_ABC` (δ = 1.5, margin 1,
 /// γ_b = 5, buffered x and y, insertion depth 0.1), and the identity units mapping
 /// (ε = λ_m = λ_M = 1: the box's own units).
@@ -198,6 +204,7 @@ pub unsafe extern "C" fn lhmm_micro_dpd_params_default(
             micro_box: LHMM_MICRO_BOX_FLOW,
             flow_box: lhmm_flow_box_params {
                 min_width: FlowBoxParams::DEFAULT.min_width,
+                sample_stride: FlowBoxParams::DEFAULT.sample_stride,
             },
             abc: lhmm_abc_params {
                 buffer: a.buffer,
@@ -269,6 +276,7 @@ fn micro_recipe(p: &lhmm_micro_dpd_params) -> Result<MicroDpdRecipe, Failure> {
     let micro = match p.micro_box {
         LHMM_MICRO_BOX_FLOW => MicroBoxParams::Flow(FlowBoxParams {
             min_width: p.flow_box.min_width,
+            sample_stride: p.flow_box.sample_stride,
         }),
         LHMM_MICRO_BOX_ABC => MicroBoxParams::Abc(AbcParams {
             buffer: p.abc.buffer,

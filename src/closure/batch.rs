@@ -1148,7 +1148,10 @@ mod tests {
             FlowBox::new(d, p).is_ok()
         };
         assert!(recipe(5.0, 5.0, ABC).is_err() && recipe(5.0, 5.0, FLOW).is_ok());
-        let narrow = MicroBoxParams::Flow(FlowBoxParams { min_width: 2.9 });
+        let narrow = MicroBoxParams::Flow(FlowBoxParams {
+            min_width: 2.9,
+            ..FlowBoxParams::DEFAULT
+        });
         for (lx, ly, micro) in [(4.0, 4.0, FLOW), (3.0, 8.0, FLOW), (8.0, 8.0, narrow)] {
             assert!(recipe(lx, ly, micro).is_err(), "{lx} x {ly}: {micro:?}");
             let MicroBoxParams::Flow(p) = micro else {

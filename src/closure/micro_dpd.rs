@@ -17,11 +17,16 @@
 //!
 //! [`UnitsMapping`] (`closure::units`): L_micro = (λ_M/λ_m) L_macro, a macro step Δt_M
 //! advances the box by Δt_m = (λ_m/λ_M) Δt_M, and τ_p = ε (λ_m/λ_M) dev σ_IK, with σ_IK
-//! the core's Irving–Kirkwood stress time-averaged over the micro interval and dev its
+//! the Irving–Kirkwood stress time-averaged over the micro interval and dev its
 //! deviatoric part (the macro pressure comes from the macro equation of state). A box of
 //! zero-shear viscosity η₀ then gives the macro polymer viscosity η₀* = ε η₀ at low rates;
 //! with the paper's β (eq. 3), ε = β/(1−β) · η_s/η₀
 //! ([`UnitsMapping::epsilon_from_beta`]).
+//!
+//! The time average is over the interval's samples: for the flow box its last DPD step
+//! and every k-th before it, k = [`FlowBoxParams::sample_stride`] (default 10; ⌈n/k⌉
+//! samples of an interval of n steps, the same trajectory at every k), for the ABC box
+//! every step of the core. An interval of n ≥ 1 steps always has a sample.
 //!
 //! In a 2D box (the paper's micro melt, docs/design.md §3, §9) the Irving–Kirkwood stress
 //! is per unit area and lies in the x–y plane; its deviatoric part is the in-plane one,
@@ -115,7 +120,9 @@ impl MicroAverages {
 ///
 /// [`StressClosure::advance`] maps the macro gradient and step to micro ones, runs the
 /// whole DPD steps they amount to, and returns the mapped deviatoric stress (of the
-/// whole flow box, or of the ABC core) averaged over them. Allocation-free. Bad input
+/// whole flow box, or of the ABC core) averaged over their samples (module docs: the
+/// flow box samples every [`FlowBoxParams::sample_stride`]-th step, the last one
+/// included). Allocation-free. Bad input
 /// (non-finite L, dt ≤ 0, a gradient the box cannot impose) is an error that leaves the
 /// state unchanged; an error of the DPD run itself (a bond reaching R₀) leaves the box
 /// mid-run: restore a checkpoint.
@@ -149,7 +156,8 @@ impl<S: Storage> MicroDpd<S> {
     }
 
     /// The closure of the coupling: an (equilibrated, plainly periodic) melt in a
-    /// flow-following box with the default parameters ([`FlowBoxParams::DEFAULT`]).
+    /// flow-following box with the default parameters ([`FlowBoxParams::DEFAULT`]:
+    /// min_width 3.5, a stress sample every 10 steps).
     pub fn from_melt(dpd: DpdBox<S>, units: UnitsMapping) -> Result<Self, Error> {
         Self::new(FlowBox::new(dpd, FlowBoxParams::DEFAULT)?, units)
     }

@@ -79,11 +79,20 @@
 //! under a steady planar extension or mixed flow: start the box with that orientation
 //! ([`FlowBox::with_orientation`]) when L is steady.
 //!
-//! **Measurement.** Every step: the Irving–Kirkwood stress of the whole box,
+//! **Measurement.** On every sampled step: the Irving–Kirkwood stress of the whole box,
 //! σ' = −(1/V)[Σ u ⊗ u + Σ r_ij ⊗ F_ij] with u = v − L'(r − c), rotated into the lab;
 //! the measured gradient, a least-squares fit of the lab velocities against the lab
 //! positions ([`super::abc::GradientFit`]); the peculiar temperature
-//! Σ|u|²/(3(N − 1)) ([`FlowAverages`]).
+//! Σ|u|²/(3(N − 1)) ([`FlowAverages`]). A run of n steps ([`FlowBox::run`]) samples its
+//! last step and every k-th step before it, k = [`FlowBoxParams::sample_stride`]:
+//! ⌈n/k⌉ samples, the pair and bond virial accumulated only on those steps (as a plain
+//! box's `run` accumulates it only on the step it reports, the LAMMPS `vflag` idea).
+//! The trajectory is the same bits at every stride; only what is averaged changes: ⌈n/k⌉
+//! samples of the same mean, each less correlated with the next. A sample of every step
+//! would add little: the white part of the sample noise (the pair random force is drawn
+//! afresh each step) is a small share of the variance of a melt's box-averaged stress,
+//! which decorrelates over the chains' relaxation, many steps. A single
+//! [`FlowBox::step`] is a run of one step: sampled.
 //!
 //! # Limits
 //!
@@ -121,19 +130,34 @@ pub struct FlowBoxParams {
     /// The smallest width min(l₁, l₂) of the reduced cell before it is re-seeded
     /// (> 3 r_c, the cell grid's minimum; the margin bounds the gradient, module docs).
     pub min_width: f64,
+    /// Steps between two samples of the whole-box observables (≥ 1): a run samples its
+    /// last step and every `sample_stride`-th step before it, and accumulates the pair
+    /// and bond virial only on those steps (module docs, "Measurement"). 1 samples every
+    /// step. The trajectory does not depend on it.
+    pub sample_stride: u32,
 }
 
 impl FlowBoxParams {
-    /// min_width = 3.5 r_c (for r_c = 1).
-    pub const DEFAULT: FlowBoxParams = FlowBoxParams { min_width: 3.5 };
+    /// min_width = 3.5 r_c (for r_c = 1); a sample every 10 steps, well inside the
+    /// stress autocorrelation time of the LHMM melts (BENCHMARKS.md, micro-box section).
+    pub const DEFAULT: FlowBoxParams = FlowBoxParams {
+        min_width: 3.5,
+        sample_stride: 10,
+    };
 
-    /// Checks min_width > 3 `rc` (finite).
+    /// Checks min_width > 3 `rc` (finite) and sample_stride ≥ 1.
     pub fn validate(&self, rc: f64) -> Result<(), Error> {
         finite(self.min_width, "min_width")?;
         if !(self.min_width > 3.0 * rc) {
             return Err(Error::InvalidParameter {
                 name: "min_width",
                 reason: "must exceed 3 r_c (the cell grid's minimum)",
+            });
+        }
+        if self.sample_stride == 0 {
+            return Err(Error::InvalidParameter {
+                name: "sample_stride",
+                reason: "must be at least 1 (a sample every step)",
             });
         }
         Ok(())
@@ -146,9 +170,9 @@ impl Default for FlowBoxParams {
     }
 }
 
-/// Averages of the whole-box observables over the steps of a run, filled by
-/// [`FlowBox::step`]: the Irving–Kirkwood stress (lab frame), the measured gradient
-/// (lab frame) and the peculiar temperature.
+/// Averages of the whole-box observables over the sampled steps of a run, filled by
+/// [`FlowBox::run`] and [`FlowBox::step`]: the Irving–Kirkwood stress (lab frame), the
+/// measured gradient (lab frame) and the peculiar temperature.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct FlowAverages {
     /// Σ over samples of the lab-frame stress.
@@ -171,7 +195,7 @@ impl FlowAverages {
         self.samples += other.samples;
     }
 
-    /// Number of samples (steps).
+    /// Number of samples (sampled steps, [`FlowBoxParams::sample_stride`]).
     pub fn samples(&self) -> u64 {
         self.samples
     }
@@ -463,11 +487,34 @@ impl<S: Storage> FlowBox<S> {
     }
 
     /// One DPD step under the imposed gradient (re-seed if due, lattice update and frame
-    /// re-alignment, the step), adding the whole-box observables to `avg`.
+    /// re-alignment, the step), adding the whole-box observables to `avg`: a run of one
+    /// step, always sampled whatever [`FlowBoxParams::sample_stride`].
     /// Allocation-free. On error (a bond reaching R₀, [`Error::BondOverstretched`]
     /// naming its beads; an unstable state) the box is left mid-step: restore a
     /// checkpoint.
     pub fn step(&mut self, avg: &mut FlowAverages) -> Result<(), Error> {
+        self.step_sampled::<true>(avg)
+    }
+
+    /// `steps` steps, the last one and every [`FlowBoxParams::sample_stride`]-th before it
+    /// sampled into `avg` (⌈steps/k⌉ samples; module docs, "Measurement"): the same
+    /// trajectory, bit for bit, as `steps` calls of [`Self::step`]. Allocation-free; errors
+    /// as [`Self::step`].
+    pub fn run(&mut self, steps: u64, avg: &mut FlowAverages) -> Result<(), Error> {
+        let k = u64::from(self.params.sample_stride);
+        for s in 0..steps {
+            if (steps - 1 - s) % k == 0 {
+                self.step_sampled::<true>(avg)?;
+            } else {
+                self.step_sampled::<false>(avg)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// One step; with `SAMPLED` its observables are added to `avg`, without it the total
+    /// virial is not accumulated (the forces and the trajectory are the same bits).
+    fn step_sampled<const SAMPLED: bool>(&mut self, avg: &mut FlowAverages) -> Result<(), Error> {
         if self.width() < self.params.min_width {
             self.reseed()?;
         }
@@ -478,15 +525,9 @@ impl<S: Storage> FlowBox<S> {
         self.follow_flow()?;
         let c = centre(self.dpd.boundary().lengths());
         let mut ext = StreamingAcceleration::new(delta, c);
-        self.dpd.advance::<_, _, true>(&mut ext, &mut NoVirial)?;
-        self.sample(avg);
-        Ok(())
-    }
-
-    /// `steps` steps of [`Self::step`].
-    pub fn run(&mut self, steps: u64, avg: &mut FlowAverages) -> Result<(), Error> {
-        for _ in 0..steps {
-            self.step(avg)?;
+        self.dpd.advance::<_, _, SAMPLED>(&mut ext, &mut NoVirial)?;
+        if SAMPLED {
+            self.sample(avg);
         }
         Ok(())
     }
@@ -697,14 +738,14 @@ impl<S: Storage> FlowBox<S> {
     }
 
     /// Words (8 bytes) of the flow-box part of a state.
-    const STATE_WORDS: usize = 2 + 1 + 4 + 2 + 2;
+    const STATE_WORDS: usize = 2 + 2 + 4 + 2 + 2;
 
     /// Bytes of a complete state (flow box and DPD box).
     pub fn state_bytes(&self) -> usize {
         8 * Self::STATE_WORDS + self.dpd.state_bytes()
     }
 
-    /// Writes the complete state (parameters, imposed gradient, orientation, area,
+    /// Writes the complete state (parameters with the sampling stride, imposed gradient, orientation, area,
     /// counters, and the whole DPD box) into `buf`; returns the bytes written.
     pub fn save_state(&self, buf: &mut [u8]) -> Result<usize, Error> {
         let needed = self.state_bytes();
@@ -718,6 +759,7 @@ impl<S: Storage> FlowBox<S> {
         let (a, b) = buf.split_at_mut(head);
         let mut w = StateWriter::new(a, head, TAG_FLOW_BOX)?;
         w.f64(self.params.min_width);
+        w.u64(u64::from(self.params.sample_stride));
         for row in self.l {
             for x in row {
                 w.f64(x);
@@ -737,8 +779,11 @@ impl<S: Storage> FlowBox<S> {
         let bad = |reason| Error::InvalidState { reason };
         let head = 8 * Self::STATE_WORDS;
         let mut r = StateReader::new(buf, TAG_FLOW_BOX)?;
+        let min_width = r.f64()?;
+        let stride = r.u64()?;
         let params = FlowBoxParams {
-            min_width: r.f64()?,
+            min_width,
+            sample_stride: u32::try_from(stride).map_err(|_| bad("invalid flow-box parameters"))?,
         };
         let mut l = [[0.0; 2]; 2];
         for row in l.iter_mut() {

@@ -1,0 +1,193 @@
+//! The statistical cost of sampling the flow box's stress every k-th step
+//! (`FlowBoxParams::sample_stride`, docs/design.md §3 and §6).
+//!
+//! One run of an LHMM micro melt in the flow-following box under simple shear, sampled
+//! every step, gives the series σ_xy(t). From it:
+//! - the normalised autocorrelation ρ(j) and the integrated autocorrelation time
+//!   τ_int = 1 + 2 Σ_{j=1}^{W} ρ(j) (in steps), with Sokal's automatic window: the
+//!   smallest W ≥ 5 τ_int(W) (A. Sokal, "Monte Carlo methods in statistical mechanics",
+//!   Cargèse lectures 1996, §3);
+//! - for each stride k, the samples a stride-k run of the same steps takes (its last step
+//!   and every k-th before it: the trajectory is the same bits at every stride, so these
+//!   *are* that run's samples), their mean, and the standard error of the mean two ways:
+//!   from B block means (blocks of equal length in steps), and from the autocorrelation,
+//!   SE_k² = var · τ_k / n_k with τ_k = 1 + 2 Σ_{m=1}^{⌊W/k⌋} ρ(mk).
+//!
+//! ```text
+//! cargo run --release --example stress_sampling -- [--dim 3|2] [--rate G] [--steps N]
+//!     [--warm W] [--blocks B] [--seed S]
+//! ```
+//!
+//! `--dim 3`: the coupling's N = 8 melt in 10 × 10 × 3 (`DpdParams::STANDARD`,
+//! `FeneParams::DEFAULT`, 900 beads); `--dim 2`: the paper's N = 16 melt in 16 × 16
+//! (`DpdParams::PAPER_2D`, `FeneParams::PAPER`, 1 024 beads) — the melts of the
+//! `dpd_speed micro` rows. Exit status: 0 done, 1 a run failed, 2 bad input.
+
+#[path = "common/cli.rs"]
+mod cli;
+
+use clap::Parser;
+use lhmm::dpd::flow_box::{FlowAverages, FlowBox, FlowBoxParams};
+use lhmm::dpd::{
+    build_melt, melt_capacity, Boundary, BoundaryKind, DpdBox, DpdParams, FeneParams, HeapStorage,
+    MeltSpec,
+};
+use lhmm::tensor::mat3_from_rows;
+use lhmm::Error;
+
+/// The standard error of the flow box's mean shear stress against the sampling stride.
+#[derive(Parser)]
+#[command(
+    about = "Standard error of the flow box's mean shear stress against the sampling stride \
+             (one run sampled every step; autocorrelation and block means)",
+    after_help = "Exit status: 0 done, 1 a run failed, 2 bad input."
+)]
+struct Args {
+    /// Dimension of the melt (3: N = 8 in 10 × 10 × 3; 2: the paper's N = 16 in 16 × 16)
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u8).range(2..=3))]
+    dim: u8,
+    /// Shear rate γ̇ (DPD units; 0 = equilibrium)
+    #[arg(long, default_value_t = 0.1, value_parser = cli::non_negative)]
+    rate: f64,
+    /// Measured steps
+    #[arg(long, default_value_t = 100_000, value_parser = cli::count)]
+    steps: u64,
+    /// Steps under shear before measuring
+    #[arg(long, default_value_t = 5_000, value_parser = cli::count)]
+    warm: u64,
+    /// Blocks of the block-mean standard error
+    #[arg(long, default_value_t = 20, value_parser = cli::count_usize)]
+    blocks: usize,
+    /// Seed of the melt
+    #[arg(long, default_value_t = 5000)]
+    seed: u64,
+}
+
+/// Strides reported.
+const STRIDES: [usize; 8] = [1, 2, 5, 10, 20, 50, 100, 200];
+
+fn main() {
+    let args: Args = cli::parse();
+    if args.blocks < 2 || args.steps < 10 * args.blocks as u64 {
+        cli::fail(
+            cli::EXIT_USAGE,
+            "need at least 2 blocks and 10 steps per block",
+        );
+    }
+    if let Err(e) = run(&args) {
+        cli::fail(cli::EXIT_FAILED, e);
+    }
+}
+
+/// The melt of `dpd_speed micro` of dimension `dim`, equilibrated 1 000 steps.
+fn micro_melt(dim: u8, seed: u64) -> Result<DpdBox<HeapStorage>, Error> {
+    let (b, p, fene, n) = if dim == 2 {
+        let b = Boundary::new_2d([16.0, 16.0], BoundaryKind::Periodic)?;
+        (b, DpdParams::PAPER_2D, FeneParams::PAPER, 16)
+    } else {
+        let b = Boundary::new([10.0, 10.0, 3.0], BoundaryKind::Periodic)?;
+        (b, DpdParams::STANDARD, FeneParams::DEFAULT, 8)
+    };
+    let mut spec = MeltSpec::new(n, seed);
+    spec.equilibration_steps = 1000;
+    let cap = melt_capacity(p.density, &b, n)?;
+    build_melt(HeapStorage::new(cap), p, fene, b, &spec)
+}
+
+fn run(args: &Args) -> Result<(), Error> {
+    let every = FlowBoxParams {
+        sample_stride: 1,
+        ..FlowBoxParams::DEFAULT
+    };
+    let dpd = micro_melt(args.dim, args.seed)?;
+    let (beads, dt) = (dpd.len(), dpd.params().dt);
+    let mut fb = FlowBox::new(dpd, every)?;
+    let g = args.rate;
+    fb.set_gradient(&mat3_from_rows([[0.0, g, 0.0], [0.0; 3], [0.0; 3]]))?;
+    fb.run(args.warm, &mut FlowAverages::default())?;
+    let n = args.steps as usize;
+    let mut x = Vec::with_capacity(n);
+    for _ in 0..n {
+        let mut a = FlowAverages::default();
+        fb.step(&mut a)?;
+        x.push(a.stress().xy);
+    }
+    let mean = x.iter().sum::<f64>() / n as f64;
+    let dev: Vec<f64> = x.iter().map(|v| v - mean).collect();
+    let var = dev.iter().map(|d| d * d).sum::<f64>() / n as f64;
+    // ρ(j) up to a quarter of the run, or until Sokal's window closes.
+    let max_lag = n / 4;
+    let mut rho = vec![1.0];
+    let mut tau = 1.0;
+    let mut window = None;
+    for j in 1..=max_lag {
+        let c = dev[..n - j]
+            .iter()
+            .zip(&dev[j..])
+            .map(|(a, b)| a * b)
+            .sum::<f64>()
+            / ((n - j) as f64 * var);
+        rho.push(c);
+        tau += 2.0 * c;
+        if window.is_none() && j as f64 >= 5.0 * tau {
+            window = Some(j);
+            // Keep ρ a while longer for the strided sums (up to 4 W).
+        }
+        if window.is_some_and(|w| j >= 4 * w) {
+            break;
+        }
+    }
+    let w = window.unwrap_or(rho.len() - 1);
+    let tau1 = 1.0 + 2.0 * rho[1..=w].iter().sum::<f64>();
+    println!(
+        "{}D melt, {beads} beads, dt = {dt}, shear rate {g}: {n} steps sampled every step after {} warm-up steps",
+        args.dim, args.warm
+    );
+    println!(
+        "sigma_xy: mean {mean:.5}, std {:.4} per sample; rho(1) = {:.3}, rho(2) = {:.3}, rho(5) = {:.3}, rho(10) = {:.3}, rho(20) = {:.3}, rho(50) = {:.3}",
+        var.sqrt(),
+        rho[1],
+        rho[2],
+        rho[5.min(rho.len() - 1)],
+        rho[10.min(rho.len() - 1)],
+        rho[20.min(rho.len() - 1)],
+        rho[50.min(rho.len() - 1)],
+    );
+    println!(
+        "integrated autocorrelation time tau_int = {tau1:.2} steps = {:.4} time units (Sokal window W = {w} steps)",
+        tau1 * dt
+    );
+    println!("stride  samples  mean       SE(blocks)  SE(acf)    SE(acf)/SE_1(acf)  SE(blocks)/SE_1(blocks)");
+    let block_len = n / args.blocks;
+    let (mut se1_acf, mut se1_blk) = (0.0, 0.0);
+    for k in STRIDES {
+        // The samples of a stride-k run: the last step and every k-th before it.
+        let picked = |s: usize| (n - 1 - s) % k == 0;
+        let samples = (0..n).filter(|&s| picked(s)).count();
+        let mean_k = (0..n).filter(|&s| picked(s)).map(|s| x[s]).sum::<f64>() / samples as f64;
+        let block_means: Vec<f64> = (0..args.blocks)
+            .map(|b| {
+                let r = b * block_len..(b + 1) * block_len;
+                let (sum, m) = r
+                    .filter(|&s| picked(s))
+                    .fold((0.0, 0usize), |(a, m), s| (a + x[s], m + 1));
+                sum / m.max(1) as f64
+            })
+            .collect();
+        let bm = block_means.iter().sum::<f64>() / args.blocks as f64;
+        let bv = block_means.iter().map(|v| (v - bm).powi(2)).sum::<f64>()
+            / (args.blocks - 1) as f64;
+        let se_blk = (bv / args.blocks as f64).sqrt();
+        let tau_k = 1.0 + 2.0 * (1..=w / k).map(|m| rho[m * k]).sum::<f64>();
+        let se_acf = (var * tau_k / samples as f64).sqrt();
+        if k == 1 {
+            (se1_acf, se1_blk) = (se_acf, se_blk);
+        }
+        println!(
+            "{k:6}  {samples:7}  {mean_k:9.5}  {se_blk:10.6}  {se_acf:9.6}  {:17.3}  {:23.3}",
+            se_acf / se1_acf,
+            se_blk / se1_blk
+        );
+    }
+    Ok(())
+}
