@@ -4,14 +4,19 @@
 //! One run of an LHMM micro melt in the flow-following box under simple shear, sampled
 //! every step, gives the series σ_xy(t). From it:
 //! - the normalised autocorrelation ρ(j) and the integrated autocorrelation time
-//!   τ_int = 1 + 2 Σ_{j=1}^{W} ρ(j) (in steps), with Sokal's automatic window: the
+//!   τ_int = 1 + 2 Σ_{j=1}^{W} ρ(j) (in steps), with Sokal's automatic window, the
 //!   smallest W ≥ 5 τ_int(W) (A. Sokal, "Monte Carlo methods in statistical mechanics",
-//!   Cargèse lectures 1996, §3);
+//!   Cargèse lectures 1996, §3), and with the long window W = L = n/50, which also
+//!   holds the slow polymer tail that Sokal's window, closed by the fast decay, leaves
+//!   out;
 //! - for each stride k, the samples a stride-k run of the same steps takes (its last step
 //!   and every k-th before it: the trajectory is the same bits at every stride, so these
 //!   *are* that run's samples), their mean, and the standard error of the mean two ways:
 //!   from B block means (blocks of equal length in steps), and from the autocorrelation,
-//!   SE_k² = var · τ_k / n_k with τ_k = 1 + 2 Σ_{m=1}^{⌊W/k⌋} ρ(mk).
+//!   SE_k² = var · τ_k / n_k with τ_k = 1 + 2 Σ_{m=1}^{⌊L/k⌋} ρ(mk), and combined: the
+//!   stride-1 block SE² plus the excess the autocorrelation gives at short lags,
+//!   SE_k² = SE_1,blocks² + (var/n)(k τ_k − τ_1) (the excess is the white part of the
+//!   sample noise, precise; the slow part is what the blocks measure).
 //!
 //! ```text
 //! cargo run --release --example stress_sampling -- [--dim 3|2] [--rate G] [--steps N]
@@ -115,30 +120,23 @@ fn run(args: &Args) -> Result<(), Error> {
     let mean = x.iter().sum::<f64>() / n as f64;
     let dev: Vec<f64> = x.iter().map(|v| v - mean).collect();
     let var = dev.iter().map(|d| d * d).sum::<f64>() / n as f64;
-    // ρ(j) up to a quarter of the run, or until Sokal's window closes.
-    let max_lag = n / 4;
-    let mut rho = vec![1.0];
-    let mut tau = 1.0;
-    let mut window = None;
-    for j in 1..=max_lag {
-        let c = dev[..n - j]
-            .iter()
-            .zip(&dev[j..])
-            .map(|(a, b)| a * b)
-            .sum::<f64>()
-            / ((n - j) as f64 * var);
-        rho.push(c);
-        tau += 2.0 * c;
-        if window.is_none() && j as f64 >= 5.0 * tau {
-            window = Some(j);
-            // Keep ρ a while longer for the strided sums (up to 4 W).
-        }
-        if window.is_some_and(|w| j >= 4 * w) {
-            break;
-        }
-    }
-    let w = window.unwrap_or(rho.len() - 1);
-    let tau1 = 1.0 + 2.0 * rho[1..=w].iter().sum::<f64>();
+    // ρ(j) up to the long window L = n/50 (the polymer tail of the stress
+    // autocorrelation lies beyond Sokal's window, which the fast decay closes early).
+    let long = (n / 50).max(1);
+    let rho: Vec<f64> = (0..=long)
+        .map(|j| {
+            dev[..n - j]
+                .iter()
+                .zip(&dev[j..])
+                .map(|(a, b)| a * b)
+                .sum::<f64>()
+                / ((n - j) as f64 * var)
+        })
+        .collect();
+    let tau_to = |w: usize| 1.0 + 2.0 * rho[1..=w].iter().sum::<f64>();
+    let sokal = (1..=long)
+        .find(|&w| w as f64 >= 5.0 * tau_to(w))
+        .unwrap_or(long);
     println!(
         "{}D melt, {beads} beads, dt = {dt}, shear rate {g}: {n} steps sampled every step after {} warm-up steps",
         args.dim, args.warm
@@ -154,10 +152,12 @@ fn run(args: &Args) -> Result<(), Error> {
         rho[50.min(rho.len() - 1)],
     );
     println!(
-        "integrated autocorrelation time tau_int = {tau1:.2} steps = {:.4} time units (Sokal window W = {w} steps)",
-        tau1 * dt
+        "integrated autocorrelation time tau_int = {:.2} steps (Sokal window W = {sokal} steps), {:.2} steps = {:.4} time units (window L = {long} steps)",
+        tau_to(sokal),
+        tau_to(long),
+        tau_to(long) * dt
     );
-    println!("stride  samples  mean       SE(blocks)  SE(acf)    SE(acf)/SE_1(acf)  SE(blocks)/SE_1(blocks)");
+    println!("stride  samples  mean       SE(blocks)  SE(acf)    SE(comb)   ratios to stride 1: blocks  acf    combined");
     let block_len = n / args.blocks;
     let (mut se1_acf, mut se1_blk) = (0.0, 0.0);
     for k in STRIDES {
@@ -178,15 +178,19 @@ fn run(args: &Args) -> Result<(), Error> {
         let bv = block_means.iter().map(|v| (v - bm).powi(2)).sum::<f64>()
             / (args.blocks - 1) as f64;
         let se_blk = (bv / args.blocks as f64).sqrt();
-        let tau_k = 1.0 + 2.0 * (1..=w / k).map(|m| rho[m * k]).sum::<f64>();
+        let tau_k = 1.0 + 2.0 * (1..=long / k).map(|m| rho[m * k]).sum::<f64>();
         let se_acf = (var * tau_k / samples as f64).sqrt();
         if k == 1 {
             (se1_acf, se1_blk) = (se_acf, se_blk);
         }
+        let tau_1 = tau_to(long);
+        let se_comb =
+            (se1_blk * se1_blk + var / n as f64 * (k as f64 * tau_k - tau_1)).sqrt();
         println!(
-            "{k:6}  {samples:7}  {mean_k:9.5}  {se_blk:10.6}  {se_acf:9.6}  {:17.3}  {:23.3}",
+            "{k:6}  {samples:7}  {mean_k:9.5}  {se_blk:10.6}  {se_acf:9.6}  {se_comb:9.6}  {:26.3}  {:5.3}  {:8.3}",
+            se_blk / se1_blk,
             se_acf / se1_acf,
-            se_blk / se1_blk
+            se_comb / se1_blk
         );
     }
     Ok(())

@@ -42,7 +42,10 @@
 //! for shear-like L (Δ = 0); for rotation (Δ = −ω²) it is the centripetal acceleration
 //! of the rigid rotation, for extension the outward one. Under extension the total
 //! peculiar momentum P obeys dP/dt = −L'P and grows exponentially from round-off (Todd &
-//! Daivis, J. Chem. Phys. 112, 40 (2000)); it is removed every step (outside pure shear).
+//! Daivis, J. Chem. Phys. 112, 40 (2000)); it is removed every step while Δ > 0. For
+//! Δ ≤ 0 the same equation keeps it bounded (it rotates for Δ < 0, grows at most linearly
+//! in time for Δ = 0, from round-off), so it is left where it is: the pair forces conserve
+//! it, and the frame change, the gradient change and the re-seed all keep it.
 //! The DPD pair thermostat is Galilean invariant and acts on the peculiar velocities;
 //! the temperature is the peculiar one.
 //!
@@ -534,7 +537,8 @@ impl<S: Storage> FlowBox<S> {
 
     /// The lattice of t + Δt: B ← exp(L'Δt)·B in the box frame, the rotation that brings
     /// the new b₁ onto x, the Lagrange–Gauss reduction, and the change of the beads'
-    /// coordinates to the new frame (with the removal of the peculiar momentum).
+    /// coordinates to the new frame (with the removal of the peculiar momentum where
+    /// Δ > 0, module docs).
     fn follow_flow(&mut self) -> Result<(), Error> {
         if self.derived.is_simple_shear() {
             // The Lees–Edwards boundary advances its own offset within the step.
@@ -589,9 +593,14 @@ impl<S: Storage> FlowBox<S> {
             swaps += 1;
         }
         let lengths = [len1, self.area / len1, lz];
-        // Peculiar momentum P = Σ (v − L'(r − c)) of the old frame, removed in the new one.
+        // Peculiar momentum P = Σ (v − L'(r − c)) of the old frame, removed in the new one
+        // where it would grow (Δ > 0); otherwise dv = −0, which changes no velocity.
         let c_old = centre(bd.lengths());
-        let p = self.peculiar_momentum(c_old);
+        let p = if self.derived.delta > 0.0 {
+            self.peculiar_momentum(c_old)
+        } else {
+            [0.0; 3]
+        };
         let nb = self.dpd.len().max(1) as f64;
         let theta = wrap_angle(theta);
         let derived = Derived::new(self.l, theta, dt, self.dpd.dimension());
