@@ -175,8 +175,8 @@ fn run(args: &Args) -> Result<(), Error> {
             })
             .collect();
         let bm = block_means.iter().sum::<f64>() / args.blocks as f64;
-        let bv = block_means.iter().map(|v| (v - bm).powi(2)).sum::<f64>()
-            / (args.blocks - 1) as f64;
+        let bv =
+            block_means.iter().map(|v| (v - bm).powi(2)).sum::<f64>() / (args.blocks - 1) as f64;
         let se_blk = (bv / args.blocks as f64).sqrt();
         let tau_k = 1.0 + 2.0 * (1..=long / k).map(|m| rho[m * k]).sum::<f64>();
         let se_acf = (var * tau_k / samples as f64).sqrt();
@@ -184,8 +184,7 @@ fn run(args: &Args) -> Result<(), Error> {
             (se1_acf, se1_blk) = (se_acf, se_blk);
         }
         let tau_1 = tau_to(long);
-        let se_comb =
-            (se1_blk * se1_blk + var / n as f64 * (k as f64 * tau_k - tau_1)).sqrt();
+        let se_comb = (se1_blk * se1_blk + var / n as f64 * (k as f64 * tau_k - tau_1)).sqrt();
         println!(
             "{k:6}  {samples:7}  {mean_k:9.5}  {se_blk:10.6}  {se_acf:9.6}  {se_comb:9.6}  {:26.3}  {:5.3}  {:8.3}",
             se_blk / se1_blk,

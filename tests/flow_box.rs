@@ -338,13 +338,6 @@ fn pure_rotation_gives_no_deviatoric_stress_and_no_heating() {
         "rotation {w}: sxx - syy = {n1:.4} +- {se_n1:.4}, sxy = {xy:.4} +- {se_xy:.4}, kT {kt:.4} +- {se_kt:.4} (at rest {kt0:.4} +- {se_kt0:.4}), central density ratio {rho:.4} +- {se_rho:.4}, lattice turned {:.2} rad",
         fb.orientation()
     );
-    // The peculiar momentum, left alone for Δ < 0 (it only rotates, dP/dt = −L'P),
-    // stays at round-off: |P|/N below 1e-11 after 8 500 steps.
-    let u = peculiar(&fb);
-    let p: [f64; 3] =
-        std::array::from_fn(|d| u.iter().map(|v| v[d]).sum::<f64>() / u.len() as f64);
-    println!("rotation {w}: peculiar momentum per bead {p:?}");
-    assert!(p.iter().all(|x| x.abs() < 1e-11), "{p:?}");
     assert!(n1.abs() < 4.0 * se_n1, "{n1} +- {se_n1}");
     assert!(xy.abs() < 4.0 * se_xy, "{xy} +- {se_xy}");
     let se_t = (se_kt * se_kt + se_kt0 * se_kt0).sqrt();

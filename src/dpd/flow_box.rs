@@ -42,10 +42,7 @@
 //! for shear-like L (Δ = 0); for rotation (Δ = −ω²) it is the centripetal acceleration
 //! of the rigid rotation, for extension the outward one. Under extension the total
 //! peculiar momentum P obeys dP/dt = −L'P and grows exponentially from round-off (Todd &
-//! Daivis, J. Chem. Phys. 112, 40 (2000)); it is removed every step while Δ > 0. For
-//! Δ ≤ 0 the same equation keeps it bounded (it rotates for Δ < 0, grows at most linearly
-//! in time for Δ = 0, from round-off), so it is left where it is: the pair forces conserve
-//! it, and the frame change, the gradient change and the re-seed all keep it.
+//! Daivis, J. Chem. Phys. 112, 40 (2000)); it is removed every step (outside pure shear).
 //! The DPD pair thermostat is Galilean invariant and acts on the peculiar velocities;
 //! the temperature is the peculiar one.
 //!
@@ -91,10 +88,11 @@
 //! ⌈n/k⌉ samples, the pair and bond virial accumulated only on those steps (as a plain
 //! box's `run` accumulates it only on the step it reports, the LAMMPS `vflag` idea).
 //! The trajectory is the same bits at every stride; only what is averaged changes: ⌈n/k⌉
-//! samples of the same mean, each less correlated with the next. A sample of every step
-//! would add little: the white part of the sample noise (the pair random force is drawn
-//! afresh each step) is a small share of the variance of a melt's box-averaged stress,
-//! which decorrelates over the chains' relaxation, many steps. A single
+//! samples of the same mean, less correlated with each other. What a larger stride
+//! costs is the white part of the sample noise: the pair random force is drawn afresh
+//! each step, so its virial is uncorrelated from step to step and its contribution to
+//! the variance of the mean grows as k, while the slowly relaxing polymer part does not
+//! (BENCHMARKS.md, micro-box section, measures both against the stride). A single
 //! [`FlowBox::step`] is a run of one step: sampled.
 //!
 //! # Limits
@@ -141,8 +139,10 @@ pub struct FlowBoxParams {
 }
 
 impl FlowBoxParams {
-    /// min_width = 3.5 r_c (for r_c = 1); a sample every 10 steps, well inside the
-    /// stress autocorrelation time of the LHMM melts (BENCHMARKS.md, micro-box section).
+    /// min_width = 3.5 r_c (for r_c = 1); a sample every 10 steps (the integrated
+    /// autocorrelation time of the 3D N = 8 melt's σ_xy at Δt = 0.01 is about that, the
+    /// 2D paper melt's several times longer; BENCHMARKS.md, micro-box section, gives the
+    /// standard error against the stride).
     pub const DEFAULT: FlowBoxParams = FlowBoxParams {
         min_width: 3.5,
         sample_stride: 10,
@@ -537,8 +537,7 @@ impl<S: Storage> FlowBox<S> {
 
     /// The lattice of t + Δt: B ← exp(L'Δt)·B in the box frame, the rotation that brings
     /// the new b₁ onto x, the Lagrange–Gauss reduction, and the change of the beads'
-    /// coordinates to the new frame (with the removal of the peculiar momentum where
-    /// Δ > 0, module docs).
+    /// coordinates to the new frame (with the removal of the peculiar momentum).
     fn follow_flow(&mut self) -> Result<(), Error> {
         if self.derived.is_simple_shear() {
             // The Lees–Edwards boundary advances its own offset within the step.
@@ -593,14 +592,9 @@ impl<S: Storage> FlowBox<S> {
             swaps += 1;
         }
         let lengths = [len1, self.area / len1, lz];
-        // Peculiar momentum P = Σ (v − L'(r − c)) of the old frame, removed in the new one
-        // where it would grow (Δ > 0); otherwise dv = −0, which changes no velocity.
+        // Peculiar momentum P = Σ (v − L'(r − c)) of the old frame, removed in the new one.
         let c_old = centre(bd.lengths());
-        let p = if self.derived.delta > 0.0 {
-            self.peculiar_momentum(c_old)
-        } else {
-            [0.0; 3]
-        };
+        let p = self.peculiar_momentum(c_old);
         let nb = self.dpd.len().max(1) as f64;
         let theta = wrap_angle(theta);
         let derived = Derived::new(self.l, theta, dt, self.dpd.dimension());
