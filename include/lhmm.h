@@ -207,6 +207,13 @@ typedef struct lhmm_flow_box_params {
      * their product at least 2 min_width².
      */
     double min_width;
+    /**
+     * Steps between two samples of the box's stress and measured gradient (≥ 1; default
+     * 10): each advance samples its last DPD step and every `sample_stride`-th before it,
+     * and the returned stress is the mean of those samples. The trajectory does not
+     * depend on it; 1 samples every step.
+     */
+    uint32_t sample_stride;
 } lhmm_flow_box_params;
 
 /**
@@ -594,7 +601,8 @@ lhmm_status lhmm_carreau_yasuda_fit(const double *rates,
 /**
  * Fills `*out` with usable micro-DPD parameters: the default melt (standard DPD fluid,
  * FENE chains of 8 beads) in an 8 × 8 × 3 box equilibrated for 500 steps, in the
- * flow-following box (`LHMM_MICRO_BOX_FLOW`, min_width 3.5), the default ABC parameters
+ * flow-following box (`LHMM_MICRO_BOX_FLOW`, min_width 3.5, a stress sample every 10
+ * steps), the default ABC parameters
  * filled in too for a caller who switches to `LHMM_MICRO_BOX_ABC` (δ = 1.5, margin 1,
  * γ_b = 5, buffered x and y, insertion depth 0.1), and the identity units mapping
  * (ε = λ_m = λ_M = 1: the box's own units).
