@@ -162,7 +162,7 @@ fn run(args: &Args) -> Result<(), Error> {
     let (mut se1_acf, mut se1_blk) = (0.0, 0.0);
     for k in STRIDES {
         // The samples of a stride-k run: the last step and every k-th before it.
-        let picked = |s: usize| (n - 1 - s) % k == 0;
+        let picked = |s: usize| (n - 1 - s).is_multiple_of(k);
         let samples = (0..n).filter(|&s| picked(s)).count();
         let mean_k = (0..n).filter(|&s| picked(s)).map(|s| x[s]).sum::<f64>() / samples as f64;
         let block_means: Vec<f64> = (0..args.blocks)

@@ -636,7 +636,7 @@ fn picked(per_step: &[FlowAverages], k: usize) -> FlowAverages {
     let n = per_step.len();
     let mut all = FlowAverages::default();
     for (s, a) in per_step.iter().enumerate() {
-        if (n - 1 - s) % k == 0 {
+        if (n - 1 - s).is_multiple_of(k) {
             all.merge(a);
         }
     }

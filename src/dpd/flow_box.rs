@@ -506,7 +506,7 @@ impl<S: Storage> FlowBox<S> {
     pub fn run(&mut self, steps: u64, avg: &mut FlowAverages) -> Result<(), Error> {
         let k = u64::from(self.params.sample_stride);
         for s in 0..steps {
-            if (steps - 1 - s) % k == 0 {
+            if (steps - 1 - s).is_multiple_of(k) {
                 self.step_sampled::<true>(avg)?;
             } else {
                 self.step_sampled::<false>(avg)?;
