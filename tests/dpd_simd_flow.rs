@@ -4,10 +4,10 @@
 //! face, a Lees–Edwards-type offset, the lattice following the flow with the frame
 //! re-aligned every step, the streaming acceleration, and the whole-box stress sampled
 //! every step and at the default stride (`FlowBoxParams::sample_stride`: the virial
-//! accumulated on the sampled steps only). The gradient L = [[0.1, 0.6], [−0.3, −0.1]] mixes shear, extension and
-//! rotation; its box-frame form changes every step. Reference: the portable build
-//! (`set_pair_loop_simd_level(0)`); on a CPU without AVX2/AVX-512 the higher levels fall
-//! back to it and the test still holds. Its own test binary: the level is process-wide.
+//! accumulated on the sampled steps only). The gradient L = [[0.1, 0.6], [−0.3, −0.1]]
+//! mixes shear, extension and rotation; its box-frame form changes every step.
+//! Reference: the portable build (`set_pair_loop_simd_level(0)`); on a CPU without
+//! AVX2/AVX-512 the higher levels fall back to it and the test still holds. Its own test binary: the level is process-wide.
 
 use lhmm::dpd::cells::set_pair_loop_simd_level;
 use lhmm::dpd::flow_box::{FlowAverages, FlowBox, FlowBoxParams};

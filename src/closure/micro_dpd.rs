@@ -122,10 +122,9 @@ impl MicroAverages {
 /// whole DPD steps they amount to, and returns the mapped deviatoric stress (of the
 /// whole flow box, or of the ABC core) averaged over their samples (module docs: the
 /// flow box samples every [`FlowBoxParams::sample_stride`]-th step, the last one
-/// included). Allocation-free. Bad input
-/// (non-finite L, dt ≤ 0, a gradient the box cannot impose) is an error that leaves the
-/// state unchanged; an error of the DPD run itself (a bond reaching R₀) leaves the box
-/// mid-run: restore a checkpoint.
+/// included). Allocation-free. Bad input (non-finite L, dt ≤ 0, a gradient the box
+/// cannot impose) is an error that leaves the state unchanged; an error of the DPD run
+/// itself (a bond reaching R₀) leaves the box mid-run: restore a checkpoint.
 pub struct MicroDpd<S: Storage> {
     micro: MicroBox<S>,
     units: UnitsMapping,

@@ -139,10 +139,10 @@ pub struct FlowBoxParams {
 }
 
 impl FlowBoxParams {
-    /// min_width = 3.5 r_c (for r_c = 1); a sample every 10 steps (the integrated
-    /// autocorrelation time of the 3D N = 8 melt's σ_xy at Δt = 0.01 is about that, the
-    /// 2D paper melt's several times longer; BENCHMARKS.md, micro-box section, gives the
-    /// standard error against the stride).
+    /// min_width = 3.5 r_c (for r_c = 1); a sample every 10 steps. BENCHMARKS.md (micro-box
+    /// section) measures the standard error of the stress against the stride: for the
+    /// paper's 2D melt this stride costs less than it saves; for the 3D N = 8 melt at
+    /// Δt = 0.01 a stride of 1 or 2 gives the least noise per CPU second.
     pub const DEFAULT: FlowBoxParams = FlowBoxParams {
         min_width: 3.5,
         sample_stride: 10,
@@ -748,8 +748,9 @@ impl<S: Storage> FlowBox<S> {
         8 * Self::STATE_WORDS + self.dpd.state_bytes()
     }
 
-    /// Writes the complete state (parameters with the sampling stride, imposed gradient, orientation, area,
-    /// counters, and the whole DPD box) into `buf`; returns the bytes written.
+    /// Writes the complete state (parameters with the sampling stride, imposed gradient,
+    /// orientation, area, counters, and the whole DPD box) into `buf`; returns the bytes
+    /// written.
     pub fn save_state(&self, buf: &mut [u8]) -> Result<usize, Error> {
         let needed = self.state_bytes();
         let head = 8 * Self::STATE_WORDS;
