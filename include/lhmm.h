@@ -602,8 +602,8 @@ lhmm_status lhmm_carreau_yasuda_fit(const double *rates,
  * Fills `*out` with usable micro-DPD parameters: the default melt (standard DPD fluid,
  * FENE chains of 8 beads) in an 8 × 8 × 3 box equilibrated for 500 steps, in the
  * flow-following box (`LHMM_MICRO_BOX_FLOW`, min_width 3.5, a stress sample every 10
- * steps), the default ABC parameters
- * filled in too for a caller who switches to `LHMM_MICRO_BOX_ABC` (δ = 1.5, margin 1,
+ * steps), the default ABC parameters filled in too for a caller who switches to
+ * `LHMM_MICRO_BOX_ABC` (δ = 1.5, margin 1,
  * γ_b = 5, buffered x and y, insertion depth 0.1), and the identity units mapping
  * (ε = λ_m = λ_M = 1: the box's own units).
  *
