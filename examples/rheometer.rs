@@ -641,6 +641,14 @@ fn main() {
         }
         preset.chains.retain(|c| only.contains(&c.n));
     }
+    if let Some(dir) = &args.from_g {
+        if !dir.is_dir() {
+            cli::fail(
+                cli::EXIT_USAGE,
+                format!("--from-g {}: not a directory", dir.display()),
+            );
+        }
+    }
     preset.sweep = !args.no_sweep;
     preset.seed = args.seed;
     let threads = args.threads;
