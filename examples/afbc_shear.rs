@@ -744,3 +744,114 @@ fn report(args: &Args, g: &Geometry, s: &Summary, out: &Path, label: &str) {
         cli::fail(cli::EXIT_FAILED, format!("writing the summary: {err}"));
     }
 }
+
+#[cfg(test)]
+mod tests {
+    //! Run with `cargo test --release --example afbc_shear`.
+    use super::*;
+
+    /// A small melt (scale 0.25: side 19, core 6, shell out to 6.25) after 200 steps.
+    fn small_box() -> (DpdBox<HeapStorage>, Geometry) {
+        let g = Geometry::new(6.0, 3.25, 3.25);
+        let melt = Melt {
+            params: DpdParams::PAPER_2D,
+            fene: FeneParams::PAPER,
+            chain_length: 8,
+            lengths: [g.side; 3],
+            dimension: 2,
+            seed: 3,
+            equilibration_steps: 200,
+        };
+        (melt.build().unwrap(), g)
+    }
+
+    fn zone_counts(b: &DpdBox<HeapStorage>, g: &Geometry) -> [f64; 3] {
+        let [x, y, _] = b.positions();
+        let mut n = [0.0; 3];
+        for k in 0..x.len() {
+            let z = g.zone(g.relative(x[k]), g.relative(y[k]));
+            n[z as usize] += 1.0;
+        }
+        n
+    }
+
+    /// The zones tile the box: bead counts ≈ ρ × area (core c², shell (c + 2s)² − c², the
+    /// rest the buffer), within 5 Poisson standard deviations (the melt is homogeneous).
+    #[test]
+    fn zones_hold_density_times_area() {
+        let (b, g) = small_box();
+        let rho = DpdParams::PAPER_2D.density;
+        let core = (2.0 * g.core_half).powi(2);
+        let inner = (2.0 * g.shell_half).powi(2);
+        let areas = [core, inner - core, g.side * g.side - inner];
+        let n = zone_counts(&b, &g);
+        assert_eq!(n.iter().sum::<f64>(), b.len() as f64);
+        for (k, a) in areas.iter().enumerate() {
+            let expected = rho * a;
+            assert!(
+                (n[k] - expected).abs() < 5.0 * expected.sqrt(),
+                "zone {k}: {} beads, ρA = {expected}",
+                n[k]
+            );
+        }
+    }
+
+    /// `full`: every shell bead ends at v₀ = (γ̇ y', 0); no other bead changes.
+    #[test]
+    fn full_reset_sets_the_imposed_field() {
+        let (mut b, g) = small_box();
+        let before: Vec<[f64; 2]> = (0..b.len())
+            .map(|k| [b.velocities()[0][k], b.velocities()[1][k]])
+            .collect();
+        let mut bins = ZoneBins::new(g.shell_half, g.core_half, 1.0);
+        let rate = 0.05;
+        reset_shell(&mut b, &g, rate, Reset::Full, &mut bins);
+        let [x, y, _] = b.positions();
+        let [vx, vy, _] = b.velocities();
+        for k in 0..x.len() {
+            let (xp, yp) = (g.relative(x[k]), g.relative(y[k]));
+            if g.zone(xp, yp) == Zone::Shell {
+                assert_eq!([vx[k], vy[k]], [rate * yp, 0.0]);
+            } else {
+                assert_eq!([vx[k], vy[k]], before[k]);
+            }
+        }
+    }
+
+    /// `mean`: each shell bin's mean of u = v − v₀ becomes 0 and its thermal kinetic
+    /// energy Σ|u − ⟨u⟩|² is unchanged (a Galilean shift of each bin).
+    #[test]
+    fn mean_reset_keeps_the_thermal_part() {
+        let (mut b, g) = small_box();
+        let rate = 0.05;
+        let thermal = |b: &DpdBox<HeapStorage>| {
+            let mut bins = ZoneBins::new(g.shell_half, g.core_half, 1.0);
+            let [x, y, _] = b.positions();
+            let [vx, vy, _] = b.velocities();
+            let u = |k: usize| [vx[k] - rate * g.relative(y[k]), vy[k]];
+            for k in 0..x.len() {
+                let (xp, yp) = (g.relative(x[k]), g.relative(y[k]));
+                if g.zone(xp, yp) == Zone::Shell {
+                    bins.add(xp, yp, u(k));
+                }
+            }
+            let (mut e, mut worst) = (0.0, 0.0_f64);
+            for k in 0..x.len() {
+                let (xp, yp) = (g.relative(x[k]), g.relative(y[k]));
+                if g.zone(xp, yp) == Zone::Shell {
+                    let m = bins.mean(xp, yp);
+                    e += (u(k)[0] - m[0]).powi(2) + (u(k)[1] - m[1]).powi(2);
+                    worst = worst.max(m[0].abs()).max(m[1].abs());
+                }
+            }
+            (e, worst)
+        };
+        let (e0, m0) = thermal(&b);
+        let mut bins = ZoneBins::new(g.shell_half, g.core_half, 1.0);
+        reset_shell(&mut b, &g, rate, Reset::Mean, &mut bins);
+        let (e1, m1) = thermal(&b);
+        assert!(m0 > 0.01, "bin means before the reset: {m0}");
+        assert!(m1 < 1e-12, "bin means after the reset: {m1}");
+        assert!((e1 - e0).abs() < 1e-9 * e0, "thermal energy {e0} → {e1}");
+    }
+}
