@@ -34,6 +34,8 @@
 //! - the core's Irving–Kirkwood stress (docs/design.md §3): `RegionVirial` of the core
 //!   during the step and `irving_kirkwood_stress_in_region` with the fitted field
 //!   v = γ̇_core y'; σ_xy and N₁ = σ_xx − σ_yy;
+//! - σ_xy of the inner core, the central square of half the core's width (a bulk change
+//!   against one at the core's edges);
 //! - η_imposed = σ_xy/γ̇ and η_core = σ_xy/γ̇_core (block by block);
 //! - the shell's and the buffer's temperatures, relative to the mean velocity of their
 //!   bins (same binning as the `mean` reset), Σ|u − ⟨u⟩_bin|² / (2(n − bins));
@@ -288,14 +290,15 @@ fn reset_shell(
     b.invalidate_forces();
 }
 
-/// One sample: σ_xy, N₁, γ̇_core, k_BT core, shell, buffer.
-const QUANTITIES: [&str; 6] = [
+/// One sample: σ_xy, N₁, γ̇_core, k_BT core, shell, buffer, σ_xy of the inner core.
+const QUANTITIES: [&str; 7] = [
     "sigma_xy",
     "n1",
     "rate_core",
     "kbt_core",
     "kbt_shell",
     "kbt_buffer",
+    "sigma_xy_inner",
 ];
 
 /// Scratch of the sampler (allocated once).
@@ -328,8 +331,9 @@ impl Sampler {
         b: &DpdBox<HeapStorage>,
         g: &Geometry,
         virial: &RegionVirial,
+        inner: &RegionVirial,
         profile: bool,
-    ) -> [f64; 6] {
+    ) -> [f64; 7] {
         let [x, y, _] = b.positions();
         let [vx, vy, _] = b.velocities();
         // Core: least-squares v_x = a + γ̇_core y'.
@@ -396,7 +400,16 @@ impl Sampler {
             Vec3::new(g.centre, g.centre, 0.0)
         };
         let s = irving_kirkwood_stress_in_region(b, virial, &l, c);
-        [s.xy, s.xx - s.yy, slope, kbt_core, kbt_shell, kbt_buffer]
+        let si = irving_kirkwood_stress_in_region(b, inner, &l, c);
+        [
+            s.xy,
+            s.xx - s.yy,
+            slope,
+            kbt_core,
+            kbt_shell,
+            kbt_buffer,
+            si.xy,
+        ]
     }
 }
 
@@ -523,6 +536,13 @@ fn run(
         lo: [g.centre - g.core_half, g.centre - g.core_half, 0.0],
         hi: [g.centre + g.core_half, g.centre + g.core_half, 1.0],
     };
+    // The central square of half the core's width: its stress against the whole core's
+    // tells a bulk change from one at the core's edges (next to the shell).
+    let h = 0.5 * g.core_half;
+    let inner = Region {
+        lo: [g.centre - h, g.centre - h, 0.0],
+        hi: [g.centre + h, g.centre + h, 1.0],
+    };
     let mut shell_bins = ZoneBins::new(g.shell_half, g.core_half, args.bin);
     let mut sampler = Sampler::new(g, args.bin);
     let mut series = String::from("t,phase");
@@ -531,17 +551,17 @@ fn run(
     }
     series.push('\n');
     let n_prod = (production_steps / args.sample_every) as usize;
-    let mut prod: Vec<[f64; 6]> = Vec::with_capacity(n_prod + 1);
+    let mut prod: Vec<[f64; 7]> = Vec::with_capacity(n_prod + 1);
     // Start the shear: the shell at the imposed field from step 0.
     reset_shell(&mut b, g, args.rate, args.reset, &mut shell_bins);
     for s in 1..=startup_steps + production_steps {
         let sampling = s % args.sample_every == 0;
         if sampling {
-            let mut rv = RegionVirial::new(core);
+            let mut rv = (RegionVirial::new(core), RegionVirial::new(inner));
             b.step_with(&mut NoExternal, &mut rv)
                 .map_err(|e| format!("step {s}: {e}"))?;
             let production = s > startup_steps;
-            let q = sampler.sample(&b, g, &rv, production);
+            let q = sampler.sample(&b, g, &rv.0, &rv.1, production);
             write!(
                 series,
                 "{:.3},{}",
@@ -704,6 +724,10 @@ fn report(args: &Args, g: &Geometry, s: &Summary, out: &Path, label: &str) {
         format!("  core sigma_xy    {:.5} ± {:.5}", e[0].0, e[0].1),
         format!("  core N1          {:.4} ± {:.4}", e[1].0, e[1].1),
         format!(
+            "  inner sigma_xy   {:.5} ± {:.5} (central square of half the core width)",
+            e[6].0, e[6].1
+        ),
+        format!(
             "  eta_imposed      {:.3} ± {:.3}",
             s.eta_imposed.0, s.eta_imposed.1
         ),
@@ -719,7 +743,7 @@ fn report(args: &Args, g: &Geometry, s: &Summary, out: &Path, label: &str) {
         println!("{l}");
     }
     let mut csv = String::from(
-        "label,reset,rate_imposed,beads,side,strain,rate_core,rate_core_se,kbt_core,kbt_core_se,kbt_shell,kbt_shell_se,kbt_buffer,kbt_buffer_se,sigma_xy,sigma_xy_se,n1,n1_se,eta_imposed,eta_imposed_se,eta_core,eta_core_se,seconds,bead_steps\n",
+        "label,reset,rate_imposed,beads,side,strain,rate_core,rate_core_se,kbt_core,kbt_core_se,kbt_shell,kbt_shell_se,kbt_buffer,kbt_buffer_se,sigma_xy,sigma_xy_se,n1,n1_se,sigma_xy_inner,sigma_xy_inner_se,eta_imposed,eta_imposed_se,eta_core,eta_core_se,seconds,bead_steps\n",
     );
     write!(
         csv,
@@ -731,7 +755,7 @@ fn report(args: &Args, g: &Geometry, s: &Summary, out: &Path, label: &str) {
         s.strain
     )
     .unwrap();
-    for k in [2, 3, 4, 5, 0, 1] {
+    for k in [2, 3, 4, 5, 0, 1, 6] {
         write!(csv, ",{:.6e},{:.3e}", e[k].0, e[k].1).unwrap();
     }
     writeln!(
