@@ -88,7 +88,10 @@ impl Reset {
 
 /// The paper's AFBC shear protocol on its 2D N = 8 melt (docs/afbc.md).
 #[derive(Parser, Debug)]
-#[command(about, long_about = None)]
+#[command(
+    about = "The paper's AFBC shear protocol on its 2D N = 8 melt: core / reset shell / free buffer box, the core's shear rate, temperature and stress, η from the imposed and the measured rate (docs/afbc.md); CSV and PNG output",
+    long_about = None
+)]
 struct Args {
     /// Imposed shear rate γ̇ of the shell field v_x = γ̇ y' (DPD units).
     #[arg(long, default_value_t = 0.01, value_parser = cli::positive)]
