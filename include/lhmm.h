@@ -209,7 +209,7 @@ typedef struct lhmm_flow_box_params {
     double min_width;
     /**
      * Steps between two samples of the box's stress and measured gradient (≥ 1; default
-     * 2): each advance samples its last DPD step and every `sample_stride`-th before it,
+     * 1): each advance samples its last DPD step and every `sample_stride`-th before it,
      * and the returned stress is the mean of those samples. The trajectory does not
      * depend on it; 1 samples every step.
      */

@@ -3,7 +3,7 @@
 //! default micro box), in 3D and 2D: image velocities from the image gradient L' on every
 //! face, a Lees–Edwards-type offset, the lattice following the flow with the frame
 //! re-aligned every step, the streaming acceleration, and the whole-box stress sampled
-//! every step and at the default stride (`FlowBoxParams::sample_stride`: the virial
+//! every step and every 10th (`FlowBoxParams::sample_stride` = 10: the virial
 //! accumulated on the sampled steps only). The gradient L = [[0.1, 0.6], [−0.3, −0.1]]
 //! mixes shear, extension and rotation; its box-frame form changes every step.
 //! Reference: the portable build (`set_pair_loop_simd_level(0)`); on a CPU without
@@ -66,9 +66,9 @@ fn run_flow(level: u8, dim: usize, steps: u64, stride: u32) -> Vec<u64> {
 fn every_build_gives_the_same_bits_on_the_flow_box() {
     for (dim, stride) in [
         (3, 1),
-        (3, FlowBoxParams::DEFAULT.sample_stride),
+        (3, 10),
         (2, 1),
-        (2, FlowBoxParams::DEFAULT.sample_stride),
+        (2, 10),
     ] {
         let reference = run_flow(0, dim, 120, stride);
         // A real trajectory: the state moved and the lattice deformed.

@@ -127,7 +127,7 @@ pub struct lhmm_flow_box_params {
     /// their product at least 2 min_width².
     pub min_width: f64,
     /// Steps between two samples of the box's stress and measured gradient (≥ 1; default
-    /// 2): each advance samples its last DPD step and every `sample_stride`-th before it,
+    /// 1): each advance samples its last DPD step and every `sample_stride`-th before it,
     /// and the returned stress is the mean of those samples. The trajectory does not
     /// depend on it; 1 samples every step.
     pub sample_stride: u32,

@@ -24,7 +24,7 @@
 //! ([`UnitsMapping::epsilon_from_beta`]).
 //!
 //! The time average is over the interval's samples: for the flow box its last DPD step
-//! and every k-th before it, k = [`FlowBoxParams::sample_stride`] (default 2; ⌈n/k⌉
+//! and every k-th before it, k = [`FlowBoxParams::sample_stride`] (default 1; ⌈n/k⌉
 //! samples of an interval of n steps, the same trajectory at every k), for the ABC box
 //! every step of the core. An interval of n ≥ 1 steps always has a sample.
 //!

@@ -139,13 +139,14 @@ pub struct FlowBoxParams {
 }
 
 impl FlowBoxParams {
-    /// min_width = 3.5 r_c (for r_c = 1); a sample every 2 steps. BENCHMARKS.md (micro-box
-    /// section) measures the standard error of the stress per CPU second against the
-    /// stride: k = 2 beats k = 1 for both the 3D N = 8 melt (−1.9 %) and the paper's 2D
-    /// melt (−3.3 %); k = 10 loses 10 % in 3D and gains 2.6 % in 2D.
+    /// min_width = 3.5 r_c (for r_c = 1); a sample every step (k = 1: the averages of
+    /// every earlier version, bit for bit). BENCHMARKS.md (micro-box section) measures the
+    /// standard error of the stress per CPU second against the stride: k = 2 is 1.9 %
+    /// (3D N = 8 melt) and 3.3 % (the paper's 2D melt) better than k = 1; k = 10 loses
+    /// 10 % in 3D and gains 2.6 % in 2D.
     pub const DEFAULT: FlowBoxParams = FlowBoxParams {
         min_width: 3.5,
-        sample_stride: 2,
+        sample_stride: 1,
     };
 
     /// Checks min_width > 3 `rc` (finite) and sample_stride ≥ 1.
