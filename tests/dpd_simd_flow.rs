@@ -64,12 +64,7 @@ fn run_flow(level: u8, dim: usize, steps: u64, stride: u32) -> Vec<u64> {
 
 #[test]
 fn every_build_gives_the_same_bits_on_the_flow_box() {
-    for (dim, stride) in [
-        (3, 1),
-        (3, 10),
-        (2, 1),
-        (2, 10),
-    ] {
+    for (dim, stride) in [(3, 1), (3, 10), (2, 1), (2, 10)] {
         let reference = run_flow(0, dim, 120, stride);
         // A real trajectory: the state moved and the lattice deformed.
         assert_ne!(
