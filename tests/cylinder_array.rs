@@ -305,41 +305,59 @@ fn start_up_newtonian(mut sph: Sph<'_>, dt: f64) -> f64 {
     sum / span
 }
 
+/// Independent realisations of the LHMM start-up (box seeds): one realisation's mean U
+/// over the window scatters by ≈ 11 % between noise realisations (measured: +2.9, +13.5,
+/// −12.8, +2.2 % against the Newtonian closures for four realisations), so the check is on
+/// the mean of several against their standard error.
+const LHMM_SEEDS: [u64; 6] = [1000, 2000, 3000, 4000, 5000, 6000];
+
+/// Student's t with 5 degrees of freedom (six realisations), Abramowitz & Stegun
+/// Table 26.10: the two-sided 99 % point 4.032 and the one-sided 99 % point 3.365.
+const T_99_TWO_SIDED_DOF5: f64 = 4.032;
+const T_99_ONE_SIDED_DOF5: f64 = 3.365;
+
 /// The LHMM start-up of the PAC (β = 0.46 with the N = 8 melt's measured η₀ = 4.0:
 /// α = 0.017, η_p = αη₀ = 0.068; 240 flow-following boxes of 224 beads, k' = 25,
 /// δt = 0.25, λ* = 1; `examples/cylinder.rs`' `quick` LHMM set-up) against references
 /// on the same exchange schedule and stress path: Newtonian closures τ_p = αη₀(∇v + ∇vᵀ)
-/// (the melt's independently measured η₀ acting at once), and the solvent alone. The mean
-/// superficial velocity over t ∈ [6, 10] of the LHMM run must match the Newtonian
-/// closures' within the boxes' noise, and lie nearer to it than the solvent-only flow
-/// does (the boxes carry the polymer viscosity, with α from the measured η₀). Measured:
-/// LHMM +2.9 %, solvent only +16.9 %; Oldroyd-B closures of the melt's λ = 2.9 (all of η_p
-/// in one slow mode) +6.5 %, SPH-only at η_s + αη₀ (the viscous form: the coarse
-/// lattice's discretisation difference) −4.0 %. The tolerance 8 % is about twice the
-/// scatter of U over 20-unit windows in the driver's LHMM run at this Δh (4.5 %: the
-/// boxes' stress noise on the cylinder wall integrated over the viscous time).
+/// (the melt's independently measured η₀ acting at once), Oldroyd-B closures of the melt's
+/// measured η₀ and λ = 2.9 (the same viscosity built up over λ), and the solvent alone.
+/// The mean superficial velocity over t ∈ [6, 10], averaged over [`LHMM_SEEDS`]
+/// independent LHMM runs, must match the Oldroyd-B start-up within t₉₉ (two-sided)
+/// standard errors of that mean (the spread of the runs), and lie below the solvent-only
+/// flow by more than t₉₉ (one-sided) of them: the boxes carry the polymer viscosity, with
+/// α from the measured η₀, and build it up viscoelastically. Measured: LHMM +8.8 ± 2.0 %
+/// (runs +2.9 … +15.8 %), Oldroyd-B +6.5 %, solvent only +16.9 %, all against the
+/// Newtonian closures (which the LHMM mean is *not*, at 4.3 SE: in this window the stress
+/// of a melt with λ = 2.9 is still building up); SPH-only at η_s + αη₀ (the viscous form:
+/// the coarse lattice's discretisation difference) −4.0 %.
 #[test]
 fn lhmm_start_up_carries_the_melt_viscosity() {
     let (beta, eta_s) = (0.46, 0.08);
     let alpha = UnitsMapping::epsilon_from_beta(beta, eta_s, micro_melt::ETA0_MEASURED).unwrap();
     let eta_p = alpha * micro_melt::ETA0_MEASURED;
-    let spec = micro_melt::MicroBoxSpec {
-        edge: [5.0, 5.0, 3.0],
-        equilibration_steps: 500,
-        seed: 1000,
-    };
     // Δt_SPH ≤ half the stable step at rest, as the driver.
     let ex = with_coarse_pac(0.0, eta_p, |mut sph| {
         sph.prepare().unwrap();
         micro_melt::exchange(25, 0.5 * sph.stable_dt()).unwrap()
     });
     assert!((ex.interval() - 0.25).abs() < 1e-12);
-    let u_lhmm = with_coarse_pac(0.0, eta_p, |sph| {
-        let mut boxes: Vec<_> = (0..sph.n_fluid())
-            .map(|k| MaterialPoint::new(spec.build(k).unwrap()))
-            .collect();
-        start_up(sph, &mut boxes, UnitsMapping::paper(alpha).unwrap(), ex)
-    });
+    let u_lhmm: Vec<f64> = LHMM_SEEDS
+        .iter()
+        .map(|&seed| {
+            let spec = micro_melt::MicroBoxSpec {
+                edge: [5.0, 5.0, 3.0],
+                equilibration_steps: 500,
+                seed,
+            };
+            with_coarse_pac(0.0, eta_p, |sph| {
+                let mut boxes: Vec<_> = (0..sph.n_fluid())
+                    .map(|k| MaterialPoint::new(spec.build(k).unwrap()))
+                    .collect();
+                start_up(sph, &mut boxes, UnitsMapping::paper(alpha).unwrap(), ex)
+            })
+        })
+        .collect();
     let u_ob = with_coarse_pac(0.0, eta_p, |sph| {
         let mut ob: Vec<_> = (0..sph.n_fluid())
             .map(|_| MaterialPoint::new(OldroydB::new(eta_p, micro_melt::LAMBDA_MEASURED).unwrap()))
@@ -354,24 +372,37 @@ fn lhmm_start_up_carries_the_melt_viscosity() {
     });
     let u_viscous = with_coarse_pac(eta_p, 0.0, |sph| start_up_newtonian(sph, ex.dt_macro));
     let u_solvent = with_coarse_pac(0.0, 0.0, |sph| start_up_newtonian(sph, ex.dt_macro));
+    let offs: Vec<f64> = u_lhmm.iter().map(|u| u / u_newtonian - 1.0).collect();
+    let m = offs.len() as f64;
+    let mean = offs.iter().sum::<f64>() / m;
+    let sd = (offs.iter().map(|o| (o - mean).powi(2)).sum::<f64>() / (m - 1.0)).sqrt();
+    let se = sd / m.sqrt();
+    let solvent = u_solvent / u_newtonian - 1.0;
     eprintln!(
-        "PAC start-up, mean U over t in [{}, {}]: LHMM {u_lhmm:.4e} ({:+.2} % vs the Newtonian closures), Newtonian closures eta_p = alpha eta0 {u_newtonian:.4e}, Oldroyd-B {u_ob:.4e} ({:+.2} %), SPH-only at eta_s + alpha eta0 {u_viscous:.4e} ({:+.2} %), solvent only {u_solvent:.4e} ({:+.2} %)",
+        "PAC start-up, mean U over t in [{}, {}] against the Newtonian closures (eta_p = alpha eta0, U = {u_newtonian:.4e}): LHMM runs {:?} %, mean {:+.2} ± {:.2} % (SD {:.2} %); Oldroyd-B {:+.2} %, SPH-only at eta_s + alpha eta0 {:+.2} %, solvent only {:+.2} %",
         WINDOW.0,
         WINDOW.1,
-        100.0 * (u_lhmm / u_newtonian - 1.0),
+        offs.iter().map(|o| (1000.0 * o).round() / 10.0).collect::<Vec<_>>(),
+        100.0 * mean,
+        100.0 * se,
+        100.0 * sd,
         100.0 * (u_ob / u_newtonian - 1.0),
         100.0 * (u_viscous / u_newtonian - 1.0),
-        100.0 * (u_solvent / u_newtonian - 1.0)
+        100.0 * solvent
     );
-    let (off, solvent) = (u_lhmm / u_newtonian - 1.0, u_solvent / u_newtonian - 1.0);
     // The window tells the polymer viscosity apart from none ...
     assert!(solvent > 0.1, "{u_solvent} vs {u_newtonian}");
-    // ... and the LHMM run is the melt's viscosity within the noise, nearer to it than
-    // to the solvent alone.
-    assert!(off.abs() < 0.08, "{u_lhmm} vs {u_newtonian}");
+    // ... and the LHMM runs carry the melt's viscosity as its Oldroyd-B closure does:
+    // their mean is the Oldroyd-B start-up's within the noise, below the solvent-only
+    // flow beyond it.
+    let ob = u_ob / u_newtonian - 1.0;
     assert!(
-        off.abs() < 0.5 * solvent,
-        "{u_lhmm} vs {u_newtonian}, {u_solvent}"
+        (mean - ob).abs() < T_99_TWO_SIDED_DOF5 * se,
+        "{mean} ± {se} vs {ob}"
+    );
+    assert!(
+        solvent - mean > T_99_ONE_SIDED_DOF5 * se,
+        "{mean} ± {se} vs {solvent}"
     );
 }
 
