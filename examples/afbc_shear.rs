@@ -63,7 +63,7 @@ use std::time::Instant;
 use clap::{Parser, ValueEnum};
 use lhmm::dpd::stress::irving_kirkwood_stress_in_region;
 use lhmm::dpd::{DpdBox, DpdParams, FeneParams, HeapStorage, NoExternal, Region, RegionVirial};
-use lhmm::rheology::rheometer::Melt;
+use lhmm::rheology::rheometer::{Estimate, Melt};
 use lhmm::tensor::{mat3_from_rows, Vec3};
 use plot::{Axis, Band, Legend, Panel, RGBColor, Series, BLACK, PALETTE};
 use progress::Progress;
@@ -429,14 +429,11 @@ fn block_means(x: &[f64], blocks: usize) -> Vec<f64> {
         .collect()
 }
 
+/// Mean and standard error of block means ([`Estimate::from_blocks`]); no error (NaN)
+/// from a single block.
 fn mean_and_error(v: &[f64]) -> (f64, f64) {
-    let n = v.len() as f64;
-    let m = v.iter().sum::<f64>() / n;
-    if v.len() < 2 {
-        return (m, f64::NAN);
-    }
-    let var = v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1.0);
-    (m, (var / n).sqrt())
+    let e = Estimate::from_blocks(v);
+    (e.mean, if v.len() < 2 { f64::NAN } else { e.std_err })
 }
 
 /// The measured numbers of one run.
