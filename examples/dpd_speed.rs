@@ -9,7 +9,7 @@
 //! cargo run --release --example dpd_speed -- melt2d [steps] [threads]
 //! cargo run --release --example dpd_speed -- small [K] [cycles] [threads]
 //! cargo run --release --example dpd_speed -- abc [K] [cycles]
-//! cargo run --release --example dpd_speed -- micro [--dim 3|2] [--box flow|periodic] [K] [cycles]
+//! cargo run --release --example dpd_speed -- micro [--dim 3|2] [--box flow|periodic] [--stride k] [--random-virial] [K] [cycles]
 //! cargo run --release --example dpd_speed -- fingerprint [steps]
 //! cargo run --release --example dpd_speed -- fingerprint2d [steps]
 //! cargo run --release --example dpd_speed -- pairs
@@ -120,6 +120,13 @@ enum Mode {
         /// plain periodic box of the same melt
         #[arg(long = "box", value_enum, default_value_t = MicroKind::Flow)]
         kind: MicroKind,
+        /// The flow box's sampling stride (default: `FlowBoxParams::DEFAULT`'s)
+        #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
+        stride: Option<u32>,
+        /// The flow box's sampled virial with the pair random force (default:
+        /// `FlowBoxParams::DEFAULT`'s, without)
+        #[arg(long)]
+        random_virial: bool,
         /// Steps per box and cycle
         #[arg(default_value_t = 10, value_parser = cli::count, allow_negative_numbers = true)]
         k: u64,
@@ -359,16 +366,23 @@ fn run(mode: Mode) -> Result<(), Error> {
         Mode::Micro {
             dim,
             kind,
+            stride,
+            random_virial,
             k,
             cycles,
         } => {
             use lhmm::dpd::flow_box::{FlowAverages, FlowBox, FlowBoxParams};
+            let params = FlowBoxParams {
+                sample_stride: stride.unwrap_or(FlowBoxParams::DEFAULT.sample_stride),
+                random_virial: random_virial || FlowBoxParams::DEFAULT.random_virial,
+                ..FlowBoxParams::DEFAULT
+            };
             let k_steps = k;
             let mut acc = 0.0;
             let (n, secs, h) = if kind == MicroKind::Flow {
                 let mut boxes = Vec::with_capacity(4);
                 for b in 0..4 {
-                    let mut fb = FlowBox::new(micro_melt(dim, 5000 + b)?, FlowBoxParams::DEFAULT)?;
+                    let mut fb = FlowBox::new(micro_melt(dim, 5000 + b)?, params)?;
                     fb.set_gradient(&lhmm::tensor::mat3_from_rows(GENERAL_GRADIENT))?;
                     boxes.push(fb);
                 }

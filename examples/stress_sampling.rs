@@ -66,6 +66,19 @@ struct Args {
     /// Seed of the melt
     #[arg(long, default_value_t = 5000)]
     seed: u64,
+    /// Steps per exchange: also report the standard deviation of the mean of each
+    /// exchange-long run (its last step and every k-th before it), as the coupling
+    /// averages a box per exchange (0: not reported)
+    #[arg(long, default_value_t = 0)]
+    exchange: usize,
+    /// Edge of the 3D melt's x–y square (the z edge is 3)
+    #[arg(long, default_value_t = 10.0, value_parser = cli::positive)]
+    edge: f64,
+    /// The pair random-force virial in the sample: `include`, `exclude`, or `both` (two
+    /// runs of the same trajectory, and the statistics of their difference, the random
+    /// virial itself)
+    #[arg(long, default_value = "include", value_parser = ["include", "exclude", "both"])]
+    random_virial: String,
 }
 
 /// Strides reported.
@@ -79,18 +92,24 @@ fn main() {
             "need at least 2 blocks and 10 steps per block",
         );
     }
+    if args.exchange > 0 && args.steps < 2 * args.exchange as u64 {
+        cli::fail(
+            cli::EXIT_USAGE,
+            "--exchange needs at least two exchanges in --steps",
+        );
+    }
     if let Err(e) = run(&args) {
         cli::fail(cli::EXIT_FAILED, e);
     }
 }
 
 /// The melt of `dpd_speed micro` of dimension `dim`, equilibrated 1 000 steps.
-fn micro_melt(dim: u8, seed: u64) -> Result<DpdBox<HeapStorage>, Error> {
+fn micro_melt(dim: u8, seed: u64, edge: f64) -> Result<DpdBox<HeapStorage>, Error> {
     let (b, p, fene, n) = if dim == 2 {
         let b = Boundary::new_2d([16.0, 16.0], BoundaryKind::Periodic)?;
         (b, DpdParams::PAPER_2D, FeneParams::PAPER, 16)
     } else {
-        let b = Boundary::new([10.0, 10.0, 3.0], BoundaryKind::Periodic)?;
+        let b = Boundary::new([edge, edge, 3.0], BoundaryKind::Periodic)?;
         (b, DpdParams::STANDARD, FeneParams::DEFAULT, 8)
     };
     let mut spec = MeltSpec::new(n, seed);
@@ -100,12 +119,45 @@ fn micro_melt(dim: u8, seed: u64) -> Result<DpdBox<HeapStorage>, Error> {
 }
 
 fn run(args: &Args) -> Result<(), Error> {
+    let modes: &[bool] = match args.random_virial.as_str() {
+        "include" => &[true],
+        "exclude" => &[false],
+        _ => &[true, false],
+    };
+    let mut series = Vec::new();
+    for &include in modes {
+        let x = sample_series(args, include)?;
+        report(args, &x, include);
+        series.push(x);
+    }
+    if let [a, b] = &series[..] {
+        // The same trajectory (the trajectory does not depend on the setting), so the
+        // difference is the random-force virial of each step: zero-mean and white.
+        let d: Vec<f64> = a.iter().zip(b).map(|(a, b)| a - b).collect();
+        let n = d.len() as f64;
+        let m = d.iter().sum::<f64>() / n;
+        let var = d.iter().map(|v| (v - m).powi(2)).sum::<f64>() / n;
+        let r1 = d.windows(2).map(|w| (w[0] - m) * (w[1] - m)).sum::<f64>() / ((n - 1.0) * var);
+        let (ma, mb) = (a.iter().sum::<f64>() / n, b.iter().sum::<f64>() / n);
+        println!(
+            "random-force virial (included − excluded): mean {m:.3e} ± {:.3e} (SE of white noise, {:.2} SE), std {:.4} per step, rho(1) = {r1:.4} (white: 0 ± {:.4}); means {ma:.5} vs {mb:.5}",
+            (var / n).sqrt(),
+            m / (var / n).sqrt(),
+            var.sqrt(),
+            1.0 / n.sqrt()
+        );
+    }
+    Ok(())
+}
+
+/// σ_xy of every step of one run (the same trajectory whatever `include`).
+fn sample_series(args: &Args, include: bool) -> Result<Vec<f64>, Error> {
     let every = FlowBoxParams {
         sample_stride: 1,
+        random_virial: include,
         ..FlowBoxParams::DEFAULT
     };
-    let dpd = micro_melt(args.dim, args.seed)?;
-    let (beads, dt) = (dpd.len(), dpd.params().dt);
+    let dpd = micro_melt(args.dim, args.seed, args.edge)?;
     let mut fb = FlowBox::new(dpd, every)?;
     let g = args.rate;
     fb.set_gradient(&mat3_from_rows([[0.0, g, 0.0], [0.0; 3], [0.0; 3]]))?;
@@ -117,6 +169,12 @@ fn run(args: &Args) -> Result<(), Error> {
         fb.step(&mut a)?;
         x.push(a.stress().xy);
     }
+    Ok(x)
+}
+
+/// The autocorrelation and the standard errors against the stride of one series.
+fn report(args: &Args, x: &[f64], include: bool) {
+    let (g, n) = (args.rate, x.len());
     let mean = x.iter().sum::<f64>() / n as f64;
     let dev: Vec<f64> = x.iter().map(|v| v - mean).collect();
     let var = dev.iter().map(|d| d * d).sum::<f64>() / n as f64;
@@ -138,8 +196,10 @@ fn run(args: &Args) -> Result<(), Error> {
         .find(|&w| w as f64 >= 5.0 * tau_to(w))
         .unwrap_or(long);
     println!(
-        "{}D melt, {beads} beads, dt = {dt}, shear rate {g}: {n} steps sampled every step after {} warm-up steps",
-        args.dim, args.warm
+        "{}D melt, shear rate {g}: {n} steps sampled every step after {} warm-up steps, random-force virial {}",
+        args.dim,
+        args.warm,
+        if include { "included" } else { "excluded" }
     );
     println!(
         "sigma_xy: mean {mean:.5}, std {:.4} per sample; rho(1) = {:.3}, rho(2) = {:.3}, rho(5) = {:.3}, rho(10) = {:.3}, rho(20) = {:.3}, rho(50) = {:.3}",
@@ -155,7 +215,7 @@ fn run(args: &Args) -> Result<(), Error> {
         "integrated autocorrelation time tau_int = {:.2} steps (Sokal window W = {sokal} steps), {:.2} steps = {:.4} time units (window L = {long} steps)",
         tau_to(sokal),
         tau_to(long),
-        tau_to(long) * dt
+        tau_to(long) * args.dt()
     );
     println!("stride  samples  mean       SE(blocks)  SE(acf)    SE(comb)   ratios to stride 1: blocks  acf    combined");
     let block_len = n / args.blocks;
@@ -192,5 +252,41 @@ fn run(args: &Args) -> Result<(), Error> {
             se_comb / se1_blk
         );
     }
-    Ok(())
+    let e = args.exchange;
+    if let Some(runs) = n.checked_div(e) {
+        // Runs of e steps: each samples its last step and every k-th before it.
+        let line: Vec<String> = STRIDES
+            .iter()
+            .filter(|&&k| k <= e)
+            .map(|&k| {
+                let means: Vec<f64> = (0..runs)
+                    .map(|r| {
+                        let (sum, m) = (0..e)
+                            .filter(|s| (e - 1 - s).is_multiple_of(k))
+                            .fold((0.0, 0usize), |(a, m), s| (a + x[r * e + s], m + 1));
+                        sum / m as f64
+                    })
+                    .collect();
+                let mm = means.iter().sum::<f64>() / runs as f64;
+                let sd = (means.iter().map(|v| (v - mm).powi(2)).sum::<f64>() / (runs - 1) as f64)
+                    .sqrt();
+                format!("k = {k}: {sd:.5}")
+            })
+            .collect();
+        println!(
+            "SD of the mean of a run of {e} steps ({runs} runs): {}",
+            line.join(", ")
+        );
+    }
+}
+
+impl Args {
+    /// The time step of the melt of `--dim`.
+    fn dt(&self) -> f64 {
+        if self.dim == 2 {
+            DpdParams::PAPER_2D.dt
+        } else {
+            DpdParams::STANDARD.dt
+        }
+    }
 }

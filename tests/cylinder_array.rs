@@ -306,15 +306,50 @@ fn start_up_newtonian(mut sph: Sph<'_>, dt: f64) -> f64 {
 }
 
 /// Independent realisations of the LHMM start-up (box seeds): one realisation's mean U
-/// over the window scatters by ≈ 11 % between noise realisations (measured: +2.9, +13.5,
-/// −12.8, +2.2 % against the Newtonian closures for four realisations), so the check is on
-/// the mean of several against their standard error.
-const LHMM_SEEDS: [u64; 6] = [1000, 2000, 3000, 4000, 5000, 6000];
+/// over the window scatters by 5–11 % between noise realisations (measured SDs of sets
+/// of four to six: 10.9, 5.0, 10.2 %), so the check is on the mean of sixteen against
+/// their standard error (≈ 2.3 % at SD 9 %, small against the 10 % between the
+/// Oldroyd-B and the solvent-only start-ups it must tell apart).
+const LHMM_SEEDS: [u64; 16] = [
+    1000, 2000, 3000, 4000, 5000, 6000, 7000, 8000, 9000, 10_000, 11_000, 12_000, 13_000, 14_000,
+    15_000, 16_000,
+];
 
-/// Student's t with 5 degrees of freedom (six realisations), Abramowitz & Stegun
-/// Table 26.10: the two-sided 99 % point 4.032 and the one-sided 99 % point 3.365.
-const T_99_TWO_SIDED_DOF5: f64 = 4.032;
-const T_99_ONE_SIDED_DOF5: f64 = 3.365;
+/// Student's t with 15 degrees of freedom (sixteen realisations), Abramowitz & Stegun
+/// Table 26.10: the two-sided 99 % point 2.947 and the one-sided 99 % point 2.602.
+const T_99_TWO_SIDED_DOF15: f64 = 2.947;
+const T_99_ONE_SIDED_DOF15: f64 = 2.602;
+
+/// `f` of each seed, run on the machine's cores (each run is independent and
+/// deterministic, so the results do not depend on the number of threads).
+fn per_seed(seeds: &[u64], f: impl Fn(u64) -> f64 + Sync) -> Vec<f64> {
+    let threads = std::thread::available_parallelism()
+        .map_or(1, |n| n.get())
+        .min(seeds.len());
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let mut out = vec![f64::NAN; seeds.len()];
+    let done: Vec<Vec<(usize, f64)>> = std::thread::scope(|s| {
+        let workers: Vec<_> = (0..threads)
+            .map(|_| {
+                s.spawn(|| {
+                    let mut mine = Vec::new();
+                    loop {
+                        let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                        if k >= seeds.len() {
+                            return mine;
+                        }
+                        mine.push((k, f(seeds[k])));
+                    }
+                })
+            })
+            .collect();
+        workers.into_iter().map(|w| w.join().unwrap()).collect()
+    });
+    for (k, u) in done.into_iter().flatten() {
+        out[k] = u;
+    }
+    out
+}
 
 /// The LHMM start-up of the PAC (β = 0.46 with the N = 8 melt's measured η₀ = 4.0:
 /// α = 0.017, η_p = αη₀ = 0.068; 240 flow-following boxes of 224 beads, k' = 25,
@@ -326,11 +361,11 @@ const T_99_ONE_SIDED_DOF5: f64 = 3.365;
 /// independent LHMM runs, must match the Oldroyd-B start-up within t₉₉ (two-sided)
 /// standard errors of that mean (the spread of the runs), and lie below the solvent-only
 /// flow by more than t₉₉ (one-sided) of them: the boxes carry the polymer viscosity, with
-/// α from the measured η₀, and build it up viscoelastically. Measured: LHMM +8.8 ± 2.0 %
-/// (runs +2.9 … +15.8 %), Oldroyd-B +6.5 %, solvent only +16.9 %, all against the
-/// Newtonian closures (which the LHMM mean is *not*, at 4.3 SE: in this window the stress
-/// of a melt with λ = 2.9 is still building up); SPH-only at η_s + αη₀ (the viscous form:
-/// the coarse lattice's discretisation difference) −4.0 %.
+/// α from the measured η₀, and build it up viscoelastically. Measured, against the
+/// Newtonian closures: LHMM +5.98 ± 3.09 % (runs −14.1 … +27.6 %, SD 12.4 %; with the
+/// flow box sampling every step and the full virial, +4.54 ± 2.05 %, SD 8.2 %),
+/// Oldroyd-B +6.45 %, solvent only +16.87 %; SPH-only at η_s + αη₀ (the viscous form:
+/// the coarse lattice's discretisation difference) −3.98 %.
 #[test]
 fn lhmm_start_up_carries_the_melt_viscosity() {
     let (beta, eta_s) = (0.46, 0.08);
@@ -342,22 +377,19 @@ fn lhmm_start_up_carries_the_melt_viscosity() {
         micro_melt::exchange(25, 0.5 * sph.stable_dt()).unwrap()
     });
     assert!((ex.interval() - 0.25).abs() < 1e-12);
-    let u_lhmm: Vec<f64> = LHMM_SEEDS
-        .iter()
-        .map(|&seed| {
-            let spec = micro_melt::MicroBoxSpec {
-                edge: [5.0, 5.0, 3.0],
-                equilibration_steps: 500,
-                seed,
-            };
-            with_coarse_pac(0.0, eta_p, |sph| {
-                let mut boxes: Vec<_> = (0..sph.n_fluid())
-                    .map(|k| MaterialPoint::new(spec.build(k).unwrap()))
-                    .collect();
-                start_up(sph, &mut boxes, UnitsMapping::paper(alpha).unwrap(), ex)
-            })
+    let u_lhmm = per_seed(&LHMM_SEEDS, |seed| {
+        let spec = micro_melt::MicroBoxSpec {
+            edge: [5.0, 5.0, 3.0],
+            equilibration_steps: 500,
+            seed,
+        };
+        with_coarse_pac(0.0, eta_p, |sph| {
+            let mut boxes: Vec<_> = (0..sph.n_fluid())
+                .map(|k| MaterialPoint::new(spec.build(k).unwrap()))
+                .collect();
+            start_up(sph, &mut boxes, UnitsMapping::paper(alpha).unwrap(), ex)
         })
-        .collect();
+    });
     let u_ob = with_coarse_pac(0.0, eta_p, |sph| {
         let mut ob: Vec<_> = (0..sph.n_fluid())
             .map(|_| MaterialPoint::new(OldroydB::new(eta_p, micro_melt::LAMBDA_MEASURED).unwrap()))
@@ -397,11 +429,11 @@ fn lhmm_start_up_carries_the_melt_viscosity() {
     // flow beyond it.
     let ob = u_ob / u_newtonian - 1.0;
     assert!(
-        (mean - ob).abs() < T_99_TWO_SIDED_DOF5 * se,
+        (mean - ob).abs() < T_99_TWO_SIDED_DOF15 * se,
         "{mean} ± {se} vs {ob}"
     );
     assert!(
-        solvent - mean > T_99_ONE_SIDED_DOF5 * se,
+        solvent - mean > T_99_ONE_SIDED_DOF15 * se,
         "{mean} ± {se} vs {solvent}"
     );
 }

@@ -179,10 +179,23 @@ fn shear(g: f64) -> Mat3 {
 
 #[test]
 fn simple_shear_along_the_box_x_is_the_lees_edwards_box_bit_for_bit() {
+    // With and without the random force in the sampled virial, the Lees–Edwards box
+    // set the same way.
+    for random_virial in [false, true] {
+        simple_shear_is_lees_edwards(random_virial);
+    }
+}
+
+fn simple_shear_is_lees_edwards(random_virial: bool) {
     let g = 1.0;
     let base = fluid([10.0, 10.0, 3.0], 5);
     let mut le = lees_edwards(base.clone(), g);
-    let mut fb = FlowBox::new(base, FlowBoxParams::DEFAULT).unwrap();
+    le.set_random_virial(random_virial);
+    let p = FlowBoxParams {
+        random_virial,
+        ..FlowBoxParams::DEFAULT
+    };
+    let mut fb = FlowBox::new(base, p).unwrap();
     fb.set_gradient(&shear(g)).unwrap();
     for s in 0..300 {
         le.step().unwrap();
@@ -712,6 +725,99 @@ fn the_sampling_stride_changes_what_is_averaged_not_the_trajectory() {
             }
         }
     }
+}
+
+/// σ_xy of the pair random force alone over the box's current pairs, its variance over
+/// θ given the configuration: the random force on i from j is σ w θ_ij/√Δt ê_ij
+/// (Groot & Warren 1997), θ_ij independent with unit variance, so its virial
+/// −(1/V) Σ_(i<j) d_x F^R_y has variance (1/V²) Σ_(i<j) (σ w d_x d_y /(√Δt r))².
+/// Brute force over all pairs with the plain periodic minimum image (L = 0: the box
+/// frame is the lab's, the lattice the initial one).
+fn random_virial_variance(d: &DpdBox<HeapStorage>) -> f64 {
+    let p = *d.params();
+    let [lx, ly, lz] = d.boundary().lengths();
+    let [x, y, z] = d.positions();
+    let amp = p.sigma() / p.dt.sqrt();
+    let mi = |a: f64, l: f64| a - l * (a / l).round();
+    let mut sum = 0.0;
+    for i in 0..x.len() {
+        for j in i + 1..x.len() {
+            let dd = [
+                mi(x[i] - x[j], lx),
+                mi(y[i] - y[j], ly),
+                mi(z[i] - z[j], lz),
+            ];
+            let r = (dd[0] * dd[0] + dd[1] * dd[1] + dd[2] * dd[2]).sqrt();
+            if r < p.rc && r > 0.0 {
+                let w = 1.0 - r / p.rc;
+                sum += (amp * w * dd[0] * dd[1] / r).powi(2);
+            }
+        }
+    }
+    sum / (d.volume() * d.volume())
+}
+
+#[test]
+fn the_sampled_virial_without_the_random_force_is_unbiased_and_loses_only_that_force() {
+    // Two boxes of the N = 8 melt, one sampling the full virial and one without the pair
+    // random force, stepped side by side. Reference: F^R_ij = σ w θ_ij/√Δt ê_ij with
+    // θ_ij drawn afresh each step (Groot & Warren 1997; docs/design.md §3), so:
+    // the trajectories are the same bits (the setting changes the sample, not the
+    // force); the difference of the two σ_xy samples is the random-force virial, which
+    // has zero mean and no correlation from step to step (|mean| and |ρ(1)| within 4
+    // standard errors of 0); its variance is (1/V²) Σ (σ w d_x d_y /(√Δt r))² averaged
+    // over the configurations (brute force over all pairs, within 4 standard errors of
+    // the sampled variance, whose SE comes from the fourth moment).
+    let steps = 2000;
+    let mut boxes: Vec<FlowBox<HeapStorage>> = [true, false]
+        .iter()
+        .map(|&include| {
+            let p = FlowBoxParams {
+                sample_stride: 1,
+                random_virial: include,
+                ..FlowBoxParams::DEFAULT
+            };
+            let fb = FlowBox::new(melt(), p).unwrap();
+            assert_eq!(fb.dpd().random_virial(), include);
+            fb
+        })
+        .collect();
+    let mut diff = Vec::with_capacity(steps);
+    let mut analytic = Vec::new();
+    for s in 0..steps {
+        let sxy: Vec<f64> = boxes
+            .iter_mut()
+            .map(|fb| {
+                let mut a = FlowAverages::default();
+                fb.step(&mut a).unwrap();
+                a.stress().xy
+            })
+            .collect();
+        diff.push(sxy[0] - sxy[1]);
+        if s % 100 == 0 {
+            assert!(state_bits(boxes[0].dpd()) == state_bits(boxes[1].dpd()));
+            analytic.push(random_virial_variance(boxes[1].dpd()));
+        }
+    }
+    assert!(state_bits(boxes[0].dpd()) == state_bits(boxes[1].dpd()));
+    let n = steps as f64;
+    let m = diff.iter().sum::<f64>() / n;
+    let dev: Vec<f64> = diff.iter().map(|d| d - m).collect();
+    let var = dev.iter().map(|d| d * d).sum::<f64>() / n;
+    let m4 = dev.iter().map(|d| d.powi(4)).sum::<f64>() / n;
+    let rho1 = dev.windows(2).map(|w| w[0] * w[1]).sum::<f64>() / ((n - 1.0) * var);
+    let (want, want_se) = mean_se(&analytic);
+    let var_se = ((m4 - var * var) / n).sqrt();
+    println!(
+        "random-force virial: mean {m:.3e} +- {:.3e}, rho(1) {rho1:.4}, variance {var:.5} +- {var_se:.5} vs analytic {want:.5} +- {want_se:.5}",
+        (var / n).sqrt()
+    );
+    assert!(m.abs() < 4.0 * (var / n).sqrt(), "mean {m}");
+    assert!(rho1.abs() < 4.0 / n.sqrt(), "rho(1) {rho1}");
+    assert!(
+        (var - want).abs() < 4.0 * (var_se * var_se + want_se * want_se).sqrt(),
+        "variance {var} vs {want}"
+    );
 }
 
 #[test]

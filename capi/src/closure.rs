@@ -127,10 +127,14 @@ pub struct lhmm_flow_box_params {
     /// their product at least 2 min_width².
     pub min_width: f64,
     /// Steps between two samples of the box's stress and measured gradient (≥ 1; default
-    /// 1): each advance samples its last DPD step and every `sample_stride`-th before it,
+    /// 10): each advance samples its last DPD step and every `sample_stride`-th before it,
     /// and the returned stress is the mean of those samples. The trajectory does not
     /// depend on it; 1 samples every step.
     pub sample_stride: u32,
+    /// Nonzero: the sampled virial includes the pair random force; 0 (default): it leaves
+    /// it out (zero-mean and white: the mean stress stays unbiased, and a `sample_stride`
+    /// of 10–20 then costs no precision). The trajectory does not depend on it.
+    pub random_virial: i32,
 }
 
 /// Micro-DPD closure parameters: the melt of each box, the micro box that imposes the
@@ -205,6 +209,7 @@ pub unsafe extern "C" fn lhmm_micro_dpd_params_default(
             flow_box: lhmm_flow_box_params {
                 min_width: FlowBoxParams::DEFAULT.min_width,
                 sample_stride: FlowBoxParams::DEFAULT.sample_stride,
+                random_virial: i32::from(FlowBoxParams::DEFAULT.random_virial),
             },
             abc: lhmm_abc_params {
                 buffer: a.buffer,
@@ -277,6 +282,7 @@ fn micro_recipe(p: &lhmm_micro_dpd_params) -> Result<MicroDpdRecipe, Failure> {
         LHMM_MICRO_BOX_FLOW => MicroBoxParams::Flow(FlowBoxParams {
             min_width: p.flow_box.min_width,
             sample_stride: p.flow_box.sample_stride,
+            random_virial: p.flow_box.random_virial != 0,
         }),
         LHMM_MICRO_BOX_ABC => MicroBoxParams::Abc(AbcParams {
             buffer: p.abc.buffer,

@@ -88,11 +88,13 @@
 //! ⌈n/k⌉ samples, the pair and bond virial accumulated only on those steps (as a plain
 //! box's `run` accumulates it only on the step it reports, the LAMMPS `vflag` idea).
 //! The trajectory is the same bits at every stride; only what is averaged changes: ⌈n/k⌉
-//! samples of the same mean, less correlated with each other. What a larger stride
-//! costs is the white part of the sample noise: the pair random force is drawn afresh
-//! each step, so its virial is uncorrelated from step to step and its contribution to
-//! the variance of the mean grows as k, while the slowly relaxing polymer part does not
-//! (BENCHMARKS.md, micro-box section, measures both against the stride). A single
+//! samples of the same mean, less correlated with each other. The sampled virial leaves
+//! out the pair random force by default ([`FlowBoxParams::random_virial`]): θ_ij is drawn
+//! afresh each step, independent of the positions, so ⟨r_ij ⊗ F^R_ij⟩ = 0 and the mean
+//! is unbiased without it, and it is the white part of the per-step sample (uncorrelated
+//! from step to step, so its share of the variance of the mean would grow as k). Without
+//! it the sample is smooth over ≈ 10–20 steps and a stride of that size costs no
+//! precision (BENCHMARKS.md, micro-box section, measures both against the stride). A single
 //! [`FlowBox::step`] is a run of one step: sampled.
 //!
 //! # Limits
@@ -136,17 +138,22 @@ pub struct FlowBoxParams {
     /// and bond virial only on those steps (module docs, "Measurement"). 1 samples every
     /// step. The trajectory does not depend on it.
     pub sample_stride: u32,
+    /// Whether the sampled virial includes the pair random force
+    /// ([`DpdBox::set_random_virial`]): zero-mean and white, so leaving it out keeps the
+    /// mean stress unbiased and removes the part of the sample noise that grows with the
+    /// stride (module docs, "Measurement"). The trajectory does not depend on it.
+    pub random_virial: bool,
 }
 
 impl FlowBoxParams {
-    /// min_width = 3.5 r_c (for r_c = 1); a sample every step (k = 1: the averages of
-    /// every earlier version, bit for bit). BENCHMARKS.md (micro-box section) measures the
-    /// standard error of the stress per CPU second against the stride: k = 2 is 1.9 %
-    /// (3D N = 8 melt) and 3.3 % (the paper's 2D melt) better than k = 1; k = 10 loses
-    /// 10 % in 3D and gains 2.6 % in 2D.
+    /// min_width = 3.5 r_c (for r_c = 1); a sample every 10th step, without the pair
+    /// random force in the virial. Measured (BENCHMARKS.md, micro-box section): the same
+    /// standard error of the mean stress as every step with the full virial to 1 %, at
+    /// 13 % (3D N = 8 melt) and 16 % (the paper's 2D melt) fewer instructions per step.
     pub const DEFAULT: FlowBoxParams = FlowBoxParams {
         min_width: 3.5,
-        sample_stride: 1,
+        sample_stride: 10,
+        random_virial: false,
     };
 
     /// Checks min_width > 3 `rc` (finite) and sample_stride ≥ 1.
@@ -363,6 +370,7 @@ impl<S: Storage> FlowBox<S> {
         let lengths = b.lengths();
         let mut dpd = dpd;
         dpd.set_boundary(derived.boundary(lengths, 0.0)?)?;
+        dpd.set_random_virial(params.random_virial);
         Ok(FlowBox {
             dpd,
             params,
@@ -742,7 +750,7 @@ impl<S: Storage> FlowBox<S> {
     }
 
     /// Words (8 bytes) of the flow-box part of a state.
-    const STATE_WORDS: usize = 2 + 2 + 4 + 2 + 2;
+    const STATE_WORDS: usize = 2 + 3 + 4 + 2 + 2;
 
     /// Bytes of a complete state (flow box and DPD box).
     pub fn state_bytes(&self) -> usize {
@@ -765,6 +773,7 @@ impl<S: Storage> FlowBox<S> {
         let mut w = StateWriter::new(a, head, TAG_FLOW_BOX)?;
         w.f64(self.params.min_width);
         w.u64(u64::from(self.params.sample_stride));
+        w.u64(u64::from(self.params.random_virial));
         for row in self.l {
             for x in row {
                 w.f64(x);
@@ -786,9 +795,15 @@ impl<S: Storage> FlowBox<S> {
         let mut r = StateReader::new(buf, TAG_FLOW_BOX)?;
         let min_width = r.f64()?;
         let stride = r.u64()?;
+        let random_virial = match r.u64()? {
+            0 => false,
+            1 => true,
+            _ => return Err(bad("invalid flow-box parameters")),
+        };
         let params = FlowBoxParams {
             min_width,
             sample_stride: u32::try_from(stride).map_err(|_| bad("invalid flow-box parameters"))?,
+            random_virial,
         };
         let mut l = [[0.0; 2]; 2];
         for row in l.iter_mut() {
@@ -816,6 +831,7 @@ impl<S: Storage> FlowBox<S> {
         }
         // The DPD box restores last: it checks everything before changing anything.
         self.dpd.restore_state(inner)?;
+        self.dpd.set_random_virial(params.random_virial);
         self.params = params;
         self.l = l;
         self.theta = theta;
@@ -864,6 +880,10 @@ impl ExternalForce for StreamingAcceleration {
     }
     fn is_active(&self) -> bool {
         self.delta != 0.0
+    }
+    fn in_plane_linear(&self) -> Option<(f64, [f64; 2])> {
+        self.is_active()
+            .then_some((self.delta, [self.centre[0], self.centre[1]]))
     }
 }
 

@@ -20,6 +20,34 @@ pub trait PairKernel {
     fn dpd_coefficients(&self) -> Option<DpdCoefficients> {
         None
     }
+    /// The part of [`Self::scale`] that enters the virial (the stress sample) of a pair:
+    /// all of it by default. A kernel with a zero-mean random force may leave that force
+    /// out ([`DpdPair::with_random_virial`]).
+    #[inline(always)]
+    fn virial_scale(&self, r2: f64, d: [f64; 3], dv: [f64; 3], id_i: u32, id_j: u32) -> f64 {
+        self.scale(r2, d, dv, id_i, id_j)
+    }
+    /// [`Self::virial_scale`] of `LANES` pairs of bead i at once, bit for bit the same as
+    /// lane by lane.
+    #[inline(always)]
+    fn virial_scale_lanes(
+        &self,
+        r2: &[f64; LANES],
+        d: &[[f64; LANES]; 3],
+        dv: &[[f64; LANES]; 3],
+        id_i: u32,
+        id_j: &[u32; LANES],
+    ) -> [f64; LANES] {
+        core::array::from_fn(|l| {
+            self.virial_scale(
+                r2[l],
+                [d[0][l], d[1][l], d[2][l]],
+                [dv[0][l], dv[1][l], dv[2][l]],
+                id_i,
+                id_j[l],
+            )
+        })
+    }
     /// [`Self::scale`] of `LANES` pairs of bead i at once (components by lane: `d[c][l]`),
     /// bit for bit the same as lane by lane. Override with straight-line lane code that
     /// the compiler can vectorise.
@@ -59,6 +87,8 @@ pub struct DpdCoefficients {
     pub inv_rc: f64,
     /// The pair noise of this step.
     pub noise: PairNoise,
+    /// Whether the random force enters the virial ([`DpdPair::with_random_virial`]).
+    pub random_virial: bool,
 }
 
 /// The DPD pair force of Groot & Warren (J. Chem. Phys. 107, 4423 (1997)), docs/design.md §3:
@@ -77,6 +107,7 @@ pub struct DpdPair {
     /// s/2; `None` for the standard s = 2 (w^s = w², w^(s/2) = w, no pow).
     half_s: Option<f64>,
     noise: PairNoise,
+    random_virial: bool,
 }
 
 impl DpdPair {
@@ -91,7 +122,19 @@ impl DpdPair {
             inv_rc: 1.0 / p.rc,
             half_s: if p.s == 2.0 { None } else { Some(0.5 * p.s) },
             noise: PairNoise::new(seed, step),
+            random_virial: true,
         }
+    }
+
+    /// With `include` false the virial of a pair ([`PairKernel::virial_scale`]) leaves
+    /// out the random force F^R = σ w^(s/2) θ_ij/√Δt ê: the force itself is unchanged.
+    /// θ_ij is drawn afresh each step, independent of the positions it multiplies, so
+    /// ⟨r_ij ⊗ F^R_ij⟩ = 0 and the stress average stays unbiased, while the white noise
+    /// F^R adds to every sample is gone (docs/design.md §6). Default: included.
+    #[inline]
+    pub fn with_random_virial(mut self, include: bool) -> Self {
+        self.random_virial = include;
+        self
     }
 }
 
@@ -109,6 +152,7 @@ impl PairKernel for DpdPair {
             sigma_dt: self.sigma_dt,
             inv_rc: self.inv_rc,
             noise: self.noise,
+            random_virial: self.random_virial,
         })
     }
 
@@ -116,6 +160,15 @@ impl PairKernel for DpdPair {
     fn scale(&self, r2: f64, d: [f64; 3], dv: [f64; 3], id_i: u32, id_j: u32) -> f64 {
         let e = d[0] * dv[0] + d[1] * dv[1] + d[2] * dv[2];
         self.scale_of(r2, e, self.noise.theta(id_i, id_j))
+    }
+
+    #[inline(always)]
+    fn virial_scale(&self, r2: f64, d: [f64; 3], dv: [f64; 3], id_i: u32, id_j: u32) -> f64 {
+        if self.random_virial {
+            return self.scale(r2, d, dv, id_i, id_j);
+        }
+        let e = d[0] * dv[0] + d[1] * dv[1] + d[2] * dv[2];
+        self.scale_without_noise(r2, e)
     }
 
     #[inline(always)]
@@ -188,6 +241,35 @@ impl DpdPair {
             }
         };
         self.combine(w, w_r, w_d, e * inv_r, theta, inv_r)
+    }
+
+    /// F/r without the random force, [a w − γ w^s (ê·v_ij)] / r, from the same
+    /// intermediate values as [`Self::scale_of`] (the two share a w − γ w^s (ê·v_ij) bit
+    /// for bit, in every precision mode).
+    #[inline(always)]
+    fn scale_without_noise(&self, r2: f64, e: f64) -> f64 {
+        #[cfg(feature = "f32-pairs")]
+        if self.half_s.is_none() {
+            let r2 = (r2 as f32).max(f32::MIN_POSITIVE);
+            let e = e as f32;
+            let (a, gamma, inv_rc) = (self.a as f32, self.gamma as f32, self.inv_rc as f32);
+            let r = sqrt_f32(r2);
+            let inv_r = 1.0 / r;
+            let w = 1.0 - r * inv_rc;
+            let e_dv = e * inv_r;
+            return f64::from((a * w - gamma * (w * w) * e_dv) * inv_r);
+        }
+        let r = sqrt(r2);
+        let inv_r = 1.0 / r;
+        let w = 1.0 - r * self.inv_rc;
+        let w_d = match self.half_s {
+            None => w * w,
+            Some(h) => {
+                let wr = libm::pow(w, h);
+                wr * wr
+            }
+        };
+        (self.a * w - self.gamma * w_d * (e * inv_r)) * inv_r
     }
 
     /// [a w − γ w^s (ê·v_ij) + σ/√Δt w^(s/2) θ] / r, in one fixed order of operations.

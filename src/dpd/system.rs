@@ -22,6 +22,12 @@ pub trait ExternalForce {
     fn is_active(&self) -> bool {
         true
     }
+    /// `Some((δ, c))` if the force is the in-plane linear field F = δ (x − c_x, y − c_y, 0)
+    /// on every bead: the force loop then runs as one pass over the x and y arrays,
+    /// with the bits of [`Self::force`] (which must give the same field). Default `None`.
+    fn in_plane_linear(&self) -> Option<(f64, [f64; 2])> {
+        None
+    }
 }
 
 impl<F: FnMut(u32, [f64; 3], [f64; 3]) -> [f64; 3]> ExternalForce for F {
@@ -82,6 +88,7 @@ pub struct DpdBox<S: Storage> {
     time: f64,
     forces_valid: bool,
     virial: TotalVirial,
+    random_virial: bool,
     n_bonds: usize,
     n_chains: usize,
 }
@@ -121,6 +128,7 @@ impl<S: Storage> DpdBox<S> {
             time: 0.0,
             forces_valid: false,
             virial: TotalVirial::default(),
+            random_virial: true,
             n_bonds: 0,
             n_chains: 0,
         })
@@ -197,6 +205,25 @@ impl<S: Storage> DpdBox<S> {
     /// every backend gives the same bits). Errors if the CPU or build does not support it.
     pub fn set_pair_backend(&mut self, backend: PairBackend) -> Result<(), Error> {
         self.grid.set_pair_backend(backend)
+    }
+
+    /// With `include` false the total virial (and so [`Self::stress`]) leaves out the
+    /// pair random force, σ w θ_ij/√Δt ê: zero-mean and white (θ_ij is drawn afresh each
+    /// step, independent of the positions), so stress *averages* stay unbiased and lose
+    /// that noise ([`DpdPair::with_random_virial`], docs/design.md §6). The forces and the
+    /// trajectory do not change. An instantaneous stress without it is not the
+    /// Irving–Kirkwood stress of the step: keep the default (included) wherever the
+    /// fluctuations themselves are used (Green–Kubo correlations). A setting of the box, not part of its saved state. Applies from the next force
+    /// evaluation.
+    #[inline]
+    pub fn set_random_virial(&mut self, include: bool) {
+        self.random_virial = include;
+    }
+
+    /// Whether the total virial includes the pair random force ([`Self::set_random_virial`]).
+    #[inline]
+    pub fn random_virial(&self) -> bool {
+        self.random_virial
     }
 
     /// Volume V (in 2D the area).
@@ -624,7 +651,8 @@ impl<S: Storage> DpdBox<S> {
         let n = self.n;
         let grid = self.grid;
         let b = self.boundary;
-        let kernel = DpdPair::new(&self.params, self.seed, step);
+        let kernel =
+            DpdPair::new(&self.params, self.seed, step).with_random_virial(self.random_virial);
         let bond = FeneBond::new(&self.fene);
         let mut total = TotalVirial::default();
         let cap = self.cap;
@@ -661,6 +689,18 @@ impl<S: Storage> DpdBox<S> {
                 total.bond(ri, rj, d, f);
             }
             virial.bond(ri, rj, d, f);
+        }
+        if let Some((delta, c)) = ext.in_plane_linear() {
+            // F_z = 0: adding +0 to f_z is a no-op (a force sum that starts at +0 is
+            // never −0), so f_z is left alone.
+            let (x, y) = (&a.x[..n], &a.y[..n]);
+            let (fx, fy) = (&mut a.fx[..n], &mut a.fy[..n]);
+            for (((fx, fy), x), y) in fx.iter_mut().zip(fy).zip(x).zip(y) {
+                *fx += delta * (x - c[0]);
+                *fy += delta * (y - c[1]);
+            }
+            self.virial = total;
+            return Ok(());
         }
         let planar = b.is_2d();
         for k in 0..if ext.is_active() { n } else { 0 } {
@@ -989,20 +1029,35 @@ impl<S: Storage> DpdBox<S> {
         dv: [f64; 3],
     ) {
         let n = self.n;
+        let planar = self.boundary.is_2d();
         let a = &mut self.arrays();
         let [[r00, r01], [r10, r11]] = rot;
-        for k in 0..n {
-            let (x, y) = (a.x[k] - from[0], a.y[k] - from[1]);
-            a.x[k] = r00 * x + r01 * y + to[0];
-            a.y[k] = r10 * x + r11 * y + to[1];
-            a.z[k] = a.z[k] - from[2] + to[2];
-            let (vx, vy) = (a.vx[k], a.vy[k]);
-            a.vx[k] = r00 * vx + r01 * vy + dv[0];
-            a.vy[k] = r10 * vx + r11 * vy + dv[1];
-            a.vz[k] += dv[2];
-            let (fx, fy) = (a.fx[k], a.fy[k]);
-            a.fx[k] = r00 * fx + r01 * fy;
-            a.fy[k] = r10 * fx + r11 * fy;
+        // One pass per pair of arrays, over slices of length n (no bounds checks: the
+        // compiler vectorises each).
+        for (x, y) in a.x[..n].iter_mut().zip(&mut a.y[..n]) {
+            let (dx, dy) = (*x - from[0], *y - from[1]);
+            *x = r00 * dx + r01 * dy + to[0];
+            *y = r10 * dx + r11 * dy + to[1];
+        }
+        for (vx, vy) in a.vx[..n].iter_mut().zip(&mut a.vy[..n]) {
+            let (ux, uy) = (*vx, *vy);
+            *vx = r00 * ux + r01 * uy + dv[0];
+            *vy = r10 * ux + r11 * uy + dv[1];
+        }
+        for (fx, fy) in a.fx[..n].iter_mut().zip(&mut a.fy[..n]) {
+            let (gx, gy) = (*fx, *fy);
+            *fx = r00 * gx + r01 * gy;
+            *fy = r10 * gx + r11 * gy;
+        }
+        // A 2D box has z = v_z = 0 and Σv_z = 0, so from_z = to_z (the edge is kept)
+        // and dv_z = −0: both updates are exact no-ops there.
+        if !planar {
+            for z in &mut a.z[..n] {
+                *z = *z - from[2] + to[2];
+            }
+            for vz in &mut a.vz[..n] {
+                *vz += dv[2];
+            }
         }
     }
 

@@ -60,6 +60,15 @@ pub(super) struct PairView<'a> {
 pub(super) trait LaneForce<I: Isa> {
     fn scale(&self, r2: I::F, d: &[I::F; 3], dv: &[I::F; 3], id_i: u32, id_j: [u32; LANES])
         -> I::F;
+    /// F/r and the part of it that enters the virial ([`PairKernel::virial_scale`]).
+    fn scale_and_virial(
+        &self,
+        r2: I::F,
+        d: &[I::F; 3],
+        dv: &[I::F; 3],
+        id_i: u32,
+        id_j: [u32; LANES],
+    ) -> (I::F, I::F);
 }
 
 /// The standard DPD pair force (s = 2, [`DpdCoefficients`]) on lanes:
@@ -76,6 +85,7 @@ pub(super) struct DpdLanes<I: Isa> {
     sigma_dt: PairF<I>,
     inv_rc: PairF<I>,
     key: I::Q,
+    random_virial: bool,
 }
 
 /// The lanes of the pair arithmetic: f64, or f32 in the `f32-pairs` build.
@@ -108,6 +118,7 @@ impl<I: Isa> DpdLanes<I> {
             sigma_dt: splat_pair(isa, c.sigma_dt),
             inv_rc: splat_pair(isa, c.inv_rc),
             key: isa.splat_u64(c.noise.key()),
+            random_virial: c.random_virial,
         }
     }
 
@@ -139,28 +150,47 @@ impl<I: Isa> LaneForce<I> for DpdLanes<I> {
     ) -> I::F {
         let theta = self.theta(id_i, id_j);
         let e = d[0] * dv[0] + d[1] * dv[1] + d[2] * dv[2];
-        self.standard(r2, e, theta)
+        self.standard(r2, e, theta).0
+    }
+
+    #[inline(always)]
+    fn scale_and_virial(
+        &self,
+        r2: I::F,
+        d: &[I::F; 3],
+        dv: &[I::F; 3],
+        id_i: u32,
+        id_j: [u32; LANES],
+    ) -> (I::F, I::F) {
+        let theta = self.theta(id_i, id_j);
+        let e = d[0] * dv[0] + d[1] * dv[1] + d[2] * dv[2];
+        let (s, without_noise) = self.standard(r2, e, theta);
+        (s, if self.random_virial { s } else { without_noise })
     }
 }
 
 impl<I: Isa> DpdLanes<I> {
-    /// F/r from r², d·v_ij and θ in f64 (`DpdPair::standard` on lanes).
+    /// F/r from r², d·v_ij and θ in f64 (`DpdPair::standard` on lanes), and F/r without
+    /// the random force (`DpdPair::scale_without_noise`; the compiler drops it where it
+    /// is not used).
     #[cfg(not(feature = "f32-pairs"))]
     #[inline(always)]
-    fn standard(&self, r2: I::F, e: I::F, theta: I::F) -> I::F {
+    fn standard(&self, r2: I::F, e: I::F, theta: I::F) -> (I::F, I::F) {
         let one = self.isa.splat(1.0);
         let r = r2.sqrt();
         let inv_r = one / r;
         let w = one - r * self.inv_rc;
         let e_dv = e * inv_r;
-        (self.a * w - self.gamma * (w * w) * e_dv + self.sigma_dt * w * theta) * inv_r
+        let cd = self.a * w - self.gamma * (w * w) * e_dv;
+        ((cd + self.sigma_dt * w * theta) * inv_r, cd * inv_r)
     }
 
     /// F/r from r², d·v_ij and θ in f32 lanes, widened to f64 (`DpdPair::standard` of
-    /// the `f32-pairs` build on lanes, the same operations in the same order).
+    /// the `f32-pairs` build on lanes, the same operations in the same order), and F/r
+    /// without the random force.
     #[cfg(feature = "f32-pairs")]
     #[inline(always)]
-    fn standard(&self, r2: I::F, e: I::F, theta: I::F) -> I::F {
+    fn standard(&self, r2: I::F, e: I::F, theta: I::F) -> (I::F, I::F) {
         let isa = self.isa;
         let one = isa.splat_f32(1.0);
         let r2 = I::H::narrow(r2).max(isa.splat_f32(f32::MIN_POSITIVE));
@@ -169,7 +199,11 @@ impl<I: Isa> DpdLanes<I> {
         let inv_r = one / r;
         let w = one - r * self.inv_rc;
         let e_dv = e * inv_r;
-        ((self.a * w - self.gamma * (w * w) * e_dv + self.sigma_dt * w * theta) * inv_r).widen()
+        let cd = self.a * w - self.gamma * (w * w) * e_dv;
+        (
+            ((cd + self.sigma_dt * w * theta) * inv_r).widen(),
+            (cd * inv_r).widen(),
+        )
     }
 }
 
@@ -197,6 +231,25 @@ impl<I: Isa, K: PairKernel> LaneForce<I> for KernelLanes<'_, I, K> {
             &id_j,
         );
         self.isa.f64s(s)
+    }
+
+    #[inline(always)]
+    fn scale_and_virial(
+        &self,
+        r2: I::F,
+        d: &[I::F; 3],
+        dv: &[I::F; 3],
+        id_i: u32,
+        id_j: [u32; LANES],
+    ) -> (I::F, I::F) {
+        let (r2, d, dv) = (
+            r2.to_array(),
+            d.map(F64x4::to_array),
+            dv.map(F64x4::to_array),
+        );
+        let s = self.kernel.scale_lanes(&r2, &d, &dv, id_i, &id_j);
+        let v = self.kernel.virial_scale_lanes(&r2, &d, &dv, id_i, &id_j);
+        (self.isa.f64s(s), self.isa.f64s(v))
     }
 }
 
@@ -513,21 +566,29 @@ impl<I: Isa, F: LaneForce<I>, V: VirialSink, const TOTAL: bool, const Z: bool>
             };
             // SAFETY: as for `gj`.
             let id_j = j.map(|j| unsafe { *id.get_unchecked(j) });
-            let s = force.scale(r2, &d, &dv, id_i, id_j);
             // Valid lanes with r² > 0 (coincident beads have no direction).
-            let s = s.and(valid & r2.gt(zero));
+            let live = valid & r2.gt(zero);
+            let (s, sv) = if TOTAL {
+                let (s, sv) = force.scale_and_virial(r2, &d, &dv, id_i, id_j);
+                (s.and(live), sv.and(live))
+            } else {
+                let s = force.scale(r2, &d, &dv, id_i, id_j).and(live);
+                (s, s)
+            };
             let f = [s * d[0], s * d[1], if Z { s * d[2] } else { zero }];
             for c in 0..if Z { 3 } else { 2 } {
                 fa[c] = fa[c] + f[c];
             }
             if TOTAL {
-                wa[0] = wa[0] + d[0] * f[0];
-                wa[1] = wa[1] + d[0] * f[1];
-                wa[3] = wa[3] + d[1] * f[1];
+                // The virial's part of the force: all of it, or without the random force.
+                let fv = [sv * d[0], sv * d[1], if Z { sv * d[2] } else { zero }];
+                wa[0] = wa[0] + d[0] * fv[0];
+                wa[1] = wa[1] + d[0] * fv[1];
+                wa[3] = wa[3] + d[1] * fv[1];
                 if Z {
-                    wa[2] = wa[2] + d[0] * f[2];
-                    wa[4] = wa[4] + d[1] * f[2];
-                    wa[5] = wa[5] + d[2] * f[2];
+                    wa[2] = wa[2] + d[0] * fv[2];
+                    wa[4] = wa[4] + d[1] * fv[2];
+                    wa[5] = wa[5] + d[2] * fv[2];
                 }
             }
             // −f on valid lanes, −0 on padding lanes.
@@ -677,12 +738,17 @@ mod tests {
                 let dv: [I::F; 3] = core::array::from_fn(|k| comp(&|l| g[l].1[k]));
                 let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
                 let s = lanes.scale(r2, &d, &dv, id_i, id_j).to_array();
+                let (s2, sv) = lanes.scale_and_virial(r2, &d, &dv, id_i, id_j);
+                let (s2, sv) = (s2.to_array(), sv.to_array());
                 let theta = lanes.theta(id_i, id_j).to_array();
                 for l in 0..LANES {
                     let (dl, dvl) = (g[l].0, g[l].1);
                     let r2l = dl[0] * dl[0] + dl[1] * dl[1] + dl[2] * dl[2];
                     let want = c.kernel.scale(r2l, dl, dvl, id_i, id_j[l]);
                     assert_eq!(s[l].to_bits(), want.to_bits(), "F/r, lane {l}");
+                    assert_eq!(s2[l].to_bits(), want.to_bits(), "F/r with virial, lane {l}");
+                    let want = c.kernel.virial_scale(r2l, dl, dvl, id_i, id_j[l]);
+                    assert_eq!(sv[l].to_bits(), want.to_bits(), "virial F/r, lane {l}");
                     let want = c.noise.theta(id_i, id_j[l]);
                     assert_eq!(theta[l].to_bits(), want.to_bits(), "θ, lane {l}");
                 }
@@ -698,19 +764,48 @@ mod tests {
     }
 
     /// The lane DPD force (every instantiation, compiled for its instruction set) is
-    /// the scalar `DpdPair::scale` bit for bit, θ included.
+    /// the scalar `DpdPair::scale` bit for bit, θ included, and its virial part the
+    /// scalar `DpdPair::virial_scale`, with the random force in the virial and without.
     #[test]
     fn lane_dpd_force_is_the_scalar_force_bit_for_bit() {
         let (seed, step) = (42, 17);
-        let mut c = Check {
-            pairs: pairs(),
-            kernel: DpdPair::new(&DpdParams::STANDARD, seed, step),
-            noise: PairNoise::new(seed, step),
-            checked: Vec::new(),
-        };
-        assert!(c.pairs.len() > 400);
-        let n = for_each_isa(&mut c);
-        assert_eq!(c.checked.len(), n);
-        assert!(c.checked.contains(&PairBackend::detect()));
+        for random_virial in [true, false] {
+            let mut c = Check {
+                pairs: pairs(),
+                kernel: DpdPair::new(&DpdParams::STANDARD, seed, step)
+                    .with_random_virial(random_virial),
+                noise: PairNoise::new(seed, step),
+                checked: Vec::new(),
+            };
+            assert!(c.pairs.len() > 400);
+            let n = for_each_isa(&mut c);
+            assert_eq!(c.checked.len(), n);
+            assert!(c.checked.contains(&PairBackend::detect()));
+        }
+    }
+
+    /// Without the random force, the virial part is [a w − γ w² (ê·v_ij)] / r (an
+    /// independent statement of Groot & Warren's conservative and dissipative forces),
+    /// and the difference from the full F/r is the random term σ w θ_ij /(√Δt r).
+    #[test]
+    fn virial_without_noise_is_the_conservative_and_dissipative_force() {
+        let p = DpdParams::STANDARD;
+        let k = DpdPair::new(&p, 3, 9).with_random_virial(false);
+        let noise = PairNoise::new(3, 9);
+        for (d, dv, i, j) in pairs() {
+            let r = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+            if r == 0.0 {
+                continue;
+            }
+            let w = 1.0 - r / p.rc;
+            let edv = (d[0] * dv[0] + d[1] * dv[1] + d[2] * dv[2]) / r;
+            let cd = (p.a * w - p.gamma * w * w * edv) / r;
+            let rnd = p.sigma() / p.dt.sqrt() * w * noise.theta(i, j) / r;
+            let got = k.virial_scale(r * r, d, dv, i, j);
+            let full = k.scale(r * r, d, dv, i, j);
+            let scale = p.a + p.gamma * edv.abs() + p.sigma() / p.dt.sqrt();
+            assert!((got - cd).abs() <= 1e-13 * scale / r, "{got} vs {cd}");
+            assert!((full - got - rnd).abs() <= 1e-13 * scale / r);
+        }
     }
 }
