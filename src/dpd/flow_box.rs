@@ -149,7 +149,7 @@ impl FlowBoxParams {
     /// min_width = 3.5 r_c (for r_c = 1); a sample every 10th step, without the pair
     /// random force in the virial. Measured (BENCHMARKS.md, micro-box section): the same
     /// standard error of the mean stress as every step with the full virial to 1 %, at
-    /// 13 % (3D N = 8 melt) and 16 % (the paper's 2D melt) fewer instructions per step.
+    /// 12 % (3D N = 8 melt) and 14 % (the paper's 2D melt) fewer instructions per step.
     pub const DEFAULT: FlowBoxParams = FlowBoxParams {
         min_width: 3.5,
         sample_stride: 10,
