@@ -67,6 +67,7 @@ use crate::checkpoint::{StateReader, StateWriter};
 use crate::closure::batch::{batch_state_bytes, fnv1a, restore_batch, save_batch, BatchPoint};
 use crate::closure::{StressClosure, UnitsMapping};
 use crate::error::{positive, Error};
+use crate::sph::threads::on_pool;
 use crate::sph::{to_mat3, ParticleKind, Sph};
 use crate::tensor::SymMat3;
 use glam::{DMat2, DVec2};
@@ -360,10 +361,10 @@ impl<'s, 'p, C: StressClosure + Send> Lhmm<'s, 'p, C> {
     /// [`Self::step`] with the closures advanced by `closures` (e.g. spread over the
     /// ranks of an MPI run, [`super::distributed`]) instead of all in this process.
     pub fn step_with<A: AdvanceClosures<C>>(&mut self, closures: &mut A) -> Result<f64, Error> {
-        self.sph.prepare()?;
         if let Some(ex) = self.exchange {
             return self.step_exchange(ex, closures);
         }
+        self.sph.prepare()?;
         let dt = self.sph.stable_dt().min(self.max_dt);
         if self.since_advance + 1 == self.every {
             let interval = self.pending_dt + dt;
@@ -386,21 +387,24 @@ impl<'s, 'p, C: StressClosure + Send> Lhmm<'s, 'p, C> {
         closures: &mut A,
     ) -> Result<f64, Error> {
         let dt = ex.dt_macro;
-        // Written so that a NaN stable step is refused too.
-        let stable = self.sph.stable_dt();
-        if dt > stable || stable.is_nan() {
-            return Err(Error::InvalidParameter {
-                name: "dt_macro",
-                reason: "exceeds the SPH stable time step (Sph::stable_dt)",
-            });
-        }
         if self.since_advance == 0 {
+            self.sph.prepare()?;
+            check_fixed_step(&self.sph, dt)?;
             self.advance_points(ex.interval(), closures)?;
             self.exchanges += 1;
             self.hold_stresses();
+            self.sph.advance(dt)?;
+        } else {
+            // Within the block the flow steps alone: one job on the rayon pool (feature
+            // `parallel`) for all its loops.
+            let sph = &mut self.sph;
+            on_pool(|| {
+                sph.prepare()?;
+                check_fixed_step(sph, dt)?;
+                sph.advance(dt)
+            })?;
         }
         self.since_advance = (self.since_advance + 1) % ex.macro_steps;
-        self.sph.advance(dt)?;
         self.steps += 1;
         Ok(dt)
     }
@@ -492,6 +496,19 @@ impl<'s, 'p, C: StressClosure + Send> Lhmm<'s, 'p, C> {
                 e => e,
             })
     }
+}
+
+/// [`Error::InvalidParameter`] `dt_macro` if the fixed step `dt` exceeds the stable step
+/// of the prepared flow (written so that a NaN stable step is refused too).
+fn check_fixed_step(sph: &Sph<'_>, dt: f64) -> Result<(), Error> {
+    let stable = sph.stable_dt();
+    if dt > stable || stable.is_nan() {
+        return Err(Error::InvalidParameter {
+            name: "dt_macro",
+            reason: "exceeds the SPH stable time step (Sph::stable_dt)",
+        });
+    }
+    Ok(())
 }
 
 /// Words of the solver header (after the tag and version, before the largest

@@ -17,6 +17,7 @@
 //! [`Sph::advance`].
 
 use super::particles::{Sph, FLUID};
+use super::threads::on_pool;
 use crate::error::{positive, Error};
 use glam::DVec2;
 
@@ -25,6 +26,10 @@ impl<'a> Sph<'a> {
     /// corrected velocity gradients and the viscosities at the current positions and
     /// velocities. Errors: stencil capacity exceeded, unstable walls.
     pub fn prepare(&mut self) -> Result<(), Error> {
+        on_pool(|| self.prepare_here())
+    }
+
+    fn prepare_here(&mut self) -> Result<(), Error> {
         self.prepared = false;
         self.build_stencils()?;
         self.compute_density();
@@ -61,13 +66,21 @@ impl<'a> Sph<'a> {
     /// state (prepared now if it is not), then the symplectic Euler update. On error
     /// positions and velocities are unchanged.
     pub fn advance(&mut self, dt: f64) -> Result<(), Error> {
+        on_pool(|| self.advance_here(dt))
+    }
+
+    fn advance_here(&mut self, dt: f64) -> Result<(), Error> {
         positive(dt, "dt")?;
         if !self.prepared {
-            self.prepare()?;
+            self.prepare_here()?;
         }
         self.extrapolate_wall_stress();
         self.compute_forces()?;
         let shifting = self.params.shifting > 0.0;
+        if shifting {
+            // From the stencil only (not the positions): valid for both passes below.
+            self.compute_shifts();
+        }
         let domain = self.params.domain;
         // Check, then commit: a particle leaving a non-periodic box is an error. The
         // check pass also sums the momentum of the shifting's velocity correction.
@@ -79,7 +92,7 @@ impl<'a> Sph<'a> {
             let v = self.vel[i] + dt * self.acc[i];
             let mut x = self.pos[i] + dt * v;
             if shifting {
-                let dx = self.shift(i);
+                let dx = self.shift_dx[i];
                 x += dx;
                 dp += self.mass[i] * (self.grad_v[i] * dx);
                 m_fluid += self.mass[i];
@@ -95,7 +108,6 @@ impl<'a> Sph<'a> {
         } else {
             DVec2::ZERO
         };
-        // The shift reads only the stencil (not positions), so commit in place.
         for i in 0..self.n {
             if self.kind[i] != FLUID {
                 continue;
@@ -103,7 +115,7 @@ impl<'a> Sph<'a> {
             let mut v = self.vel[i] + dt * self.acc[i];
             let mut x = self.pos[i] + dt * v;
             if shifting {
-                let dx = self.shift(i);
+                let dx = self.shift_dx[i];
                 x += dx;
                 v += self.grad_v[i] * dx - dv_mean;
             }

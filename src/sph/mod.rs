@@ -48,6 +48,7 @@ pub mod particles;
 pub mod reference;
 pub mod setup;
 pub mod stencil;
+pub(crate) mod threads;
 pub mod walls;
 
 pub use domain::Domain;

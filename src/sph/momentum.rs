@@ -32,7 +32,7 @@
 use super::gradient::{shear_rate, GradientSums, QuadraticFit};
 use super::particles::{Sph, ViscousForm, FLUID, WALL};
 use crate::error::Error;
-use glam::DVec2;
+use glam::{DMat2, DVec2};
 
 impl<'a> Sph<'a> {
     /// Summation density and equation of state for the fluid particles.
@@ -87,83 +87,152 @@ impl<'a> Sph<'a> {
     /// sum over all neighbours (walls with their ghost velocities); wall particles over
     /// their fluid neighbours (a one-sided corrected gradient through their own ghost
     /// velocity), which gives them the shear rate, hence the viscosity, at the wall.
+    /// Particle by particle (on the rayon pool with the feature `parallel`).
     #[inline(never)]
     pub(crate) fn compute_gradients(&mut self) {
+        let n = self.n;
+        // The outputs leave `self` for the loop, which reads the rest of it.
+        let grad_v = core::mem::take(&mut self.grad_v);
+        let kappa = core::mem::take(&mut self.kappa);
+        let eta = core::mem::take(&mut self.eta);
+        let cy_xx = core::mem::take(&mut self.cy_xx);
+        let cy_xy = core::mem::take(&mut self.cy_xy);
+        let cy_yy = core::mem::take(&mut self.cy_yy);
+        {
+            let this = &*self;
+            let store = |i: usize, (g, ka, e, xx, xy, yy): GradientOut<'_>| {
+                let row = this.gradient_row(i);
+                if let Some((l, k)) = row.fluid {
+                    (*g, *ka) = (l, k);
+                }
+                *e = row.eta;
+                [*xx, *xy, *yy] = row.cy;
+            };
+            #[cfg(feature = "parallel")]
+            {
+                use super::threads::PARTICLES_PER_TASK;
+                use rayon::prelude::*;
+                (
+                    &mut grad_v[..n],
+                    &mut kappa[..n],
+                    &mut eta[..n],
+                    &mut cy_xx[..n],
+                    &mut cy_xy[..n],
+                    &mut cy_yy[..n],
+                )
+                    .into_par_iter()
+                    .with_min_len(PARTICLES_PER_TASK)
+                    .enumerate()
+                    .for_each(|(i, out)| store(i, out));
+            }
+            #[cfg(not(feature = "parallel"))]
+            for i in 0..n {
+                store(
+                    i,
+                    (
+                        &mut grad_v[i],
+                        &mut kappa[i],
+                        &mut eta[i],
+                        &mut cy_xx[i],
+                        &mut cy_xy[i],
+                        &mut cy_yy[i],
+                    ),
+                );
+            }
+        }
+        self.grad_v = grad_v;
+        self.kappa = kappa;
+        self.eta = eta;
+        self.cy_xx = cy_xx;
+        self.cy_xy = cy_xy;
+        self.cy_yy = cy_yy;
+    }
+
+    /// Particle `i`'s corrected gradient and κ (fluid), viscosity and τ_CY (see
+    /// [`Sph::compute_gradients`]).
+    #[inline]
+    fn gradient_row(&self, i: usize) -> GradientRow {
         let k = self.stencil_capacity;
         let eta_s = self.params.eta_s;
-        let cy = self.params.carreau_yasuda;
-        let stress_form = self.params.carreau_yasuda_form == ViscousForm::StressDivergence;
-        let h = self.params.kernel.h();
-        let w0 = self.params.kernel.w(0.0);
-        for i in 0..self.n {
-            self.cy_xx[i] = 0.0;
-            self.cy_xy[i] = 0.0;
-            self.cy_yy[i] = 0.0;
-            let mut sums = GradientSums::new();
-            let vi = self.vel_eff[i];
-            for s in i * k..i * k + self.count[i] as usize {
-                let j = self.nbr[s] as usize;
-                let r = self.r_ij[s];
-                sums.add(-r, self.vel_eff[j] - vi, self.inv_d[j], -self.f_ij[s] * r);
-            }
-            let l = sums.corrected();
+        let stencil = i * k..i * k + self.count[i] as usize;
+        let mut sums = GradientSums::new();
+        let vi = self.vel_eff[i];
+        for s in stencil.clone() {
+            let j = self.nbr[s] as usize;
+            let r = self.r_ij[s];
+            sums.add(-r, self.vel_eff[j] - vi, self.inv_d[j], -self.f_ij[s] * r);
+        }
+        let l = sums.corrected();
+        let fluid = (self.kind[i] == FLUID).then(|| {
+            let m = sums.moment();
+            let kappa = 0.5 * (m.x_axis.x + m.y_axis.y);
+            let kappa = if self.params.laplacian_correction && kappa > 0.0 {
+                kappa
+            } else {
+                1.0
+            };
+            (l, kappa)
+        });
+        let Some(cy) = &self.params.carreau_yasuda else {
+            return GradientRow {
+                fluid,
+                eta: eta_s,
+                cy: [0.0; 3],
+            };
+        };
+        // Next to and in walls eq. 4 is only first-order accurate where the profile
+        // is curved; the shear rate for η there comes from a quadratic fit to the
+        // fluid velocities (exact for quadratic fields).
+        let near_wall = self.kind[i] == WALL
+            || self.nbr[stencil.clone()]
+                .iter()
+                .any(|&j| self.kind[j as usize] == WALL);
+        let l_eta = if near_wall {
+            let mut fit = QuadraticFit::new(self.params.kernel.h());
             if self.kind[i] == FLUID {
-                self.grad_v[i] = l;
-                let m = sums.moment();
-                let kappa = 0.5 * (m.x_axis.x + m.y_axis.y);
-                self.kappa[i] = if self.params.laplacian_correction && kappa > 0.0 {
-                    kappa
-                } else {
-                    1.0
-                };
+                fit.add(DVec2::ZERO, self.vel[i], self.params.kernel.w(0.0));
             }
-            let Some(cy) = &cy else {
-                self.eta[i] = eta_s;
-                continue;
-            };
-            // Next to and in walls eq. 4 is only first-order accurate where the profile
-            // is curved; the shear rate for η there comes from a quadratic fit to the
-            // fluid velocities (exact for quadratic fields).
-            let near_wall = self.kind[i] == WALL
-                || self.nbr[i * k..i * k + self.count[i] as usize]
-                    .iter()
-                    .any(|&j| self.kind[j as usize] == WALL);
-            let l_eta = if near_wall {
-                let mut fit = QuadraticFit::new(h);
-                if self.kind[i] == FLUID {
-                    fit.add(DVec2::ZERO, self.vel[i], w0);
+            for s in stencil {
+                let j = self.nbr[s] as usize;
+                if self.kind[j] == FLUID {
+                    fit.add(-self.r_ij[s], self.vel[j], self.w_ij[s]);
                 }
-                for s in i * k..i * k + self.count[i] as usize {
-                    let j = self.nbr[s] as usize;
-                    if self.kind[j] == FLUID {
-                        fit.add(-self.r_ij[s], self.vel[j], self.w_ij[s]);
-                    }
-                }
-                fit.gradient().unwrap_or(l)
-            } else {
-                l
-            };
-            let eta_cy = if self.count[i] > 0 {
-                cy.viscosity_unchecked(shear_rate(&l_eta))
-            } else {
-                cy.eta0
-            };
-            self.eta[i] = eta_s + eta_cy;
-            if stress_form && self.kind[i] == FLUID && self.count[i] > 0 {
-                self.cy_xx[i] = 2.0 * eta_cy * l.x_axis.x;
-                self.cy_xy[i] = eta_cy * (l.y_axis.x + l.x_axis.y);
-                self.cy_yy[i] = 2.0 * eta_cy * l.y_axis.y;
             }
+            fit.gradient().unwrap_or(l)
+        } else {
+            l
+        };
+        let eta_cy = if self.count[i] > 0 {
+            cy.viscosity_unchecked(shear_rate(&l_eta))
+        } else {
+            cy.eta0
+        };
+        let stress_form = self.params.carreau_yasuda_form == ViscousForm::StressDivergence;
+        let cy = if stress_form && self.kind[i] == FLUID && self.count[i] > 0 {
+            [
+                2.0 * eta_cy * l.x_axis.x,
+                eta_cy * (l.y_axis.x + l.x_axis.y),
+                2.0 * eta_cy * l.y_axis.y,
+            ]
+        } else {
+            [0.0; 3]
+        };
+        GradientRow {
+            fluid,
+            eta: eta_s + eta_cy,
+            cy,
         }
     }
 
     /// Accelerations of the fluid particles (momentum equation above) and the force of
     /// the fluid on each wall particle. Error [`Error::NonFinite`] for a non-finite τ_p,
-    /// [`Error::Unstable`] for a non-finite acceleration.
+    /// [`Error::Unstable`] for a non-finite acceleration. The fluid particles' sums are
+    /// each their own (on the rayon pool with the feature `parallel`); the walls'
+    /// reactions are summed after them, in particle order.
     #[inline(never)]
     pub(crate) fn compute_forces(&mut self) -> Result<(), Error> {
-        let k = self.stencil_capacity;
-        for i in 0..self.n {
+        let n = self.n;
+        for i in 0..n {
             if self.kind[i] == FLUID
                 && !(self.tau_xx[i].is_finite()
                     && self.tau_xy[i].is_finite()
@@ -174,14 +243,11 @@ impl<'a> Sph<'a> {
                 });
             }
         }
-        for i in 0..self.n {
-            self.wall_force[i] = DVec2::ZERO;
-        }
         // The viscosity of the pair term: η_s alone when η_CY enters as a stress.
         let pair_eta_only_solvent = self.params.carreau_yasuda.is_some()
             && self.params.carreau_yasuda_form == ViscousForm::StressDivergence;
         let eta_s = self.params.eta_s;
-        for i in 0..self.n {
+        for i in 0..n {
             let inv_d = 1.0 / self.numdens[i];
             let inv_d2 = inv_d * inv_d;
             self.inv_d[i] = inv_d;
@@ -196,51 +262,150 @@ impl<'a> Sph<'a> {
             };
             self.eta_k[i] = eta / self.kappa[i];
         }
-        let mut max_acc: f64 = 0.0;
-        for i in 0..self.n {
-            if self.kind[i] != FLUID {
-                self.acc[i] = DVec2::ZERO;
-                continue;
+        let acc = core::mem::take(&mut self.acc);
+        let max_acc = {
+            let this = &*self;
+            let accelerate = |i: usize, a: &mut DVec2| -> Result<f64, Error> {
+                if this.kind[i] != FLUID {
+                    *a = DVec2::ZERO;
+                    return Ok(0.0);
+                }
+                let me = this.pair_side(i);
+                let mut force = DVec2::ZERO;
+                for s in this.stencil(i) {
+                    force += this.pair_force(&me, s);
+                }
+                *a = force / this.mass[i] + this.body_force(i);
+                if !a.is_finite() {
+                    return Err(Error::Unstable {
+                        what: "non-finite SPH acceleration",
+                    });
+                }
+                Ok(a.length())
+            };
+            #[cfg(feature = "parallel")]
+            {
+                use super::threads::PARTICLES_PER_TASK;
+                use rayon::prelude::*;
+                acc[..n]
+                    .par_iter_mut()
+                    .with_min_len(PARTICLES_PER_TASK)
+                    .enumerate()
+                    .map(|(i, a)| accelerate(i, a))
+                    .try_reduce(|| 0.0, |x, y| Ok(x.max(y)))
             }
-            let (inv_di, pi) = (self.inv_d[i], self.p_d2[i]);
-            let (txi, xyi, tyi) = (self.txx_d2[i], self.txy_d2[i], self.tyy_d2[i]);
-            let (etai, kappai, vi) = (self.eta_k[i], self.kappa[i], self.vel_eff[i]);
-            let mut force = DVec2::ZERO;
-            for s in i * k..i * k + self.count[i] as usize {
-                let j = self.nbr[s] as usize;
-                let (r, f) = (self.r_ij[s], self.f_ij[s]);
-                // Symmetric pair sums (the same bits seen from i and from j).
-                let p = pi + self.p_d2[j];
-                let sxx = txi + self.txx_d2[j];
-                let syy = tyi + self.tyy_d2[j];
-                let sxy = xyi + self.txy_d2[j];
-                let s_dot_r = DVec2::new(sxx * r.x + sxy * r.y, sxy * r.x + syy * r.y);
-                let wall = self.kind[j] == WALL;
-                // Walls take the fluid particle's normalisation.
-                let etaj = if wall {
-                    // (κ_w = 1: eta_k of a wall is its pair viscosity.)
-                    self.eta_k[j] / kappai
-                } else {
-                    self.eta_k[j]
-                };
-                let visc = (etai + etaj) * f * (inv_di * self.inv_d[j]);
-                let pair = f * (p * r - s_dot_r) - visc * (vi - self.vel_eff[j]);
-                force += pair;
-                if wall {
-                    self.wall_force[j] -= pair;
+            #[cfg(not(feature = "parallel"))]
+            {
+                let mut max_acc: f64 = 0.0;
+                let mut done = Ok(());
+                for (i, a) in acc[..n].iter_mut().enumerate() {
+                    match accelerate(i, a) {
+                        Ok(x) => max_acc = max_acc.max(x),
+                        Err(e) => {
+                            done = Err(e);
+                            break;
+                        }
+                    }
+                }
+                done.map(|()| max_acc)
+            }
+        };
+        self.acc = acc;
+        let max_acc = max_acc?;
+        for i in 0..n {
+            self.wall_force[i] = DVec2::ZERO;
+        }
+        if self.n_fluid < n {
+            for i in 0..n {
+                if self.kind[i] != FLUID {
+                    continue;
+                }
+                let me = self.pair_side(i);
+                for s in self.stencil(i) {
+                    let j = self.nbr[s] as usize;
+                    if self.kind[j] == WALL {
+                        let pair = self.pair_force(&me, s);
+                        self.wall_force[j] -= pair;
+                    }
                 }
             }
-            let a = force / self.mass[i] + self.body_force(i);
-            if !a.is_finite() {
-                return Err(Error::Unstable {
-                    what: "non-finite SPH acceleration",
-                });
-            }
-            max_acc = max_acc.max(a.length());
-            self.acc[i] = a;
         }
         self.max_acc = max_acc;
         Ok(())
+    }
+
+    /// The entries of particle `i`'s stencil in the neighbour slabs.
+    #[inline]
+    fn stencil(&self, i: usize) -> core::ops::Range<usize> {
+        let k = self.stencil_capacity;
+        i * k..i * k + self.count[i] as usize
+    }
+
+    /// Fluid particle `i`'s factors of its pair terms.
+    #[inline]
+    fn pair_side(&self, i: usize) -> PairSide {
+        PairSide {
+            inv_d: self.inv_d[i],
+            p_d2: self.p_d2[i],
+            t_d2: [self.txx_d2[i], self.txy_d2[i], self.tyy_d2[i]],
+            eta_k: self.eta_k[i],
+            kappa: self.kappa[i],
+            v: self.vel_eff[i],
+        }
+    }
+
+    /// The pair force on fluid particle i (its factors `me`) from the neighbour of
+    /// stencil entry `s` (momentum equation above).
+    #[inline(always)]
+    fn pair_force(&self, me: &PairSide, s: usize) -> DVec2 {
+        let j = self.nbr[s] as usize;
+        let (r, f) = (self.r_ij[s], self.f_ij[s]);
+        // Symmetric pair sums (the same bits seen from i and from j).
+        let p = me.p_d2 + self.p_d2[j];
+        let sxx = me.t_d2[0] + self.txx_d2[j];
+        let syy = me.t_d2[2] + self.tyy_d2[j];
+        let sxy = me.t_d2[1] + self.txy_d2[j];
+        let s_dot_r = DVec2::new(sxx * r.x + sxy * r.y, sxy * r.x + syy * r.y);
+        // Walls take the fluid particle's normalisation.
+        let etaj = if self.kind[j] == WALL {
+            // (κ_w = 1: eta_k of a wall is its pair viscosity.)
+            self.eta_k[j] / me.kappa
+        } else {
+            self.eta_k[j]
+        };
+        let visc = (me.eta_k + etaj) * f * (me.inv_d * self.inv_d[j]);
+        f * (p * r - s_dot_r) - visc * (me.v - self.vel_eff[j])
+    }
+
+    /// The particle-shifting displacements δxᵢ of the fluid particles into `shift_dx`
+    /// (each its own: on the rayon pool with the feature `parallel`).
+    #[inline(never)]
+    pub(crate) fn compute_shifts(&mut self) {
+        let n = self.n;
+        let out = core::mem::take(&mut self.shift_dx);
+        {
+            let this = &*self;
+            let store = |i: usize, dx: &mut DVec2| {
+                if this.kind[i] == FLUID {
+                    *dx = this.shift(i);
+                }
+            };
+            #[cfg(feature = "parallel")]
+            {
+                use super::threads::PARTICLES_PER_TASK;
+                use rayon::prelude::*;
+                out[..n]
+                    .par_iter_mut()
+                    .with_min_len(PARTICLES_PER_TASK)
+                    .enumerate()
+                    .for_each(|(i, dx)| store(i, dx));
+            }
+            #[cfg(not(feature = "parallel"))]
+            for (i, dx) in out[..n].iter_mut().enumerate() {
+                store(i, dx);
+            }
+        }
+        self.shift_dx = out;
     }
 
     /// Particle-shifting displacement δxᵢ = −D h² ∇Cᵢ with ∇Cᵢ = Σⱼ Vⱼ ∇ᵢWᵢⱼ (Lind et al.
@@ -256,4 +421,32 @@ impl<'a> Sph<'a> {
         }
         -self.params.shifting * h * h * grad_c
     }
+}
+
+/// One particle's row of [`Sph::compute_gradients`]: (∇v, κ) for fluid particles, η and
+/// τ_CY (xx, xy, yy).
+struct GradientRow {
+    fluid: Option<(DMat2, f64)>,
+    eta: f64,
+    cy: [f64; 3],
+}
+
+/// The outputs of one particle in [`Sph::compute_gradients`]: ∇v, κ, η, τ_CY.
+type GradientOut<'r> = (
+    &'r mut DMat2,
+    &'r mut f64,
+    &'r mut f64,
+    &'r mut f64,
+    &'r mut f64,
+    &'r mut f64,
+);
+
+/// Fluid particle i's factors in its pair terms: 1/dᵢ, pᵢ/dᵢ², τᵢ/dᵢ², ηᵢ/κᵢ, κᵢ, vᵢ.
+struct PairSide {
+    inv_d: f64,
+    p_d2: f64,
+    t_d2: [f64; 3],
+    eta_k: f64,
+    kappa: f64,
+    v: DVec2,
 }

@@ -309,7 +309,7 @@ impl SphStorage {
 }
 
 /// Per-particle vector arrays, scalar arrays and index arrays in the slabs.
-const VECTORS_PER_PARTICLE: usize = 6;
+const VECTORS_PER_PARTICLE: usize = 7;
 const SCALARS_PER_PARTICLE: usize = 18;
 const INDICES_PER_PARTICLE: usize = 4;
 
@@ -347,8 +347,10 @@ pub struct Sph<'a> {
     // Per particle, vectors.
     pub(crate) pos: &'a mut [DVec2],
     pub(crate) vel: &'a mut [DVec2],
-    /// Acceleration (fluid); scratch for the shifting displacement.
+    /// Acceleration (fluid).
     pub(crate) acc: &'a mut [DVec2],
+    /// The particle-shifting displacement δxᵢ of the current [`Sph::advance`] (fluid).
+    pub(crate) shift_dx: &'a mut [DVec2],
     /// Prescribed wall velocity (walls).
     pub(crate) wall_vel: &'a mut [DVec2],
     /// Velocity seen by neighbours: v (fluid), Adami ghost velocity 2v_w − ṽ (walls).
@@ -481,6 +483,7 @@ impl<'a> Sph<'a> {
             pos: take(&mut vectors, c),
             vel: take(&mut vectors, c),
             acc: take(&mut vectors, c),
+            shift_dx: take(&mut vectors, c),
             wall_vel: take(&mut vectors, c),
             vel_eff: take(&mut vectors, c),
             wall_force: take(&mut vectors, c),
@@ -553,6 +556,7 @@ impl<'a> Sph<'a> {
         self.wall_vel[i] = if kind == WALL { v } else { DVec2::ZERO };
         self.vel_eff[i] = v;
         self.acc[i] = DVec2::ZERO;
+        self.shift_dx[i] = DVec2::ZERO;
         self.wall_force[i] = DVec2::ZERO;
         self.mass[i] = mass;
         self.rho[i] = self.params.rho0;

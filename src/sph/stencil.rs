@@ -10,6 +10,7 @@
 //! Adami sums need).
 
 use super::domain::Domain;
+use super::kernel::Kernel;
 use super::particles::{Sph, FLUID, WALL};
 use crate::error::Error;
 use glam::DVec2;
@@ -162,59 +163,158 @@ impl<'a> Sph<'a> {
     }
 
     /// Builds every particle's stencil. Error [`Error::Capacity`] if a particle has more
-    /// neighbours than the stencil capacity (the system is then left unprepared).
+    /// neighbours than the stencil capacity (the system is then left unprepared). Each
+    /// particle's stencil is its own (the same entries in the same order however the
+    /// particles are shared out): with the feature `parallel` on the rayon pool.
     #[inline(never)]
     pub(crate) fn build_stencils(&mut self) -> Result<(), Error> {
         self.build_cell_list();
-        let k = self.stencil_capacity;
-        let support = self.params.kernel.support();
-        let support2 = support * support;
-        let kernel = self.params.kernel;
-        let length = self.params.domain.length();
-        for i in 0..self.n {
-            let xi = self.pos[i];
-            let wall_i = self.kind[i] == WALL;
-            let (cx, cy) = self.grid.cell(xi);
-            let base = i * k;
-            let mut cnt = 0usize;
-            for dy in -REACH..=REACH {
-                for dx in -REACH..=REACH {
-                    let Some((c, shift)) = self.grid.offset_with_shift(cx, cy, dx, dy, length)
-                    else {
+        let (n, k) = (self.n, self.stencil_capacity);
+        let Sph {
+            params,
+            grid,
+            pos,
+            kind,
+            sorted,
+            cell_start,
+            count,
+            nbr,
+            r_ij,
+            w_ij,
+            f_ij,
+            ..
+        } = self;
+        let support = params.kernel.support();
+        let hood = Neighbourhood {
+            grid,
+            kernel: params.kernel,
+            length: params.domain.length(),
+            support2: support * support,
+            pos,
+            kind,
+            sorted,
+            cell_start,
+        };
+        let build = |i: usize, (nb, r, w, f, c): StencilRow<'_>| match hood.stencil(i, nb, r, w, f)
+        {
+            Ok(m) => {
+                *c = m;
+                Ok(())
+            }
+            Err(e) => {
+                *c = 0;
+                Err(e)
+            }
+        };
+        let nk = n * k;
+        #[cfg(feature = "parallel")]
+        {
+            use super::threads::PARTICLES_PER_TASK;
+            use rayon::prelude::*;
+            (
+                nbr[..nk].par_chunks_mut(k),
+                r_ij[..nk].par_chunks_mut(k),
+                w_ij[..nk].par_chunks_mut(k),
+                f_ij[..nk].par_chunks_mut(k),
+                count[..n].par_iter_mut(),
+            )
+                .into_par_iter()
+                .with_min_len(PARTICLES_PER_TASK)
+                .enumerate()
+                .try_for_each(|(i, row)| build(i, row))
+        }
+        #[cfg(not(feature = "parallel"))]
+        {
+            let rows = nbr[..nk]
+                .chunks_mut(k)
+                .zip(r_ij[..nk].chunks_mut(k))
+                .zip(w_ij[..nk].chunks_mut(k))
+                .zip(f_ij[..nk].chunks_mut(k))
+                .zip(count[..n].iter_mut());
+            for (i, ((((nb, r), w), f), c)) in rows.enumerate() {
+                build(i, (nb, r, w, f, c))?;
+            }
+            Ok(())
+        }
+    }
+}
+
+/// One particle's stencil storage: neighbour indices, r_ij, W, F and the count.
+type StencilRow<'r> = (
+    &'r mut [u32],
+    &'r mut [DVec2],
+    &'r mut [f64],
+    &'r mut [f64],
+    &'r mut u32,
+);
+
+/// What the stencils are built from: the cell list, the particles' positions and kinds,
+/// the kernel and the box.
+struct Neighbourhood<'x> {
+    grid: &'x CellGrid,
+    kernel: Kernel,
+    length: DVec2,
+    support2: f64,
+    pos: &'x [DVec2],
+    kind: &'x [u32],
+    sorted: &'x [u32],
+    cell_start: &'x [u32],
+}
+
+impl Neighbourhood<'_> {
+    /// Fills particle `i`'s stencil (capacity `nbr.len()`): every j ≠ i within the
+    /// support (fluid j only for a wall i) in the order of the 5×5 cell block and of the
+    /// cell list, with r_ij = xᵢ − xⱼ + the cell's image shift, W and F. Returns the
+    /// count; [`Error::Capacity`] if it exceeds the capacity.
+    #[inline]
+    fn stencil(
+        &self,
+        i: usize,
+        nbr: &mut [u32],
+        r_ij: &mut [DVec2],
+        w_ij: &mut [f64],
+        f_ij: &mut [f64],
+    ) -> Result<u32, Error> {
+        let k = nbr.len();
+        let xi = self.pos[i];
+        let wall_i = self.kind[i] == WALL;
+        let (cx, cy) = self.grid.cell(xi);
+        let mut cnt = 0usize;
+        for dy in -REACH..=REACH {
+            for dx in -REACH..=REACH {
+                let Some((c, shift)) = self.grid.offset_with_shift(cx, cy, dx, dy, self.length)
+                else {
+                    continue;
+                };
+                let (s, e) = (self.cell_start[c] as usize, self.cell_start[c + 1] as usize);
+                for &j in &self.sorted[s..e] {
+                    let j = j as usize;
+                    if j == i || (wall_i && self.kind[j] != FLUID) {
                         continue;
-                    };
-                    let (s, e) = (self.cell_start[c] as usize, self.cell_start[c + 1] as usize);
-                    for &j in &self.sorted[s..e] {
-                        let j = j as usize;
-                        if j == i || (wall_i && self.kind[j] != FLUID) {
-                            continue;
-                        }
-                        // The image shift of the cell: exactly antisymmetric in (i, j).
-                        let r = (xi - self.pos[j]) + shift;
-                        let r2 = r.length_squared();
-                        if r2 >= support2 {
-                            continue;
-                        }
-                        if cnt == k {
-                            self.count[i] = 0;
-                            return Err(Error::Capacity {
-                                what: "SPH neighbour stencil",
-                                capacity: k,
-                                requested: k + 1,
-                            });
-                        }
-                        let rr = libm::sqrt(r2);
-                        self.nbr[base + cnt] = j as u32;
-                        self.r_ij[base + cnt] = r;
-                        let (w, f) = kernel.w_and_f(rr);
-                        self.w_ij[base + cnt] = w;
-                        self.f_ij[base + cnt] = f;
-                        cnt += 1;
                     }
+                    // The image shift of the cell: exactly antisymmetric in (i, j).
+                    let r = (xi - self.pos[j]) + shift;
+                    let r2 = r.length_squared();
+                    if r2 >= self.support2 {
+                        continue;
+                    }
+                    if cnt == k {
+                        return Err(Error::Capacity {
+                            what: "SPH neighbour stencil",
+                            capacity: k,
+                            requested: k + 1,
+                        });
+                    }
+                    let rr = libm::sqrt(r2);
+                    nbr[cnt] = j as u32;
+                    r_ij[cnt] = r;
+                    let (w, f) = self.kernel.w_and_f(rr);
+                    w_ij[cnt] = w;
+                    f_ij[cnt] = f;
+                    cnt += 1;
                 }
             }
-            self.count[i] = cnt as u32;
         }
-        Ok(())
+        Ok(cnt as u32)
     }
 }
