@@ -114,21 +114,52 @@ impl CellGrid {
         dy: isize,
         length: DVec2,
     ) -> Option<(usize, DVec2)> {
-        let wrap = |c: usize, d: isize, n: usize, periodic: bool, l: f64| {
-            let c = c as isize + d;
-            if c >= 0 && (c as usize) < n {
-                Some((c as usize, 0.0))
-            } else if !periodic {
-                None
-            } else if c < 0 {
-                Some(((c + n as isize) as usize, l))
-            } else {
-                Some((c as usize - n, -l))
-            }
-        };
-        let (x, sx) = wrap(cx, dx, self.nx, self.periodic[0], length.x)?;
-        let (y, sy) = wrap(cy, dy, self.ny, self.periodic[1], length.y)?;
+        let (x, sx) = wrap_with_shift(cx, dx, self.nx, self.periodic[0], length.x)?;
+        let (y, sy) = wrap_with_shift(cy, dy, self.ny, self.periodic[1], length.y)?;
         Some((y * self.nx + x, DVec2::new(sx, sy)))
+    }
+
+    /// The columns at offsets −[`REACH`]..=[`REACH`] from `cx` (those that exist) as at
+    /// most two runs of consecutive columns `(first, last, image shift in x)`, in the
+    /// order of the offsets, and how many runs there are: a run's cells are consecutive
+    /// in the cell list, so a row of the 5×5 block is one or two contiguous slices of it.
+    #[inline]
+    fn column_runs(&self, cx: usize, length_x: f64) -> ([(usize, usize, f64); 2], usize) {
+        let mut runs = [(0, 0, 0.0); 2];
+        let mut count = 0;
+        for dx in -REACH..=REACH {
+            let Some((x, sx)) = wrap_with_shift(cx, dx, self.nx, self.periodic[0], length_x) else {
+                continue;
+            };
+            if count > 0 {
+                let last = &mut runs[count - 1];
+                if x == last.1 + 1 && sx == last.2 {
+                    last.1 = x;
+                    continue;
+                }
+            }
+            // At most two: the columns wrap at most once (a periodic grid has ≥ 6).
+            runs[count.min(1)] = (x, x, sx);
+            count = (count + 1).min(2);
+        }
+        (runs, count)
+    }
+}
+
+/// Cell coordinate `c + d` on an axis of `n` cells and length `l`, wrapped if `periodic`
+/// (with the image shift +l below 0, −l past the end, 0 inside), `None` past a
+/// non-periodic edge.
+#[inline]
+fn wrap_with_shift(c: usize, d: isize, n: usize, periodic: bool, l: f64) -> Option<(usize, f64)> {
+    let c = c as isize + d;
+    if c >= 0 && (c as usize) < n {
+        Some((c as usize, 0.0))
+    } else if !periodic {
+        None
+    } else if c < 0 {
+        Some(((c + n as isize) as usize, l))
+    } else {
+        Some((c as usize - n, -l))
     }
 }
 
@@ -278,15 +309,24 @@ impl Neighbourhood<'_> {
         let k = nbr.len();
         let xi = self.pos[i];
         let wall_i = self.kind[i] == WALL;
-        let (cx, cy) = self.grid.cell(xi);
+        let grid = self.grid;
+        let (cx, cy) = grid.cell(xi);
+        let (runs, n_runs) = grid.column_runs(cx, self.length.x);
         let mut cnt = 0usize;
+        // The 5×5 block row by row, each row's cells in the order of the offsets: the
+        // same order as cell by cell, in at most two slices of the cell list per row.
         for dy in -REACH..=REACH {
-            for dx in -REACH..=REACH {
-                let Some((c, shift)) = self.grid.offset_with_shift(cx, cy, dx, dy, self.length)
-                else {
-                    continue;
-                };
-                let (s, e) = (self.cell_start[c] as usize, self.cell_start[c + 1] as usize);
+            let Some((y, sy)) = wrap_with_shift(cy, dy, grid.ny, grid.periodic[1], self.length.y)
+            else {
+                continue;
+            };
+            for &(x0, x1, sx) in &runs[..n_runs] {
+                let shift = DVec2::new(sx, sy);
+                let row = y * grid.nx;
+                let (s, e) = (
+                    self.cell_start[row + x0] as usize,
+                    self.cell_start[row + x1 + 1] as usize,
+                );
                 for &j in &self.sorted[s..e] {
                     let j = j as usize;
                     if j == i || (wall_i && self.kind[j] != FLUID) {
