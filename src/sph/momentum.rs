@@ -251,16 +251,22 @@ impl<'a> Sph<'a> {
             let inv_d = 1.0 / self.numdens[i];
             let inv_d2 = inv_d * inv_d;
             self.inv_d[i] = inv_d;
-            self.p_d2[i] = self.pressure[i] * inv_d2;
-            self.txx_d2[i] = (self.tau_xx[i] + self.cy_xx[i]) * inv_d2;
-            self.txy_d2[i] = (self.tau_xy[i] + self.cy_xy[i]) * inv_d2;
-            self.tyy_d2[i] = (self.tau_yy[i] + self.cy_yy[i]) * inv_d2;
             let eta = if pair_eta_only_solvent {
                 eta_s
             } else {
                 self.eta[i]
             };
-            self.eta_k[i] = eta / self.kappa[i];
+            let v = self.vel_eff[i];
+            self.pair[i] = [
+                inv_d,
+                self.pressure[i] * inv_d2,
+                (self.tau_xx[i] + self.cy_xx[i]) * inv_d2,
+                (self.tau_xy[i] + self.cy_xy[i]) * inv_d2,
+                (self.tau_yy[i] + self.cy_yy[i]) * inv_d2,
+                eta / self.kappa[i],
+                v.x,
+                v.y,
+            ];
         }
         let acc = core::mem::take(&mut self.acc);
         let max_acc = {
@@ -341,16 +347,12 @@ impl<'a> Sph<'a> {
         i * k..i * k + self.count[i] as usize
     }
 
-    /// Fluid particle `i`'s factors of its pair terms.
+    /// Fluid particle `i`'s factors of its pair terms and κᵢ.
     #[inline]
     fn pair_side(&self, i: usize) -> PairSide {
         PairSide {
-            inv_d: self.inv_d[i],
-            p_d2: self.p_d2[i],
-            t_d2: [self.txx_d2[i], self.txy_d2[i], self.tyy_d2[i]],
-            eta_k: self.eta_k[i],
+            factors: self.pair[i],
             kappa: self.kappa[i],
-            v: self.vel_eff[i],
         }
     }
 
@@ -358,23 +360,29 @@ impl<'a> Sph<'a> {
     /// stencil entry `s` (momentum equation above).
     #[inline(always)]
     fn pair_force(&self, me: &PairSide, s: usize) -> DVec2 {
+        use PairFactor::*;
         let j = self.nbr[s] as usize;
         let (r, f) = (self.r_ij[s], self.f_ij[s]);
+        let (a, b) = (&me.factors, &self.pair[j]);
+        let at = |x: PairFactor| (a[x as usize], b[x as usize]);
         // Symmetric pair sums (the same bits seen from i and from j).
-        let p = me.p_d2 + self.p_d2[j];
-        let sxx = me.t_d2[0] + self.txx_d2[j];
-        let syy = me.t_d2[2] + self.tyy_d2[j];
-        let sxy = me.t_d2[1] + self.txy_d2[j];
+        let sum = |x: PairFactor| a[x as usize] + b[x as usize];
+        let p = sum(PressureD2);
+        let (sxx, syy, sxy) = (sum(TauXxD2), sum(TauYyD2), sum(TauXyD2));
         let s_dot_r = DVec2::new(sxx * r.x + sxy * r.y, sxy * r.x + syy * r.y);
+        let (eta_i, eta_j) = at(EtaK);
         // Walls take the fluid particle's normalisation.
-        let etaj = if self.kind[j] == WALL {
+        let eta_j = if self.kind[j] == WALL {
             // (κ_w = 1: eta_k of a wall is its pair viscosity.)
-            self.eta_k[j] / me.kappa
+            eta_j / me.kappa
         } else {
-            self.eta_k[j]
+            eta_j
         };
-        let visc = (me.eta_k + etaj) * f * (me.inv_d * self.inv_d[j]);
-        f * (p * r - s_dot_r) - visc * (me.v - self.vel_eff[j])
+        let (inv_di, inv_dj) = at(InvD);
+        let visc = (eta_i + eta_j) * f * (inv_di * inv_dj);
+        let (vix, vjx) = at(Vx);
+        let (viy, vjy) = at(Vy);
+        f * (p * r - s_dot_r) - visc * (DVec2::new(vix, viy) - DVec2::new(vjx, vjy))
     }
 
     /// The particle-shifting displacements δxᵢ of the fluid particles into `shift_dx`
@@ -441,12 +449,32 @@ type GradientOut<'r> = (
     &'r mut f64,
 );
 
-/// Fluid particle i's factors in its pair terms: 1/dᵢ, pᵢ/dᵢ², τᵢ/dᵢ², ηᵢ/κᵢ, κᵢ, vᵢ.
+/// The entries of a particle's row of pair factors ([`Sph::compute_forces`]).
+#[derive(Debug, Clone, Copy)]
+pub(crate) enum PairFactor {
+    /// 1/dᵢ.
+    InvD,
+    /// pᵢ/dᵢ².
+    PressureD2,
+    /// τ_xx,i/dᵢ² (τ_p plus τ_CY of the stress form).
+    TauXxD2,
+    /// τ_xy,i/dᵢ².
+    TauXyD2,
+    /// τ_yy,i/dᵢ².
+    TauYyD2,
+    /// ηᵢ/κᵢ (the pair viscosity).
+    EtaK,
+    /// The velocity seen by neighbours, x.
+    Vx,
+    /// y.
+    Vy,
+}
+
+/// Entries of a row of pair factors.
+pub(crate) const PAIR_FACTORS: usize = 8;
+
+/// Fluid particle i's row of pair factors and κᵢ.
 struct PairSide {
-    inv_d: f64,
-    p_d2: f64,
-    t_d2: [f64; 3],
-    eta_k: f64,
+    factors: [f64; PAIR_FACTORS],
     kappa: f64,
-    v: DVec2,
 }

@@ -10,6 +10,7 @@
 
 use super::domain::Domain;
 use super::kernel::Kernel;
+use super::momentum::PAIR_FACTORS;
 use super::stencil::CellGrid;
 use super::walls::{GhostVelocity, Solid};
 use crate::error::{finite, non_negative, positive, Error};
@@ -310,7 +311,7 @@ impl SphStorage {
 
 /// Per-particle vector arrays, scalar arrays and index arrays in the slabs.
 const VECTORS_PER_PARTICLE: usize = 7;
-const SCALARS_PER_PARTICLE: usize = 18;
+const SCALARS_PER_PARTICLE: usize = 13 + PAIR_FACTORS;
 const INDICES_PER_PARTICLE: usize = 4;
 
 /// Splits the first `n` elements off a slab.
@@ -366,14 +367,12 @@ pub struct Sph<'a> {
     pub(crate) eta: &'a mut [f64],
     /// Laplacian normalisation κᵢ = ½ tr Σⱼ Vⱼ Fᵢⱼ r_ij ⊗ r_ij (1 for an exact kernel sum).
     pub(crate) kappa: &'a mut [f64],
-    /// Per-particle factors of the pair terms, refreshed by each force evaluation:
-    /// 1/dᵢ, pᵢ/dᵢ², τᵢ/dᵢ² (xx, xy, yy) and ηᵢ/κᵢ.
+    /// Volume 1/dᵢ.
     pub(crate) inv_d: &'a mut [f64],
-    pub(crate) p_d2: &'a mut [f64],
-    pub(crate) txx_d2: &'a mut [f64],
-    pub(crate) txy_d2: &'a mut [f64],
-    pub(crate) tyy_d2: &'a mut [f64],
-    pub(crate) eta_k: &'a mut [f64],
+    /// Per-particle factors of the momentum pair terms, refreshed by each force
+    /// evaluation and packed so that a pair reads its neighbour's in one place (entries
+    /// [`crate::sph::momentum::PairFactor`]).
+    pub(crate) pair: &'a mut [[f64; PAIR_FACTORS]],
     pub(crate) tau_xx: &'a mut [f64],
     pub(crate) tau_xy: &'a mut [f64],
     pub(crate) tau_yy: &'a mut [f64],
@@ -494,11 +493,7 @@ impl<'a> Sph<'a> {
             eta: take(&mut scalars, c),
             kappa: take(&mut scalars, c),
             inv_d: take(&mut scalars, c),
-            p_d2: take(&mut scalars, c),
-            txx_d2: take(&mut scalars, c),
-            txy_d2: take(&mut scalars, c),
-            tyy_d2: take(&mut scalars, c),
-            eta_k: take(&mut scalars, c),
+            pair: take(&mut scalars, PAIR_FACTORS * c).as_chunks_mut().0,
             tau_xx: take(&mut scalars, c),
             tau_xy: take(&mut scalars, c),
             tau_yy: take(&mut scalars, c),
@@ -565,11 +560,7 @@ impl<'a> Sph<'a> {
         self.eta[i] = self.params.eta_s;
         self.kappa[i] = 1.0;
         self.inv_d[i] = mass / self.params.rho0;
-        self.p_d2[i] = 0.0;
-        self.txx_d2[i] = 0.0;
-        self.txy_d2[i] = 0.0;
-        self.tyy_d2[i] = 0.0;
-        self.eta_k[i] = self.params.eta_s;
+        self.pair[i] = [0.0; PAIR_FACTORS];
         self.tau_xx[i] = 0.0;
         self.tau_xy[i] = 0.0;
         self.tau_yy[i] = 0.0;
