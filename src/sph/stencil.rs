@@ -307,6 +307,8 @@ impl Neighbourhood<'_> {
         f_ij: &mut [f64],
     ) -> Result<u32, Error> {
         let k = nbr.len();
+        // All four of capacity k (so that the capacity check below covers their indices).
+        let (r_ij, w_ij, f_ij) = (&mut r_ij[..k], &mut w_ij[..k], &mut f_ij[..k]);
         let xi = self.pos[i];
         let wall_i = self.kind[i] == WALL;
         let grid = self.grid;
