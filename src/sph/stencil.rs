@@ -10,6 +10,7 @@
 //! Adami sums need).
 
 use super::domain::Domain;
+use super::kernel::Kernel;
 use super::particles::{Sph, FLUID, WALL};
 use crate::error::Error;
 use glam::DVec2;
@@ -113,21 +114,52 @@ impl CellGrid {
         dy: isize,
         length: DVec2,
     ) -> Option<(usize, DVec2)> {
-        let wrap = |c: usize, d: isize, n: usize, periodic: bool, l: f64| {
-            let c = c as isize + d;
-            if c >= 0 && (c as usize) < n {
-                Some((c as usize, 0.0))
-            } else if !periodic {
-                None
-            } else if c < 0 {
-                Some(((c + n as isize) as usize, l))
-            } else {
-                Some((c as usize - n, -l))
-            }
-        };
-        let (x, sx) = wrap(cx, dx, self.nx, self.periodic[0], length.x)?;
-        let (y, sy) = wrap(cy, dy, self.ny, self.periodic[1], length.y)?;
+        let (x, sx) = wrap_with_shift(cx, dx, self.nx, self.periodic[0], length.x)?;
+        let (y, sy) = wrap_with_shift(cy, dy, self.ny, self.periodic[1], length.y)?;
         Some((y * self.nx + x, DVec2::new(sx, sy)))
+    }
+
+    /// The columns at offsets −[`REACH`]..=[`REACH`] from `cx` (those that exist) as at
+    /// most two runs of consecutive columns `(first, last, image shift in x)`, in the
+    /// order of the offsets, and how many runs there are: a run's cells are consecutive
+    /// in the cell list, so a row of the 5×5 block is one or two contiguous slices of it.
+    #[inline]
+    fn column_runs(&self, cx: usize, length_x: f64) -> ([(usize, usize, f64); 2], usize) {
+        let mut runs = [(0, 0, 0.0); 2];
+        let mut count = 0;
+        for dx in -REACH..=REACH {
+            let Some((x, sx)) = wrap_with_shift(cx, dx, self.nx, self.periodic[0], length_x) else {
+                continue;
+            };
+            if count > 0 {
+                let last = &mut runs[count - 1];
+                if x == last.1 + 1 && sx == last.2 {
+                    last.1 = x;
+                    continue;
+                }
+            }
+            // At most two: the columns wrap at most once (a periodic grid has ≥ 6).
+            runs[count.min(1)] = (x, x, sx);
+            count = (count + 1).min(2);
+        }
+        (runs, count)
+    }
+}
+
+/// Cell coordinate `c + d` on an axis of `n` cells and length `l`, wrapped if `periodic`
+/// (with the image shift +l below 0, −l past the end, 0 inside), `None` past a
+/// non-periodic edge.
+#[inline]
+fn wrap_with_shift(c: usize, d: isize, n: usize, periodic: bool, l: f64) -> Option<(usize, f64)> {
+    let c = c as isize + d;
+    if c >= 0 && (c as usize) < n {
+        Some((c as usize, 0.0))
+    } else if !periodic {
+        None
+    } else if c < 0 {
+        Some(((c + n as isize) as usize, l))
+    } else {
+        Some((c as usize - n, -l))
     }
 }
 
@@ -162,59 +194,169 @@ impl<'a> Sph<'a> {
     }
 
     /// Builds every particle's stencil. Error [`Error::Capacity`] if a particle has more
-    /// neighbours than the stencil capacity (the system is then left unprepared).
+    /// neighbours than the stencil capacity (the system is then left unprepared). Each
+    /// particle's stencil is its own (the same entries in the same order however the
+    /// particles are shared out): with the feature `parallel` on the rayon pool.
     #[inline(never)]
     pub(crate) fn build_stencils(&mut self) -> Result<(), Error> {
         self.build_cell_list();
-        let k = self.stencil_capacity;
-        let support = self.params.kernel.support();
-        let support2 = support * support;
-        let kernel = self.params.kernel;
-        let length = self.params.domain.length();
-        for i in 0..self.n {
-            let xi = self.pos[i];
-            let wall_i = self.kind[i] == WALL;
-            let (cx, cy) = self.grid.cell(xi);
-            let base = i * k;
-            let mut cnt = 0usize;
-            for dy in -REACH..=REACH {
-                for dx in -REACH..=REACH {
-                    let Some((c, shift)) = self.grid.offset_with_shift(cx, cy, dx, dy, length)
-                    else {
+        let (n, k) = (self.n, self.stencil_capacity);
+        let Sph {
+            params,
+            grid,
+            pos,
+            kind,
+            sorted,
+            cell_start,
+            count,
+            nbr,
+            r_ij,
+            w_ij,
+            f_ij,
+            ..
+        } = self;
+        let support = params.kernel.support();
+        let hood = Neighbourhood {
+            grid,
+            kernel: params.kernel,
+            length: params.domain.length(),
+            support2: support * support,
+            pos,
+            kind,
+            sorted,
+            cell_start,
+        };
+        let build = |i: usize, (nb, r, w, f, c): StencilRow<'_>| match hood.stencil(i, nb, r, w, f)
+        {
+            Ok(m) => {
+                *c = m;
+                Ok(())
+            }
+            Err(e) => {
+                *c = 0;
+                Err(e)
+            }
+        };
+        let nk = n * k;
+        #[cfg(feature = "parallel")]
+        {
+            use super::threads::PARTICLES_PER_TASK;
+            use rayon::prelude::*;
+            (
+                nbr[..nk].par_chunks_mut(k),
+                r_ij[..nk].par_chunks_mut(k),
+                w_ij[..nk].par_chunks_mut(k),
+                f_ij[..nk].par_chunks_mut(k),
+                count[..n].par_iter_mut(),
+            )
+                .into_par_iter()
+                .with_min_len(PARTICLES_PER_TASK)
+                .enumerate()
+                .try_for_each(|(i, row)| build(i, row))
+        }
+        #[cfg(not(feature = "parallel"))]
+        {
+            let rows = nbr[..nk]
+                .chunks_mut(k)
+                .zip(r_ij[..nk].chunks_mut(k))
+                .zip(w_ij[..nk].chunks_mut(k))
+                .zip(f_ij[..nk].chunks_mut(k))
+                .zip(count[..n].iter_mut());
+            for (i, ((((nb, r), w), f), c)) in rows.enumerate() {
+                build(i, (nb, r, w, f, c))?;
+            }
+            Ok(())
+        }
+    }
+}
+
+/// One particle's stencil storage: neighbour indices, r_ij, W, F and the count.
+type StencilRow<'r> = (
+    &'r mut [u32],
+    &'r mut [DVec2],
+    &'r mut [f64],
+    &'r mut [f64],
+    &'r mut u32,
+);
+
+/// What the stencils are built from: the cell list, the particles' positions and kinds,
+/// the kernel and the box.
+struct Neighbourhood<'x> {
+    grid: &'x CellGrid,
+    kernel: Kernel,
+    length: DVec2,
+    support2: f64,
+    pos: &'x [DVec2],
+    kind: &'x [u32],
+    sorted: &'x [u32],
+    cell_start: &'x [u32],
+}
+
+impl Neighbourhood<'_> {
+    /// Fills particle `i`'s stencil (capacity `nbr.len()`): every j ≠ i within the
+    /// support (fluid j only for a wall i) in the order of the 5×5 cell block and of the
+    /// cell list, with r_ij = xᵢ − xⱼ + the cell's image shift, W and F. Returns the
+    /// count; [`Error::Capacity`] if it exceeds the capacity.
+    #[inline]
+    fn stencil(
+        &self,
+        i: usize,
+        nbr: &mut [u32],
+        r_ij: &mut [DVec2],
+        w_ij: &mut [f64],
+        f_ij: &mut [f64],
+    ) -> Result<u32, Error> {
+        let k = nbr.len();
+        // All four of capacity k (so that the capacity check below covers their indices).
+        let (r_ij, w_ij, f_ij) = (&mut r_ij[..k], &mut w_ij[..k], &mut f_ij[..k]);
+        let xi = self.pos[i];
+        let wall_i = self.kind[i] == WALL;
+        let grid = self.grid;
+        let (cx, cy) = grid.cell(xi);
+        let (runs, n_runs) = grid.column_runs(cx, self.length.x);
+        let mut cnt = 0usize;
+        // The 5×5 block row by row, each row's cells in the order of the offsets: the
+        // same order as cell by cell, in at most two slices of the cell list per row.
+        for dy in -REACH..=REACH {
+            let Some((y, sy)) = wrap_with_shift(cy, dy, grid.ny, grid.periodic[1], self.length.y)
+            else {
+                continue;
+            };
+            for &(x0, x1, sx) in &runs[..n_runs] {
+                let shift = DVec2::new(sx, sy);
+                let row = y * grid.nx;
+                let (s, e) = (
+                    self.cell_start[row + x0] as usize,
+                    self.cell_start[row + x1 + 1] as usize,
+                );
+                for &j in &self.sorted[s..e] {
+                    let j = j as usize;
+                    if j == i || (wall_i && self.kind[j] != FLUID) {
                         continue;
-                    };
-                    let (s, e) = (self.cell_start[c] as usize, self.cell_start[c + 1] as usize);
-                    for &j in &self.sorted[s..e] {
-                        let j = j as usize;
-                        if j == i || (wall_i && self.kind[j] != FLUID) {
-                            continue;
-                        }
-                        // The image shift of the cell: exactly antisymmetric in (i, j).
-                        let r = (xi - self.pos[j]) + shift;
-                        let r2 = r.length_squared();
-                        if r2 >= support2 {
-                            continue;
-                        }
-                        if cnt == k {
-                            self.count[i] = 0;
-                            return Err(Error::Capacity {
-                                what: "SPH neighbour stencil",
-                                capacity: k,
-                                requested: k + 1,
-                            });
-                        }
-                        let rr = libm::sqrt(r2);
-                        self.nbr[base + cnt] = j as u32;
-                        self.r_ij[base + cnt] = r;
-                        let (w, f) = kernel.w_and_f(rr);
-                        self.w_ij[base + cnt] = w;
-                        self.f_ij[base + cnt] = f;
-                        cnt += 1;
                     }
+                    // The image shift of the cell: exactly antisymmetric in (i, j).
+                    let r = (xi - self.pos[j]) + shift;
+                    let r2 = r.length_squared();
+                    if r2 >= self.support2 {
+                        continue;
+                    }
+                    if cnt == k {
+                        return Err(Error::Capacity {
+                            what: "SPH neighbour stencil",
+                            capacity: k,
+                            requested: k + 1,
+                        });
+                    }
+                    let rr = libm::sqrt(r2);
+                    nbr[cnt] = j as u32;
+                    r_ij[cnt] = r;
+                    let (w, f) = self.kernel.w_and_f(rr);
+                    w_ij[cnt] = w;
+                    f_ij[cnt] = f;
+                    cnt += 1;
                 }
             }
-            self.count[i] = cnt as u32;
         }
-        Ok(())
+        Ok(cnt as u32)
     }
 }
