@@ -58,8 +58,6 @@ pub(super) struct PairView<'a> {
 /// A pair force on lanes: F_ij / r_ij of [`LANES`] pairs of bead i (separations `d`,
 /// relative velocities `dv`, components by lane, r² = |d|²).
 pub(super) trait LaneForce<I: Isa> {
-    fn scale(&self, r2: I::F, d: &[I::F; 3], dv: &[I::F; 3], id_i: u32, id_j: [u32; LANES])
-        -> I::F;
     /// F/r and the part of it that enters the virial ([`PairKernel::virial_scale`]).
     fn scale_and_virial(
         &self,
@@ -69,6 +67,18 @@ pub(super) trait LaneForce<I: Isa> {
         id_i: u32,
         id_j: [u32; LANES],
     ) -> (I::F, I::F);
+    /// F/r alone (where the virial is not accumulated; the compiler drops the rest).
+    #[inline(always)]
+    fn scale(
+        &self,
+        r2: I::F,
+        d: &[I::F; 3],
+        dv: &[I::F; 3],
+        id_i: u32,
+        id_j: [u32; LANES],
+    ) -> I::F {
+        self.scale_and_virial(r2, d, dv, id_i, id_j).0
+    }
 }
 
 /// The standard DPD pair force (s = 2, [`DpdCoefficients`]) on lanes:
@@ -139,20 +149,6 @@ impl<I: Isa> DpdLanes<I> {
 }
 
 impl<I: Isa> LaneForce<I> for DpdLanes<I> {
-    #[inline(always)]
-    fn scale(
-        &self,
-        r2: I::F,
-        d: &[I::F; 3],
-        dv: &[I::F; 3],
-        id_i: u32,
-        id_j: [u32; LANES],
-    ) -> I::F {
-        let theta = self.theta(id_i, id_j);
-        let e = d[0] * dv[0] + d[1] * dv[1] + d[2] * dv[2];
-        self.standard(r2, e, theta).0
-    }
-
     #[inline(always)]
     fn scale_and_virial(
         &self,
