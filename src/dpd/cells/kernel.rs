@@ -800,8 +800,15 @@ mod tests {
             let got = k.virial_scale(r * r, d, dv, i, j);
             let full = k.scale(r * r, d, dv, i, j);
             let scale = p.a + p.gamma * edv.abs() + p.sigma() / p.dt.sqrt();
-            assert!((got - cd).abs() <= 1e-13 * scale / r, "{got} vs {cd}");
-            assert!((full - got - rnd).abs() <= 1e-13 * scale / r);
+            // Round-off: f64, or the f32 pair arithmetic's derived bound 16 u M
+            // (u = 2⁻²⁴, BENCHMARKS.md "Mixed-precision pair arithmetic").
+            let tol = if cfg!(feature = "f32-pairs") {
+                16.0 * f64::from(f32::EPSILON) / 2.0
+            } else {
+                1e-13
+            };
+            assert!((got - cd).abs() <= tol * scale / r, "{got} vs {cd}");
+            assert!((full - got - rnd).abs() <= 2.0 * tol * scale / r);
         }
     }
 }
