@@ -20,11 +20,18 @@
 //!
 //! ```text
 //! cargo run --release --example stress_sampling -- [--dim 3|2] [--rate G] [--steps N]
-//!     [--warm W] [--blocks B] [--seed S]
+//!     [--warm W] [--blocks B] [--seed S] [--edge E] [--exchange K']
+//!     [--random-virial include|exclude|both]
 //! ```
 //!
-//! `--dim 3`: the coupling's N = 8 melt in 10 × 10 × 3 (`DpdParams::STANDARD`,
-//! `FeneParams::DEFAULT`, 900 beads); `--dim 2`: the paper's N = 16 melt in 16 × 16
+//! `--random-virial both` runs the same trajectory twice, with the pair random-force
+//! virial in the sample and without (`FlowBoxParams::random_virial`), and reports the
+//! statistics of their difference (the random-force virial: zero mean, white);
+//! `--exchange K'` adds the standard deviation of the mean of runs of K' steps per stride
+//! (what the coupling averages per exchange).
+//!
+//! `--dim 3`: the coupling's N = 8 melt in E × E × 3 (E = 10 by default) (`DpdParams::STANDARD`,
+//! `FeneParams::DEFAULT`, 900 beads at E = 10); `--dim 2`: the paper's N = 16 melt in 16 × 16
 //! (`DpdParams::PAPER_2D`, `FeneParams::PAPER`, 1 024 beads) — the melts of the
 //! `dpd_speed micro` rows. Exit status: 0 done, 1 a run failed, 2 bad input.
 
