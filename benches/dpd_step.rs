@@ -19,7 +19,9 @@
 //!   the general gradient L = [[0.05, 0.3], [−0.1, −0.05]], each advanced 10 steps and
 //!   its stress read back, against four plain periodic boxes of the same melt; 3D the
 //!   coupling's N = 8 melt in 10 × 10 × 3 (896 beads), 2D the paper melt N = 16 in
-//!   16 × 16 (1 024 beads).
+//!   16 × 16 (1 024 beads). `micro{3d,2d}_flow_sampled_4x*_K10`: the same flow boxes
+//!   sampling every 10th step without the random-force virial (`FlowBoxParams`
+//!   `sample_stride = 10, random_virial = false`, opt-in).
 //! - `*_2threads`: the same on two persistent threads, one independent set of boxes per
 //!   thread (the LHMM pattern: boxes of different fluid particles never interact);
 //!   parallel efficiency = rate(2 threads) / (2 · rate(1 thread)).
@@ -207,30 +209,37 @@ fn dpd_step(c: &mut Criterion) {
     });
     drop(m2);
 
+    let sampled = FlowBoxParams {
+        sample_stride: 10,
+        random_virial: false,
+        ..FlowBoxParams::DEFAULT
+    };
     for dim in [3, 2] {
-        let mut flow: Vec<_> = (0..4)
-            .map(|k| {
-                let mut f =
-                    FlowBox::new(micro_melt(dim, 5000 + k), FlowBoxParams::DEFAULT).unwrap();
-                f.set_gradient(&lhmm::tensor::mat3_from_rows(GENERAL_GRADIENT))
-                    .unwrap();
-                f
-            })
-            .collect();
-        let n = flow[0].dpd().len() as u64;
-        g.throughput(Throughput::Elements(4 * 10 * n));
-        g.bench_function(row(&format!("micro{dim}d_flow_4x{n}_K10")), |bench| {
-            bench.iter(|| {
-                let mut acc = 0.0;
-                for f in flow.iter_mut() {
-                    let mut avg = FlowAverages::default();
-                    f.run(10, &mut avg).unwrap();
-                    acc += avg.stress().get(0, 1);
-                }
-                acc
-            })
-        });
+        for (name, params) in [("flow", FlowBoxParams::DEFAULT), ("flow_sampled", sampled)] {
+            let mut flow: Vec<_> = (0..4)
+                .map(|k| {
+                    let mut f = FlowBox::new(micro_melt(dim, 5000 + k), params).unwrap();
+                    f.set_gradient(&lhmm::tensor::mat3_from_rows(GENERAL_GRADIENT))
+                        .unwrap();
+                    f
+                })
+                .collect();
+            let n = flow[0].dpd().len() as u64;
+            g.throughput(Throughput::Elements(4 * 10 * n));
+            g.bench_function(row(&format!("micro{dim}d_{name}_4x{n}_K10")), |bench| {
+                bench.iter(|| {
+                    let mut acc = 0.0;
+                    for f in flow.iter_mut() {
+                        let mut avg = FlowAverages::default();
+                        f.run(10, &mut avg).unwrap();
+                        acc += avg.stress().get(0, 1);
+                    }
+                    acc
+                })
+            });
+        }
         let mut periodic: Vec<_> = (0..4).map(|k| micro_melt(dim, 5000 + k)).collect();
+        let n = periodic[0].len() as u64;
         g.bench_function(row(&format!("micro{dim}d_periodic_4x{n}_K10")), |bench| {
             bench.iter(|| cycle(&mut periodic))
         });

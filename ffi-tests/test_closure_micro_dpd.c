@@ -187,7 +187,7 @@ int main(void) {
     CHECK_STATUS(lhmm_micro_dpd_params_default(&d), LHMM_STATUS_OK);
     CHECK(d.melt.density == 3.0 && d.melt.chain_length == 8 && d.melt.lengths[0] == 8.0);
     CHECK(d.micro_box == LHMM_MICRO_BOX_FLOW && d.flow_box.min_width == 3.5);
-    CHECK(d.flow_box.sample_stride == 10 && d.flow_box.random_virial == 0);
+    CHECK(d.flow_box.sample_stride == 1 && d.flow_box.random_virial != 0);
     CHECK(d.abc.buffered[0] && d.abc.buffered[1] && !d.abc.buffered[2]);
     CHECK(d.epsilon == 1.0 && d.lambda_micro == 1.0 && d.lambda_macro == 1.0);
     CHECK_STATUS(lhmm_micro_dpd_params_default(NULL), LHMM_STATUS_NULL_ARGUMENT);

@@ -209,15 +209,16 @@ typedef struct lhmm_flow_box_params {
     double min_width;
     /**
      * Steps between two samples of the box's stress and measured gradient (≥ 1; default
-     * 10): each advance samples its last DPD step and every `sample_stride`-th before it,
+     * 1): each advance samples its last DPD step and every `sample_stride`-th before it,
      * and the returned stress is the mean of those samples. The trajectory does not
      * depend on it; 1 samples every step.
      */
     uint32_t sample_stride;
     /**
-     * Nonzero: the sampled virial includes the pair random force; 0 (default): it leaves
+     * Nonzero (default): the sampled virial includes the pair random force; 0: it leaves
      * it out (zero-mean and white: the mean stress stays unbiased, and a `sample_stride`
-     * of 10–20 then costs no precision). The trajectory does not depend on it.
+     * of 10–20 then costs a box no precision; in a coupled flow measured noisier, see
+     * BENCHMARKS.md). The trajectory does not depend on it.
      */
     int32_t random_virial;
 } lhmm_flow_box_params;

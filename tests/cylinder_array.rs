@@ -306,10 +306,10 @@ fn start_up_newtonian(mut sph: Sph<'_>, dt: f64) -> f64 {
 }
 
 /// Independent realisations of the LHMM start-up (box seeds): one realisation's mean U
-/// over the window scatters by 5–11 % between noise realisations (measured SDs of sets
-/// of four to six: 10.9, 5.0, 10.2 %), so the check is on the mean of sixteen against
-/// their standard error (≈ 2.3 % at SD 9 %, small against the 10 % between the
-/// Oldroyd-B and the solvent-only start-ups it must tell apart).
+/// over the window scatters by ≈ 8 % between noise realisations (measured SD 8.2 % over
+/// these seeds, 8.5 % over sixteen others), so the check is on the mean of sixteen
+/// against their standard error (≈ 2 %, small against the 10 % between the Oldroyd-B
+/// and the solvent-only start-ups it must tell apart).
 const LHMM_SEEDS: [u64; 16] = [
     1000, 2000, 3000, 4000, 5000, 6000, 7000, 8000, 9000, 10_000, 11_000, 12_000, 13_000, 14_000,
     15_000, 16_000,
@@ -362,10 +362,10 @@ fn per_seed(seeds: &[u64], f: impl Fn(u64) -> f64 + Sync) -> Vec<f64> {
 /// standard errors of that mean (the spread of the runs), and lie below the solvent-only
 /// flow by more than t₉₉ (one-sided) of them: the boxes carry the polymer viscosity, with
 /// α from the measured η₀, and build it up viscoelastically. Measured, against the
-/// Newtonian closures: LHMM +5.98 ± 3.09 % (runs −14.1 … +27.6 %, SD 12.4 %; with the
-/// flow box sampling every step and the full virial, +4.54 ± 2.05 %, SD 8.2 %),
-/// Oldroyd-B +6.45 %, solvent only +16.87 %; SPH-only at η_s + αη₀ (the viscous form:
-/// the coarse lattice's discretisation difference) −3.98 %.
+/// Newtonian closures: LHMM +4.54 ± 2.05 % (runs −16.5 … +15.8 %, SD 8.2 %), Oldroyd-B
+/// +6.45 %, solvent only +16.87 %; SPH-only at η_s + αη₀ (the viscous form: the coarse
+/// lattice's discretisation difference) −3.98 %. (With the flow box's opt-in sampling,
+/// every 10th step without the random-force virial: +5.98 ± 3.09 %, SD 12.4 %.)
 #[test]
 fn lhmm_start_up_carries_the_melt_viscosity() {
     let (beta, eta_s) = (0.46, 0.08);

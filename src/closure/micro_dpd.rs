@@ -24,9 +24,10 @@
 //! ([`UnitsMapping::epsilon_from_beta`]).
 //!
 //! The time average is over the interval's samples: for the flow box its last DPD step
-//! and every k-th before it, k = [`FlowBoxParams::sample_stride`] (default 10; ⌈n/k⌉
-//! samples of an interval of n steps, the same trajectory at every k; the sampled virial
-//! without the zero-mean pair random force, [`FlowBoxParams::random_virial`]), for the ABC box
+//! and every k-th before it, k = [`FlowBoxParams::sample_stride`] (default 1; ⌈n/k⌉
+//! samples of an interval of n steps, the same trajectory at every k; optionally the
+//! sampled virial without the zero-mean pair random force,
+//! [`FlowBoxParams::random_virial`]), for the ABC box
 //! every step of the core. An interval of n ≥ 1 steps always has a sample.
 //!
 //! In a 2D box (the paper's micro melt, docs/design.md §3, §9) the Irving–Kirkwood stress

@@ -88,8 +88,8 @@
 //! ⌈n/k⌉ samples, the pair and bond virial accumulated only on those steps (as a plain
 //! box's `run` accumulates it only on the step it reports, the LAMMPS `vflag` idea).
 //! The trajectory is the same bits at every stride; only what is averaged changes: ⌈n/k⌉
-//! samples of the same mean, less correlated with each other. The sampled virial leaves
-//! out the pair random force by default ([`FlowBoxParams::random_virial`]): θ_ij is drawn
+//! samples of the same mean, less correlated with each other. The sampled virial may leave
+//! out the pair random force ([`FlowBoxParams::random_virial`]; default: kept): θ_ij is drawn
 //! afresh each step, independent of the positions, so ⟨r_ij ⊗ F^R_ij⟩ = 0 and the mean
 //! is unbiased without it, and it is the white part of the per-step sample (uncorrelated
 //! from step to step, so its share of the variance of the mean would grow as k). Without
@@ -146,14 +146,16 @@ pub struct FlowBoxParams {
 }
 
 impl FlowBoxParams {
-    /// min_width = 3.5 r_c (for r_c = 1); a sample every 10th step, without the pair
-    /// random force in the virial. Measured (BENCHMARKS.md, micro-box section): the same
-    /// standard error of the mean stress as every step with the full virial to 1 %, at
-    /// 12 % (3D N = 8 melt) and 14 % (the paper's 2D melt) fewer instructions per step.
+    /// min_width = 3.5 r_c (for r_c = 1); a sample every step with the full virial (the
+    /// averages of every earlier version, bit for bit). The alternative `sample_stride =
+    /// 10, random_virial = false` has the same standard error of a box's mean stress to
+    /// 1 % at 12 % (3D N = 8 melt) / 14 % (the paper's 2D melt) fewer instructions, but in
+    /// a coupled PAC start-up it gave a 1.5× larger run-to-run scatter of the flow
+    /// (BENCHMARKS.md, "The sampled virial without the random force"): not the default.
     pub const DEFAULT: FlowBoxParams = FlowBoxParams {
         min_width: 3.5,
-        sample_stride: 10,
-        random_virial: false,
+        sample_stride: 1,
+        random_virial: true,
     };
 
     /// Checks min_width > 3 `rc` (finite) and sample_stride ≥ 1.
