@@ -150,9 +150,8 @@ impl FlowBoxParams {
     /// averages of every earlier version, bit for bit). The alternative `sample_stride =
     /// 10, random_virial = false` has the same standard error of a box's mean stress to
     /// 1 % at 12 % (3D N = 8 melt) / 14 % (the paper's 2D melt) fewer instructions, but in
-    /// a coupled PAC start-up it gave a 1.5× larger run-to-run scatter of the flow, from
-    /// leaving the random force out (BENCHMARKS.md, "The sampled virial without the random
-    /// force"): not the default.
+    /// a coupled PAC start-up it gave a 1.5× larger run-to-run scatter of the flow
+    /// (BENCHMARKS.md, "The sampled virial without the random force"): not the default.
     pub const DEFAULT: FlowBoxParams = FlowBoxParams {
         min_width: 3.5,
         sample_stride: 1,
