@@ -213,8 +213,8 @@ impl<S: Storage> DpdBox<S> {
     /// that noise ([`DpdPair::with_random_virial`], docs/design.md §6). The forces and the
     /// trajectory do not change. An instantaneous stress without it is not the
     /// Irving–Kirkwood stress of the step: keep the default (included) wherever the
-    /// fluctuations themselves are used (Green–Kubo correlations). A setting of the box, not part of its saved state. Applies from the next force
-    /// evaluation.
+    /// fluctuations themselves are used (Green–Kubo correlations). A setting of the box,
+    /// not part of its saved state; applies from the next force evaluation.
     #[inline]
     pub fn set_random_virial(&mut self, include: bool) {
         self.random_virial = include;
