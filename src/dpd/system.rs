@@ -699,26 +699,25 @@ impl<S: Storage> DpdBox<S> {
                 *fx += delta * (x - c[0]);
                 *fy += delta * (y - c[1]);
             }
-            self.virial = total;
-            return Ok(());
-        }
-        let planar = b.is_2d();
-        for k in 0..if ext.is_active() { n } else { 0 } {
-            let mut f = ext.force(
-                a.id[k],
-                [a.x[k], a.y[k], a.z[k]],
-                if with_w {
-                    [a.wx[k], a.wy[k], a.wz[k]]
-                } else {
-                    [a.vx[k], a.vy[k], a.vz[k]]
-                },
-            );
-            if planar {
-                f[2] = 0.0;
+        } else if ext.is_active() {
+            let planar = b.is_2d();
+            for k in 0..n {
+                let mut f = ext.force(
+                    a.id[k],
+                    [a.x[k], a.y[k], a.z[k]],
+                    if with_w {
+                        [a.wx[k], a.wy[k], a.wz[k]]
+                    } else {
+                        [a.vx[k], a.vy[k], a.vz[k]]
+                    },
+                );
+                if planar {
+                    f[2] = 0.0;
+                }
+                a.fx[k] += f[0];
+                a.fy[k] += f[1];
+                a.fz[k] += f[2];
             }
-            a.fx[k] += f[0];
-            a.fy[k] += f[1];
-            a.fz[k] += f[2];
         }
         self.virial = total;
         Ok(())
